@@ -1,0 +1,846 @@
+//! glTF 2.0 → [`Scene`]. The `gltf` crate parses and validates the JSON; buffers,
+//! images and accessors are read here, with every size checked before it is used.
+
+use std::collections::{BTreeSet, HashMap};
+use std::path::{Component, Path, PathBuf};
+use std::time::Instant;
+
+use gltf::accessor::Dimensions;
+use glam::{Mat4, Vec2, Vec3, Vec4};
+
+use super::accessor::Buffers;
+use super::texture::{texture_transform, Texture, TextureRef, Wrap};
+use super::{
+    flatten, AlphaMode, CameraDesc, Instance, LoadStats, Material, Mesh, Projection, PunctualKind,
+    PunctualLight, Scene,
+};
+use crate::error::LoadError;
+
+/// Extensions whose meaning halfway implements (a file may require them).
+pub const IMPLEMENTED_EXTENSIONS: &[&str] = &[
+    "KHR_lights_punctual",
+    "KHR_materials_emissive_strength",
+    "KHR_materials_ior",
+    "KHR_materials_specular",
+    "KHR_materials_transmission",
+    "KHR_materials_volume",
+    "KHR_texture_transform",
+    "KHR_mesh_quantization",
+    // Variants only select alternative materials; the default mapping is the scene.
+    "KHR_materials_variants",
+];
+
+#[derive(Clone, Debug, Default)]
+pub struct LoadOptions {
+    /// Allow buffer and image URIs that resolve outside the scene file's folder.
+    pub allow_outside_uris: bool,
+}
+
+/// Loads a `.gltf` (external or data-URI buffers) or `.glb` file.
+pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene, LoadError> {
+    let start = Instant::now();
+    let bytes = std::fs::read(path).map_err(|source| LoadError::Io {
+        file: path.to_path_buf(),
+        source,
+    })?;
+    let mut loader = Loader::new(path, options, &bytes)?;
+    let mut scene = loader.build()?;
+    scene.stats.load_time = start.elapsed();
+    Ok(scene)
+}
+
+struct Loader<'a> {
+    file: &'a Path,
+    dir: PathBuf,
+    options: &'a LoadOptions,
+    doc: gltf::Document,
+    buffers: Buffers<'a>,
+    warnings: BTreeSet<String>,
+    textures: Vec<Texture>,
+    texture_ids: HashMap<(usize, bool), u32>,
+    images: HashMap<usize, Texture>,
+    stats: LoadStats,
+}
+
+fn parse_error(file: &Path, e: gltf::Error) -> LoadError {
+    match e {
+        gltf::Error::Binary(b) => LoadError::Glb {
+            file: file.to_path_buf(),
+            message: b.to_string(),
+        },
+        gltf::Error::Deserialize(j) => LoadError::Json {
+            file: file.to_path_buf(),
+            message: j.to_string(),
+        },
+        other => LoadError::Json {
+            file: file.to_path_buf(),
+            message: other.to_string(),
+        },
+    }
+}
+
+/// Parses the JSON (from a `.gltf` or a GLB's JSON chunk) into a document. Animations
+/// are dropped before the typed parse: a static renderer ignores them, and files using
+/// `KHR_animation_pointer` omit fields the `gltf` crate insists on. Scenes without a
+/// `nodes` array (legal: an empty scene) get an empty one for the same reason.
+fn parse(file: &Path, bytes: &[u8]) -> Result<(gltf::Document, Option<Vec<u8>>, bool), LoadError> {
+    let (json, blob) = if bytes.starts_with(b"glTF") {
+        let glb = gltf::binary::Glb::from_slice(bytes).map_err(|e| parse_error(file, e))?;
+        (glb.json.into_owned(), glb.bin.map(|b| b.into_owned()))
+    } else {
+        (bytes.to_vec(), None)
+    };
+    let json_err = |e: serde_json::Error| LoadError::Json {
+        file: file.to_path_buf(),
+        message: e.to_string(),
+    };
+    let mut value: serde_json::Value = serde_json::from_slice(&json).map_err(json_err)?;
+    let obj = value.as_object_mut().ok_or_else(|| LoadError::Json {
+        file: file.to_path_buf(),
+        message: "the top level is not a JSON object".into(),
+    })?;
+    let dropped = obj
+        .remove("animations")
+        .is_some_and(|a| a.as_array().is_some_and(|a| !a.is_empty()));
+    if let Some(scenes) = obj.get_mut("scenes").and_then(|s| s.as_array_mut()) {
+        for s in scenes.iter_mut().filter_map(|s| s.as_object_mut()) {
+            s.entry("nodes").or_insert_with(|| serde_json::Value::Array(Vec::new()));
+        }
+    }
+    let root: gltf::json::Root = serde_json::from_value(value).map_err(json_err)?;
+    Ok((gltf::Document::from_json_without_validation(root), blob, dropped))
+}
+
+fn validation_message(e: &gltf::json::validation::Error) -> &'static str {
+    use gltf::json::validation::Error as E;
+    match e {
+        E::IndexOutOfBounds => "index out of range",
+        E::Invalid => "invalid value",
+        E::Missing => "required value missing",
+        E::Oversize => "size or offset too large",
+        E::Unsupported => "unsupported",
+    }
+}
+
+impl<'a> Loader<'a> {
+    fn new(file: &'a Path, options: &'a LoadOptions, bytes: &[u8]) -> Result<Self, LoadError> {
+        let (document, blob, dropped_animations) = parse(file, bytes)?;
+
+        for ext in document.extensions_required() {
+            if !IMPLEMENTED_EXTENSIONS.contains(&ext) {
+                return Err(LoadError::UnsupportedRequiredExtension {
+                    file: file.to_path_buf(),
+                    extension: ext.to_string(),
+                });
+            }
+        }
+        {
+            use gltf::json::validation::Validate;
+            let root = document.as_json();
+            let mut first: Option<(String, &'static str)> = None;
+            root.validate(root, gltf::json::Path::new, &mut |path, err| {
+                let p = path().to_string();
+                // Required extensions were judged above, against what halfway implements.
+                if first.is_none() && !p.starts_with("extensionsRequired") {
+                    first = Some((p, validation_message(&err)));
+                }
+            });
+            if let Some((p, m)) = first {
+                return Err(LoadError::invalid(file, p, m));
+            }
+        }
+
+        let dir = file.parent().map(Path::to_path_buf).unwrap_or_default();
+        let mut loader = Loader {
+            file,
+            dir,
+            options,
+            doc: document,
+            buffers: Buffers {
+                file,
+                data: Vec::new(),
+            },
+            warnings: BTreeSet::new(),
+            textures: Vec::new(),
+            texture_ids: HashMap::new(),
+            images: HashMap::new(),
+            stats: LoadStats::default(),
+        };
+        if dropped_animations {
+            loader.warn("animations are ignored (the rest pose is rendered)");
+        }
+        let mut blob = blob;
+        let mut data = Vec::new();
+        for buffer in loader.doc.buffers() {
+            let what = format!("buffers[{}]", buffer.index());
+            let bytes = match buffer.source() {
+                gltf::buffer::Source::Bin => blob.take().ok_or_else(|| {
+                    LoadError::invalid(file, &what, "refers to the GLB binary chunk, which is missing")
+                })?,
+                gltf::buffer::Source::Uri(uri) => loader.read_uri(&format!("{what}.uri"), uri)?.0,
+            };
+            if bytes.len() < buffer.length() {
+                return Err(LoadError::invalid(
+                    file,
+                    format!("{what}.byteLength"),
+                    format!("declares {} bytes but only {} are present", buffer.length(), bytes.len()),
+                ));
+            }
+            data.push(bytes);
+        }
+        loader.buffers.data = data;
+        Ok(loader)
+    }
+
+    fn warn(&mut self, message: impl Into<String>) {
+        self.warnings.insert(message.into());
+    }
+
+    /// Resolves a buffer or image URI: data URIs are decoded, relative paths are read
+    /// from the scene's folder (and may not leave it unless the options allow).
+    fn read_uri(&self, what: &str, uri: &str) -> Result<(Vec<u8>, Option<String>), LoadError> {
+        if let Some(rest) = uri.strip_prefix("data:") {
+            let (header, payload) = rest
+                .split_once(',')
+                .ok_or_else(|| LoadError::invalid(self.file, what, "malformed data URI (no comma)"))?;
+            let mime = header.split(';').next().filter(|m| !m.is_empty()).map(str::to_string);
+            if !header.ends_with(";base64") {
+                return Err(LoadError::invalid(self.file, what, "data URI is not base64-encoded"));
+            }
+            use base64::Engine;
+            let bytes = base64::engine::general_purpose::STANDARD
+                .decode(payload.trim())
+                .map_err(|e| LoadError::invalid(self.file, what, format!("bad base64 in data URI: {e}")))?;
+            return Ok((bytes, mime));
+        }
+        if uri.contains("://") {
+            return Err(LoadError::invalid(
+                self.file,
+                what,
+                format!("'{uri}' is not a local file; only relative paths and data URIs are read"),
+            ));
+        }
+        let decoded = percent_encoding::percent_decode_str(uri).decode_utf8_lossy().to_string();
+        let rel = Path::new(&decoded);
+        if !self.options.allow_outside_uris {
+            let mut depth: i32 = 0;
+            for c in rel.components() {
+                match c {
+                    Component::Normal(_) => depth += 1,
+                    Component::CurDir => {}
+                    Component::ParentDir => depth -= 1,
+                    Component::RootDir | Component::Prefix(_) => depth = -1,
+                }
+                if depth < 0 {
+                    return Err(LoadError::invalid(
+                        self.file,
+                        what,
+                        format!("'{uri}' points outside the scene's folder (allow with --allow-outside-uris)"),
+                    ));
+                }
+            }
+        }
+        let full = self.dir.join(rel);
+        let bytes = std::fs::read(&full).map_err(|e| {
+            LoadError::invalid(self.file, what, format!("cannot read '{}': {e}", full.display()))
+        })?;
+        Ok((bytes, None))
+    }
+
+    fn image(&mut self, index: usize) -> Result<Texture, LoadError> {
+        if let Some(t) = self.images.get(&index) {
+            return Ok(t.clone());
+        }
+        let image = self.doc.images().nth(index).expect("validated index");
+        let what = format!("images[{index}]");
+        let name = image.name().unwrap_or("").to_string();
+        let (bytes, mime) = match image.source() {
+            gltf::image::Source::View { view, mime_type } => {
+                let data = &self.buffers.data[view.buffer().index()];
+                let end = view.offset().checked_add(view.length()).filter(|&e| e <= data.len());
+                let end = end.ok_or_else(|| {
+                    LoadError::invalid(
+                        self.file,
+                        format!("bufferViews[{}]", view.index()),
+                        "exceeds its buffer",
+                    )
+                })?;
+                (data[view.offset()..end].to_vec(), Some(mime_type.to_string()))
+            }
+            gltf::image::Source::Uri { uri, mime_type } => {
+                let (b, m) = self.read_uri(&format!("{what}.uri"), uri)?;
+                (b, mime_type.map(str::to_string).or(m))
+            }
+        };
+        let tex = Texture::decode(&bytes, mime.as_deref(), &name)
+            .map_err(|m| LoadError::invalid(self.file, &what, m))?;
+        self.images.insert(index, tex.clone());
+        Ok(tex)
+    }
+
+    /// A material's texture reference, decoding the image the first time it is used
+    /// with this colour space.
+    fn texture_ref(&mut self, info: &gltf::texture::Info, srgb: bool) -> Result<TextureRef, LoadError> {
+        let tex = info.texture();
+        let image_index = tex.source().index();
+        let key = (tex.index(), srgb);
+        let id = match self.texture_ids.get(&key) {
+            Some(id) => *id,
+            None => {
+                let mut t = self.image(image_index)?;
+                t.srgb = srgb;
+                let sampler = tex.sampler();
+                let wrap = |w: gltf::texture::WrappingMode| match w {
+                    gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
+                    gltf::texture::WrappingMode::MirroredRepeat => Wrap::Mirror,
+                    gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
+                };
+                t.wrap_s = wrap(sampler.wrap_s());
+                t.wrap_t = wrap(sampler.wrap_t());
+                t.nearest = matches!(sampler.mag_filter(), Some(gltf::texture::MagFilter::Nearest));
+                if t.name.is_empty() {
+                    t.name = format!("image {image_index}");
+                }
+                let id = self.textures.len() as u32;
+                self.textures.push(t);
+                self.texture_ids.insert(key, id);
+                id
+            }
+        };
+        let mut texcoord = info.tex_coord();
+        let transform = info.texture_transform().map(|tt| {
+            if let Some(tc) = tt.tex_coord() {
+                texcoord = tc;
+            }
+            texture_transform(tt.offset(), tt.rotation(), tt.scale())
+        });
+        Ok(TextureRef {
+            texture: id,
+            texcoord,
+            transform,
+        })
+    }
+
+    fn opt_ref(&mut self, info: Option<gltf::texture::Info>, srgb: bool) -> Result<Option<TextureRef>, LoadError> {
+        info.map(|i| self.texture_ref(&i, srgb)).transpose()
+    }
+
+    fn material(&mut self, m: &gltf::Material) -> Result<Material, LoadError> {
+        let pbr = m.pbr_metallic_roughness();
+        let mut out = Material {
+            name: m.name().unwrap_or("").to_string(),
+            base_color: Vec4::from_array(pbr.base_color_factor()),
+            metallic: pbr.metallic_factor(),
+            roughness: pbr.roughness_factor(),
+            emissive: Vec3::from_array(m.emissive_factor()) * m.emissive_strength().unwrap_or(1.0),
+            alpha_mode: match m.alpha_mode() {
+                gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+                gltf::material::AlphaMode::Mask => AlphaMode::Mask,
+                gltf::material::AlphaMode::Blend => AlphaMode::Blend,
+            },
+            alpha_cutoff: m.alpha_cutoff().unwrap_or(0.5),
+            double_sided: m.double_sided(),
+            ior: m.ior().unwrap_or(1.5),
+            ..Material::default()
+        };
+        out.base_color_tex = self.opt_ref(pbr.base_color_texture(), true)?;
+        out.metallic_roughness_tex = self.opt_ref(pbr.metallic_roughness_texture(), false)?;
+        out.emissive_tex = self.opt_ref(m.emissive_texture(), true)?;
+        if let Some(n) = m.normal_texture() {
+            out.normal_scale = n.scale();
+            let tex = n.texture();
+            let info = TextureRefSource { tex, tex_coord: n.tex_coord() };
+            out.normal_tex = Some(self.plain_ref(info, false)?);
+        }
+        if let Some(o) = m.occlusion_texture() {
+            let info = TextureRefSource { tex: o.texture(), tex_coord: o.tex_coord() };
+            out.occlusion_tex = Some(self.plain_ref(info, false)?);
+        }
+        if let Some(s) = m.specular() {
+            out.specular = s.specular_factor();
+            out.specular_color = Vec3::from_array(s.specular_color_factor());
+            out.specular_tex = self.opt_ref(s.specular_texture(), false)?;
+            out.specular_color_tex = self.opt_ref(s.specular_color_texture(), true)?;
+        }
+        if let Some(t) = m.transmission() {
+            out.transmission = t.transmission_factor();
+            out.transmission_tex = self.opt_ref(t.transmission_texture(), false)?;
+        }
+        if let Some(v) = m.volume() {
+            out.thickness = v.thickness_factor();
+            out.thickness_tex = self.opt_ref(v.thickness_texture(), false)?;
+            out.attenuation_color = Vec3::from_array(v.attenuation_color());
+            out.attenuation_distance = v.attenuation_distance();
+        }
+        let what = format!("materials[{}]", m.index().unwrap_or(0));
+        let finite = out.base_color.is_finite()
+            && out.emissive.is_finite()
+            && out.metallic.is_finite()
+            && out.roughness.is_finite()
+            && out.ior.is_finite();
+        if !finite {
+            return Err(LoadError::invalid(self.file, what, "a factor is NaN or infinite"));
+        }
+        out.base_color = out.base_color.clamp(Vec4::ZERO, Vec4::ONE);
+        out.metallic = out.metallic.clamp(0.0, 1.0);
+        out.roughness = out.roughness.clamp(0.0, 1.0);
+        out.emissive = out.emissive.max(Vec3::ZERO);
+        out.transmission = out.transmission.clamp(0.0, 1.0);
+        out.specular = out.specular.clamp(0.0, 1.0);
+        if out.ior < 1.0 {
+            out.ior = 1.5;
+            self.warn(format!("{what}: ior below 1 replaced by 1.5"));
+        }
+        if let Some(exts) = m.extensions() {
+            for key in exts.keys() {
+                if !IMPLEMENTED_EXTENSIONS.contains(&key.as_str()) {
+                    self.warn(format!("{key} on material '{}' is not implemented and ignored", out.name));
+                }
+            }
+        }
+        if out.transmission > 0.0 && out.roughness > 0.0 {
+            self.warn("rough transmission is rendered as smooth glass (the GGX BTDF is not implemented yet)");
+        }
+        if out.alpha_mode != AlphaMode::Opaque {
+            self.warn("alphaMode MASK/BLEND is not implemented yet: surfaces render opaque");
+        }
+        if out.normal_tex.is_some() {
+            self.warn("normal maps are not implemented yet: vertex normals are used");
+        }
+        Ok(out)
+    }
+
+    fn plain_ref(&mut self, s: TextureRefSource, srgb: bool) -> Result<TextureRef, LoadError> {
+        // Normal and occlusion textures are not `texture::Info` in the crate's API but
+        // share its shape; KHR_texture_transform on them is read from the raw JSON.
+        let key = (s.tex.index(), srgb);
+        let id = match self.texture_ids.get(&key) {
+            Some(id) => *id,
+            None => {
+                let mut t = self.image(s.tex.source().index())?;
+                t.srgb = srgb;
+                let id = self.textures.len() as u32;
+                self.textures.push(t);
+                self.texture_ids.insert(key, id);
+                id
+            }
+        };
+        Ok(TextureRef {
+            texture: id,
+            texcoord: s.tex_coord,
+            transform: None,
+        })
+    }
+
+    fn build(&mut self) -> Result<Scene, LoadError> {
+        let doc = self.doc.clone();
+        for ext in doc.extensions_used() {
+            if !IMPLEMENTED_EXTENSIONS.contains(&ext) {
+                self.warn(format!("extension {ext} is used by the file but not implemented; ignored"));
+            }
+        }
+
+        let mut materials = Vec::new();
+        for m in doc.materials() {
+            materials.push(self.material(&m)?);
+        }
+        let default_material = materials.len() as u32;
+        materials.push(Material::default());
+
+        // Which nodes are roots of the rendered scene.
+        let roots: Vec<usize> = match doc.default_scene().or_else(|| doc.scenes().next()) {
+            Some(s) => s.nodes().map(|n| n.index()).collect(),
+            None => {
+                let mut is_child = vec![false; doc.nodes().len()];
+                for n in doc.nodes() {
+                    for c in n.children() {
+                        is_child[c.index()] = true;
+                    }
+                }
+                if doc.nodes().len() > 0 {
+                    self.warn("the file has no scene; every root node is rendered");
+                }
+                (0..is_child.len()).filter(|&i| !is_child[i]).collect()
+            }
+        };
+
+        let nodes: Vec<gltf::Node> = doc.nodes().collect();
+        let mut visited = vec![false; nodes.len()];
+        let mut stack: Vec<(usize, Mat4)> = roots.iter().rev().map(|&r| (r, Mat4::IDENTITY)).collect();
+        let mut mesh_ids: HashMap<usize, u32> = HashMap::new();
+        let mut meshes = Vec::new();
+        let mut instances = Vec::new();
+        let mut cameras = Vec::new();
+        let mut lights = Vec::new();
+        while let Some((ni, parent)) = stack.pop() {
+            if visited[ni] {
+                return Err(LoadError::invalid(
+                    self.file,
+                    format!("nodes[{ni}]"),
+                    "node is reached twice: the node hierarchy is not a tree",
+                ));
+            }
+            visited[ni] = true;
+            let node = &nodes[ni];
+            let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+            let world = parent * local;
+            if !world.is_finite() {
+                return Err(LoadError::invalid(self.file, format!("nodes[{ni}]"), "transform is NaN or infinite"));
+            }
+            let name = node.name().map(str::to_string).unwrap_or_else(|| format!("node {ni}"));
+            if node.skin().is_some() {
+                self.warn("skins are ignored (meshes render in their bind pose)");
+            }
+            if node.extension_value("EXT_mesh_gpu_instancing").is_some() {
+                self.warn("EXT_mesh_gpu_instancing is ignored: only the node's own instance renders");
+            }
+            if let Some(mesh) = node.mesh() {
+                let id = match mesh_ids.get(&mesh.index()) {
+                    Some(id) => *id,
+                    None => {
+                        let m = self.mesh(&mesh, &materials, default_material)?;
+                        let id = meshes.len() as u32;
+                        meshes.push(m);
+                        mesh_ids.insert(mesh.index(), id);
+                        id
+                    }
+                };
+                instances.push(Instance {
+                    mesh: id,
+                    node_name: name.clone(),
+                    transform: world,
+                });
+            }
+            if let Some(cam) = node.camera() {
+                let projection = match cam.projection() {
+                    gltf::camera::Projection::Perspective(p) => Projection::Perspective {
+                        yfov: p.yfov(),
+                        aspect: p.aspect_ratio(),
+                    },
+                    gltf::camera::Projection::Orthographic(o) => Projection::Orthographic {
+                        xmag: o.xmag(),
+                        ymag: o.ymag(),
+                    },
+                };
+                let ok = match projection {
+                    Projection::Perspective { yfov, .. } => yfov.is_finite() && yfov > 0.0 && yfov < std::f32::consts::PI,
+                    Projection::Orthographic { xmag, ymag } => xmag.is_finite() && ymag.is_finite() && xmag != 0.0 && ymag != 0.0,
+                };
+                if !ok {
+                    return Err(LoadError::invalid(
+                        self.file,
+                        format!("cameras[{}]", cam.index()),
+                        "field of view or magnification out of range",
+                    ));
+                }
+                cameras.push(CameraDesc {
+                    name: cam.name().map(str::to_string).unwrap_or_else(|| name.clone()),
+                    projection,
+                    transform: world,
+                });
+            }
+            if let Some(light) = node.light() {
+                let kind = match light.kind() {
+                    gltf::khr_lights_punctual::Kind::Point => PunctualKind::Point,
+                    gltf::khr_lights_punctual::Kind::Directional => PunctualKind::Directional,
+                    gltf::khr_lights_punctual::Kind::Spot {
+                        inner_cone_angle,
+                        outer_cone_angle,
+                    } => PunctualKind::Spot {
+                        inner_cone: inner_cone_angle,
+                        outer_cone: outer_cone_angle,
+                    },
+                };
+                let intensity = Vec3::from_array(light.color()) * light.intensity();
+                if !intensity.is_finite() {
+                    return Err(LoadError::invalid(
+                        self.file,
+                        format!("KHR_lights_punctual.lights[{}]", light.index()),
+                        "intensity is NaN or infinite",
+                    ));
+                }
+                lights.push(PunctualLight {
+                    name: light.name().map(str::to_string).unwrap_or_else(|| name.clone()),
+                    kind,
+                    position: world.transform_point3(Vec3::ZERO),
+                    direction: world.transform_vector3(-Vec3::Z).normalize_or(-Vec3::Z),
+                    intensity: intensity.max(Vec3::ZERO),
+                    range: light.range(),
+                });
+            }
+            for child in node.children().collect::<Vec<_>>().into_iter().rev() {
+                stack.push((child.index(), world));
+            }
+        }
+
+        let geometry = flatten(&meshes, &instances);
+        if self.stats.degenerate_triangles > 0 {
+            let n = self.stats.degenerate_triangles;
+            self.warn(format!("{n} degenerate triangle(s) dropped"));
+        }
+        if geometry.triangle_count() == 0 {
+            self.warn("the scene has no triangles");
+        }
+        let has_emitter = geometry.triangle_material.iter().any(|&m| materials[m as usize].is_emissive())
+            || !lights.is_empty();
+        if !has_emitter {
+            self.warn("the scene has no emitters: it renders black");
+        }
+        Ok(Scene {
+            source: self.file.to_path_buf(),
+            meshes,
+            instances,
+            materials,
+            textures: std::mem::take(&mut self.textures),
+            punctual_lights: lights,
+            cameras,
+            geometry,
+            extensions_used: doc.extensions_used().map(str::to_string).collect(),
+            warnings: std::mem::take(&mut self.warnings).into_iter().collect(),
+            stats: std::mem::take(&mut self.stats),
+        })
+    }
+
+    fn mesh(&mut self, mesh: &gltf::Mesh, materials: &[Material], default_material: u32) -> Result<Mesh, LoadError> {
+        let mut out = Mesh {
+            name: mesh.name().map(str::to_string).unwrap_or_else(|| format!("mesh {}", mesh.index())),
+            ..Mesh::default()
+        };
+        let mut parts = Vec::new();
+        for prim in mesh.primitives() {
+            let what = format!("meshes[{}].primitives[{}]", mesh.index(), prim.index());
+            if let Some(p) = self.primitive(&what, &prim, materials, default_material)? {
+                parts.push(p);
+            }
+        }
+        let any = |f: fn(&Primitive) -> bool| parts.iter().any(f);
+        let (has_n, has_t, has_uv0, has_uv1, has_c) = (
+            any(|p| p.normals.is_some()),
+            any(|p| p.tangents.is_some()),
+            any(|p| p.uv0.is_some()),
+            any(|p| p.uv1.is_some()),
+            any(|p| p.colors.is_some()),
+        );
+        let mut normals = Vec::new();
+        let mut tangents = Vec::new();
+        let mut uv0 = Vec::new();
+        let mut uv1 = Vec::new();
+        let mut colors = Vec::new();
+        for p in parts {
+            let base = out.positions.len() as u32;
+            let n = p.positions.len();
+            out.positions.extend_from_slice(&p.positions);
+            if has_n {
+                normals.extend(p.normals.clone().unwrap_or_else(|| vec![Vec3::ZERO; n]));
+            }
+            if has_t {
+                tangents.extend(p.tangents.unwrap_or_else(|| vec![Vec4::ZERO; n]));
+            }
+            if has_uv0 {
+                uv0.extend(p.uv0.unwrap_or_else(|| vec![Vec2::ZERO; n]));
+            }
+            if has_uv1 {
+                uv1.extend(p.uv1.unwrap_or_else(|| vec![Vec2::ZERO; n]));
+            }
+            if has_c {
+                colors.extend(p.colors.unwrap_or_else(|| vec![Vec4::ONE; n]));
+            }
+            let smooth = p.normals.is_some();
+            for t in p.triangles {
+                out.indices.push([t[0] + base, t[1] + base, t[2] + base]);
+                out.triangle_material.push(p.material);
+                out.triangle_smooth.push(smooth);
+            }
+        }
+        out.normals = has_n.then_some(normals);
+        out.tangents = has_t.then_some(tangents);
+        out.uv0 = has_uv0.then_some(uv0);
+        out.uv1 = has_uv1.then_some(uv1);
+        out.colors = has_c.then_some(colors);
+        Ok(out)
+    }
+
+    fn primitive(
+        &mut self,
+        what: &str,
+        prim: &gltf::Primitive,
+        materials: &[Material],
+        default_material: u32,
+    ) -> Result<Option<Primitive>, LoadError> {
+        use gltf::mesh::Mode;
+        let mode = prim.mode();
+        if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
+            self.warn(format!("primitives of mode {mode:?} are skipped (only triangles render)"));
+            self.stats.skipped_primitives += 1;
+            return Ok(None);
+        }
+        if prim.morph_targets().next().is_some() {
+            self.warn("morph targets are ignored (the base shape is rendered)");
+        }
+        let pos_acc = prim.get(&gltf::Semantic::Positions).ok_or_else(|| {
+            LoadError::invalid(self.file, format!("{what}.attributes.POSITION"), "missing")
+        })?;
+        let pwhat = format!("{what}.attributes.POSITION");
+        let positions = to_vec3(self.buffers.read_f32(&pwhat, &pos_acc, &[Dimensions::Vec3])?.0);
+        if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
+            return Err(LoadError::invalid(
+                self.file,
+                pwhat,
+                format!("vertex {i} of accessor {} is NaN or infinite", pos_acc.index()),
+            ));
+        }
+        let n = positions.len();
+        let attr = |sem: gltf::Semantic, name: &str, dims: &[Dimensions]| -> Result<Option<(Vec<f32>, usize)>, LoadError> {
+            match prim.get(&sem) {
+                None => Ok(None),
+                Some(acc) => {
+                    let w = format!("{what}.attributes.{name}");
+                    let (v, k) = self.buffers.read_f32(&w, &acc, dims)?;
+                    if v.len() / k != n {
+                        return Err(LoadError::invalid(
+                            self.file,
+                            w,
+                            format!("has {} elements but POSITION has {n}", v.len() / k),
+                        ));
+                    }
+                    Ok(Some((v, k)))
+                }
+            }
+        };
+        let normals = attr(gltf::Semantic::Normals, "NORMAL", &[Dimensions::Vec3])?
+            .map(|(v, _)| to_vec3(v).into_iter().map(|n| if n.is_finite() { n.normalize_or_zero() } else { Vec3::ZERO }).collect::<Vec<_>>());
+        let tangents = attr(gltf::Semantic::Tangents, "TANGENT", &[Dimensions::Vec4])?.map(|(v, _)| to_vec4(v));
+        let uv0 = attr(gltf::Semantic::TexCoords(0), "TEXCOORD_0", &[Dimensions::Vec2])?.map(|(v, _)| to_vec2(v));
+        let uv1 = attr(gltf::Semantic::TexCoords(1), "TEXCOORD_1", &[Dimensions::Vec2])?.map(|(v, _)| to_vec2(v));
+        let colors = attr(gltf::Semantic::Colors(0), "COLOR_0", &[Dimensions::Vec3, Dimensions::Vec4])?.map(|(v, k)| {
+            if k == 3 {
+                v.chunks_exact(3).map(|c| Vec4::new(c[0], c[1], c[2], 1.0)).collect()
+            } else {
+                to_vec4(v)
+            }
+        });
+
+        let index_list: Vec<u32> = match prim.indices() {
+            Some(acc) => {
+                let w = format!("{what}.indices");
+                let idx = self.buffers.read_indices(&w, &acc)?;
+                if let Some(bad) = idx.iter().find(|&&i| i as usize >= n) {
+                    return Err(LoadError::invalid(
+                        self.file,
+                        w,
+                        format!("index {bad} out of range: the primitive has {n} vertices"),
+                    ));
+                }
+                idx
+            }
+            None => (0..n as u32).collect(),
+        };
+        let mut triangles: Vec<[u32; 3]> = match mode {
+            Mode::Triangles => index_list.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+            Mode::TriangleStrip => (0..index_list.len().saturating_sub(2))
+                .map(|i| {
+                    let odd = i % 2;
+                    [index_list[i], index_list[i + 1 + odd], index_list[i + 2 - odd]]
+                })
+                .collect(),
+            _ => (1..index_list.len().saturating_sub(1))
+                .map(|i| [index_list[i], index_list[i + 1], index_list[0]])
+                .collect(),
+        };
+        let before = triangles.len();
+        triangles.retain(|t| {
+            let [a, b, c] = [positions[t[0] as usize], positions[t[1] as usize], positions[t[2] as usize]];
+            let area2 = (b - a).cross(c - a).length_squared();
+            t[0] != t[1] && t[1] != t[2] && t[0] != t[2] && area2 > 0.0 && area2.is_finite()
+        });
+        self.stats.degenerate_triangles += before - triangles.len();
+
+        let material = prim.material().index().map(|i| i as u32).unwrap_or(default_material);
+        let mut p = Primitive {
+            positions,
+            normals,
+            tangents,
+            uv0,
+            uv1,
+            colors,
+            triangles,
+            material,
+        };
+        let mat = &materials[material as usize];
+        if let (Some(nt), None) = (mat.normal_tex, &p.tangents) {
+            let uvs = if nt.texcoord == 0 { &p.uv0 } else { &p.uv1 };
+            if uvs.is_some() {
+                p = p.with_mikktspace_tangents(nt.texcoord);
+            } else {
+                self.warn(format!("{what}: normal map without TEXCOORD_{} is ignored", nt.texcoord));
+            }
+        }
+        Ok(Some(p))
+    }
+}
+
+struct TextureRefSource<'a> {
+    tex: gltf::texture::Texture<'a>,
+    tex_coord: u32,
+}
+
+struct Primitive {
+    positions: Vec<Vec3>,
+    normals: Option<Vec<Vec3>>,
+    tangents: Option<Vec<Vec4>>,
+    uv0: Option<Vec<Vec2>>,
+    uv1: Option<Vec<Vec2>>,
+    colors: Option<Vec<Vec4>>,
+    triangles: Vec<[u32; 3]>,
+    material: u32,
+}
+
+impl Primitive {
+    /// De-indexes the primitive and fills in MikkTSpace tangents (flat normals where
+    /// the file has none).
+    fn with_mikktspace_tangents(self, texcoord: u32) -> Primitive {
+        let corners: Vec<u32> = self.triangles.iter().flatten().copied().collect();
+        let pick3 = |v: &Vec<Vec3>| corners.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+        let pick2 = |v: &Vec<Vec2>| corners.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+        let positions = pick3(&self.positions);
+        let normals = match &self.normals {
+            Some(n) => pick3(n),
+            None => positions
+                .chunks_exact(3)
+                .flat_map(|t| {
+                    let n = (t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero();
+                    [n, n, n]
+                })
+                .collect(),
+        };
+        let uv0 = self.uv0.as_ref().map(pick2);
+        let uv1 = self.uv1.as_ref().map(pick2);
+        let uvs = if texcoord == 0 { uv0.as_ref() } else { uv1.as_ref() };
+        let tangents = uvs.and_then(|uv| super::tangents::generate(&positions, &normals, uv));
+        let colors = self
+            .colors
+            .as_ref()
+            .map(|c| corners.iter().map(|&i| c[i as usize]).collect());
+        let triangles = (0..self.triangles.len() as u32).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect();
+        Primitive {
+            positions,
+            normals: Some(normals),
+            tangents,
+            uv0,
+            uv1,
+            colors,
+            triangles,
+            material: self.material,
+        }
+    }
+}
+
+fn to_vec2(v: Vec<f32>) -> Vec<Vec2> {
+    v.chunks_exact(2).map(|c| Vec2::new(c[0], c[1])).collect()
+}
+fn to_vec3(v: Vec<f32>) -> Vec<Vec3> {
+    v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
+}
+fn to_vec4(v: Vec<f32>) -> Vec<Vec4> {
+    v.chunks_exact(4).map(|c| Vec4::new(c[0], c[1], c[2], c[3])).collect()
+}
