@@ -1,1 +1,357 @@
-fn main() {}
+//! The `halfway` command line: parses arguments, calls the library, reports, and turns
+//! failures into exit codes (usage 2, input or output 1).
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+
+use halfway::accel::{self, Backend};
+use halfway::camera::{image_size, Camera};
+use halfway::film::{self, AttrValue, ImageInfo};
+use halfway::integrator::{IntegratorKind, RenderContext, Weights};
+use halfway::lights::Lights;
+use halfway::render::{render, Progress, RenderSettings};
+use halfway::sampler::SamplerKind;
+use halfway::scene::{self, LoadOptions};
+
+#[derive(Parser)]
+#[command(name = "halfway", version, about = "Bidirectional path tracing of glTF 2.0 scenes")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum AccelArg {
+    Bvh,
+}
+
+#[derive(clap::Args)]
+struct SceneArgs {
+    /// The scene: a .gltf or .glb file.
+    scene: PathBuf,
+    /// Ray-query backend.
+    #[arg(long, value_enum)]
+    accel: Option<AccelArg>,
+    /// Let buffer and image URIs point outside the scene's folder.
+    #[arg(long)]
+    allow_outside_uris: bool,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene to EXR (linear) and/or PNG (tone-mapped).
+    Render {
+        #[command(flatten)]
+        scene: SceneArgs,
+        /// Output image(s): .exr or .png, by extension. May be repeated.
+        #[arg(short, long = "output", required = true)]
+        output: Vec<PathBuf>,
+        /// Samples per pixel (default 16; with --time, a maximum).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+        spp: Option<u32>,
+        /// Image width in pixels (default 512, or from --height and the aspect ratio).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+        width: Option<u32>,
+        /// Image height in pixels.
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+        height: Option<u32>,
+        #[arg(long, value_enum, default_value_t = IntegratorKind::Pt)]
+        integrator: IntegratorKind,
+        #[arg(long, value_enum, default_value_t = Weights::Power)]
+        weights: Weights,
+        #[arg(long, value_enum, default_value_t = SamplerKind::Stratified)]
+        sampler: SamplerKind,
+        /// Maximum scattering events per path (default: unlimited, Russian roulette).
+        #[arg(long)]
+        max_depth: Option<u32>,
+        /// Worker threads (default: all cores).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+        threads: Option<u32>,
+        #[arg(long, default_value_t = 0)]
+        seed: u32,
+        /// Index of the glTF camera to use (in the order the scene reaches them).
+        #[arg(long)]
+        camera: Option<usize>,
+        /// Time budget in seconds: render whole passes until it is spent.
+        #[arg(long, value_parser = parse_seconds)]
+        time: Option<f64>,
+        /// Exposure in stops for PNG output.
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        exposure: f32,
+        /// No progress bar or summary line.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Describe a scene: geometry, materials, lights, cameras, timings, warnings.
+    Info {
+        #[command(flatten)]
+        scene: SceneArgs,
+    },
+    /// Measure ray throughput of the backends on generated meshes.
+    BenchRays {
+        /// Triangle counts of the generated meshes.
+        #[arg(long, value_delimiter = ',', default_values_t = [100_000u32, 1_000_000])]
+        triangles: Vec<u32>,
+        /// Rays per measurement.
+        #[arg(long, default_value_t = 2_000_000)]
+        rays: u32,
+        /// Thread counts to measure (default: 1 and all cores).
+        #[arg(long, value_delimiter = ',')]
+        threads: Vec<usize>,
+    },
+}
+
+fn parse_seconds(s: &str) -> std::result::Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number of seconds"))?;
+    if !(v > 0.0 && v.is_finite()) {
+        return Err("the time budget must be a positive number of seconds".into());
+    }
+    Ok(v)
+}
+
+fn backend(a: Option<AccelArg>) -> Backend {
+    match a {
+        Some(AccelArg::Bvh) => Backend::Bvh,
+        None => Backend::default_for_build(),
+    }
+}
+
+fn load(args: &SceneArgs) -> Result<scene::Scene> {
+    let opts = LoadOptions {
+        allow_outside_uris: args.allow_outside_uris,
+    };
+    Ok(scene::load(&args.scene, &opts)?)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Info { scene } => info(&scene),
+        Command::Render {
+            scene,
+            output,
+            spp,
+            width,
+            height,
+            integrator,
+            weights,
+            sampler,
+            max_depth,
+            threads,
+            seed,
+            camera,
+            time,
+            exposure,
+            quiet,
+        } => {
+            let settings = RenderSettings {
+                spp: spp.or(if time.is_some() { None } else { Some(16) }),
+                time_budget: time.map(Duration::from_secs_f64),
+                integrator,
+                weights,
+                sampler,
+                max_depth,
+                seed,
+                threads: threads.unwrap_or(0) as usize,
+            };
+            render_cmd(&scene, &output, width, height, camera, &settings, exposure, quiet)
+        }
+        Command::BenchRays { triangles, rays, threads } => halfway_bench_rays(&triangles, rays, &threads),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("halfway: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn info(args: &SceneArgs) -> Result<()> {
+    let scene = load(args)?;
+    let lights = Lights::build(&scene);
+    let t = Instant::now();
+    let bvh = accel::bvh::Bvh::build(&scene.geometry);
+    let build = t.elapsed();
+    let name = match backend(args.accel) {
+        Backend::Bvh => "bvh (built-in)",
+    };
+    print!("{}", halfway::info::report(&scene, &lights, name, build, bvh.memory_bytes()));
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render_cmd(
+    args: &SceneArgs,
+    outputs: &[PathBuf],
+    width: Option<u32>,
+    height: Option<u32>,
+    camera_index: Option<usize>,
+    settings: &RenderSettings,
+    exposure: f32,
+    quiet: bool,
+) -> Result<()> {
+    // Check outputs before the render, so a typo does not cost the render.
+    for o in outputs {
+        film::output_format(o)?;
+        check_writable(o)?;
+    }
+    let scene = load(args)?;
+    let verbose = !quiet;
+    for w in &scene.warnings {
+        if verbose {
+            eprintln!("halfway: warning: {}: {w}", scene.source.display());
+        }
+    }
+    let desc = match camera_index {
+        Some(i) => Some(scene.cameras.get(i).with_context(|| {
+            format!(
+                "{}: --camera {i}: the scene has {} camera(s)",
+                scene.source.display(),
+                scene.cameras.len()
+            )
+        })?),
+        None => scene.cameras.first(),
+    };
+    let (w, h) = image_size(desc, width, height);
+    let camera = match desc {
+        Some(d) => Camera::from_desc(d, w, h),
+        None => {
+            if verbose {
+                eprintln!("halfway: note: the scene has no camera; framing its bounding box from +Z");
+            }
+            Camera::auto_frame(&scene.geometry.bounds(), w, h)
+        }
+    };
+    let lights = Lights::build(&scene);
+    for w in &lights.warnings {
+        if verbose {
+            eprintln!("halfway: warning: {}: {w}", scene.source.display());
+        }
+    }
+    let accel = accel::build(&scene.geometry, backend(args.accel));
+    let ctx = RenderContext {
+        scene: &scene,
+        accel: accel.as_ref(),
+        lights: &lights,
+        camera: &camera,
+    };
+
+    let cancel = Arc::new(AtomicBool::new(false));
+    let presses = Arc::new(AtomicU32::new(0));
+    {
+        let cancel = cancel.clone();
+        let presses = presses.clone();
+        // A first Ctrl-C finishes the pass in flight and saves; a second one quits.
+        let _ = ctrlc::set_handler(move || {
+            if presses.fetch_add(1, Ordering::SeqCst) >= 1 {
+                eprintln!("\nhalfway: interrupted twice; exiting without writing");
+                std::process::exit(130);
+            }
+            eprintln!("\nhalfway: interrupt: finishing the current pass and saving (Ctrl-C again to quit)");
+            cancel.store(true, Ordering::SeqCst);
+        });
+    }
+    let bar = (verbose && std::io::stderr().is_terminal()).then(|| make_bar(settings));
+    let report = |p: &Progress| {
+        if let Some(bar) = &bar {
+            match (p.spp_target, p.time_budget) {
+                (Some(t), None) => {
+                    bar.set_length(t as u64);
+                    bar.set_position(p.spp_done as u64);
+                }
+                (_, Some(b)) => {
+                    bar.set_length(b.as_millis() as u64);
+                    bar.set_position(p.elapsed.as_millis().min(b.as_millis()) as u64);
+                }
+                _ => {}
+            }
+            bar.set_message(format!("{} spp, {:.2} Msamples/s", p.spp_done, p.samples_per_second / 1e6));
+        }
+    };
+    let result = render(&ctx, settings, &cancel, &report).map_err(anyhow::Error::msg)?;
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+
+    let mut info = ImageInfo::default();
+    let a = &mut info.attributes;
+    a.push(("halfway/spp".into(), AttrValue::Int(result.spp as i32)));
+    a.push(("halfway/integrator".into(), AttrValue::Text(settings.integrator.name().into())));
+    a.push(("halfway/weights".into(), AttrValue::Text(settings.weights.name().into())));
+    a.push(("halfway/sampler".into(), AttrValue::Text(settings.sampler.name().into())));
+    a.push(("halfway/seed".into(), AttrValue::Int(settings.seed as i32)));
+    a.push(("halfway/renderTime".into(), AttrValue::Float(result.elapsed.as_secs_f32())));
+    a.push(("halfway/version".into(), AttrValue::Text(env!("CARGO_PKG_VERSION").into())));
+    a.push(("halfway/backend".into(), AttrValue::Text(accel.backend_name().into())));
+    a.push(("halfway/rejectedSamples".into(), AttrValue::Int(result.rejected_samples.min(i32::MAX as u64) as i32)));
+    a.push(("halfway/interrupted".into(), AttrValue::Text(result.interrupted.to_string())));
+    for o in outputs {
+        film::write_image(o, result.width, result.height, &result.pixels, &info, exposure)?;
+    }
+    if verbose {
+        let secs = result.elapsed.as_secs_f64().max(1e-9);
+        let names: Vec<String> = outputs.iter().map(|o| o.display().to_string()).collect();
+        eprintln!(
+            "halfway: {}{}×{}, {} spp in {:.2} s, {:.2} Mrays/s ({} camera, {} extension, {} shadow), {} rejected samples → {}",
+            if result.interrupted { "INTERRUPTED: " } else { "" },
+            result.width,
+            result.height,
+            result.spp,
+            secs,
+            result.rays.total() as f64 / secs / 1e6,
+            result.rays.camera,
+            result.rays.extension,
+            result.rays.shadow,
+            result.rejected_samples,
+            names.join(", ")
+        );
+    }
+    if result.spp == 0 {
+        bail!("no samples were taken; nothing written");
+    }
+    Ok(())
+}
+
+fn make_bar(settings: &RenderSettings) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(settings.spp.unwrap_or(1) as u64);
+    let style = indicatif::ProgressStyle::with_template("{bar:40} {percent:>3}% {msg} ETA {eta}")
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar
+}
+
+/// Fails early when the output's folder does not exist or cannot be written.
+fn check_writable(path: &Path) -> Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        bail!("{}: cannot write: folder {} does not exist", path.display(), dir.display());
+    }
+    let probe = dir.join(format!(".halfway-write-test-{}", std::process::id()));
+    std::fs::write(&probe, b"").with_context(|| format!("{}: cannot write into {}", path.display(), dir.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    if path.is_dir() {
+        bail!("{}: cannot write: it is a folder", path.display());
+    }
+    Ok(())
+}
+
+fn halfway_bench_rays(triangles: &[u32], rays: u32, threads: &[usize]) -> Result<()> {
+    let threads = if threads.is_empty() {
+        vec![1, std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)]
+    } else {
+        threads.to_vec()
+    };
+    print!("{}", halfway::accel::bench::run(triangles, rays, &threads));
+    Ok(())
+}

@@ -1,6 +1,7 @@
 //! Ray queries: one small interface, two backends (the built-in BVH in `bvh.rs`, and
 //! Embree when compiled in). The acceleration structures see triangles only.
 
+pub mod bench;
 pub mod bvh;
 pub mod triangle;
 

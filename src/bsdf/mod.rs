@@ -1,0 +1,328 @@
+//! BSDFs: the glTF 2.0 core metallic-roughness model (specification Appendix B) with
+//! `KHR_materials_specular`, `_ior` and `_transmission`, its delta limits (perfect
+//! mirror, smooth glass) and the Lambertian limit (specular 0).
+//!
+//! Lobes, each sampled with a probability estimated from the outgoing direction:
+//! - D: diffuse `(1 − s·max F) · baseColor / π` of the opaque dielectric part;
+//! - S: GGX reflection, the dielectric layer (Schlick, f0 from ior and specular colour)
+//!   plus the metal (Schlick, f0 = baseColor), when α ≥ [`DELTA_ALPHA`];
+//! - R: delta reflection: the same layers when α < [`DELTA_ALPHA`], plus the reflection
+//!   of the transmitting part (exact Fresnel);
+//! - T: delta transmission of the transmitting part (exact Fresnel, refraction when the
+//!   mesh bounds a volume, straight through when thin-walled).
+//!
+//! Directions are world-space unit vectors pointing away from the surface; `wo` is the
+//! direction towards the previous vertex of the walk, `wi` the sampled or connecting
+//! one. The cosine the integrators multiply by is `|wi · ns|`.
+
+pub mod fresnel;
+pub mod microfacet;
+
+use glam::{Vec2, Vec3};
+use std::f32::consts::FRAC_1_PI;
+
+use crate::sampling::{cosine_hemisphere, Frame};
+use microfacet::Ggx;
+
+/// Below this GGX α (roughness ≈ 0.03) the specular lobes are treated as deltas.
+pub const DELTA_ALPHA: f32 = 1e-3;
+
+/// Which quantity a walk carries: radiance (eye walks) or importance (light walks).
+/// They differ for refraction (the 1/η² scaling of radiance) and shading normals (the
+/// adjoint correction of ALGORITHM.md §5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TransportMode {
+    Radiance,
+    Importance,
+}
+
+/// The material parameters at a surface point, textures already applied.
+#[derive(Clone, Copy, Debug)]
+pub struct BsdfParams {
+    pub base_color: Vec3,
+    pub metallic: f32,
+    pub roughness: f32,
+    pub specular: f32,
+    pub specular_color: Vec3,
+    pub ior: f32,
+    pub transmission: f32,
+    /// True when the mesh bounds a refracting volume (`KHR_materials_volume`).
+    pub volume: bool,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct BsdfSample {
+    pub wi: Vec3,
+    /// BSDF value; for delta lobes the value whose product with `|wi·ns|/pdf` is the
+    /// lobe's weight.
+    pub f: Vec3,
+    /// Solid-angle pdf, or the discrete lobe probability for delta lobes.
+    pub pdf: f32,
+    /// The pdf of sampling `wo` from `wi` (the reverse direction).
+    pub pdf_rev: f32,
+    pub delta: bool,
+    pub transmitted: bool,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Bsdf {
+    pub frame: Frame,
+    pub ng: Vec3,
+    base: Vec3,
+    metallic: f32,
+    ggx: Ggx,
+    rough: bool,
+    specular: f32,
+    f0: Vec3,
+    ior: f32,
+    transmission: f32,
+    volume: bool,
+}
+
+#[inline]
+fn mean(v: Vec3) -> f32 {
+    (v.x + v.y + v.z) * (1.0 / 3.0)
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct LobeProbs {
+    d: f32,
+    s: f32,
+    r: f32,
+    t: f32,
+}
+
+impl Bsdf {
+    /// `ns` is the shading normal, `ng` the geometric one (any orientation each).
+    pub fn new(p: &BsdfParams, ns: Vec3, ng: Vec3) -> Bsdf {
+        let alpha = p.roughness * p.roughness;
+        let r = (p.ior - 1.0) / (p.ior + 1.0);
+        Bsdf {
+            frame: Frame::from_normal(ns),
+            ng,
+            base: p.base_color,
+            metallic: p.metallic,
+            ggx: Ggx { alpha: alpha.max(DELTA_ALPHA) },
+            rough: alpha >= DELTA_ALPHA,
+            specular: p.specular,
+            f0: (r * r * p.specular_color).min(Vec3::ONE),
+            ior: p.ior,
+            transmission: p.transmission,
+            volume: p.volume,
+        }
+    }
+
+    /// True when every lobe is a delta: no connection can end here.
+    pub fn is_delta(&self) -> bool {
+        let opaque = (1.0 - self.metallic) * (1.0 - self.transmission);
+        let diffuse = opaque > 0.0 && self.base.max_element() > 0.0;
+        let glossy = self.rough && (self.metallic > 0.0 || opaque * self.specular > 0.0);
+        !(diffuse || glossy)
+    }
+
+    /// The ratio of refractive indices across the surface, n_t / n_i, for light
+    /// leaving along `wo`'s side.
+    fn eta_for(&self, wo: Vec3) -> f32 {
+        if !self.volume {
+            self.ior
+        } else if wo.dot(self.ng) >= 0.0 {
+            self.ior
+        } else {
+            1.0 / self.ior
+        }
+    }
+
+    fn probs(&self, cos_o: f32, eta: f32) -> LobeProbs {
+        let m = self.metallic;
+        let t = self.transmission;
+        let fs = fresnel::schlick(self.f0, cos_o);
+        let fm = fresnel::schlick(self.base, cos_o);
+        let opaque = (1.0 - m) * (1.0 - t);
+        let spec = opaque * self.specular * mean(fs) + m * mean(fm);
+        let fe = if t > 0.0 { fresnel::dielectric(cos_o, eta) } else { 0.0 };
+        let mut p = LobeProbs {
+            d: opaque * (1.0 - self.specular * fs.max_element()) * mean(self.base),
+            s: if self.rough { spec } else { 0.0 },
+            r: if self.rough { 0.0 } else { spec } + (1.0 - m) * t * fe,
+            t: (1.0 - m) * t * (1.0 - fe) * mean(self.base),
+        };
+        let sum = p.d + p.s + p.r + p.t;
+        if sum > 0.0 && sum.is_finite() {
+            let inv = 1.0 / sum;
+            p.d *= inv;
+            p.s *= inv;
+            p.r *= inv;
+            p.t *= inv;
+        } else {
+            p = LobeProbs::default();
+        }
+        p
+    }
+
+    /// Local directions oriented so that `wo` is in +z.
+    #[inline]
+    fn oriented(&self, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
+        let mut o = self.frame.to_local(wo);
+        let mut i = self.frame.to_local(wi);
+        if o.z < 0.0 {
+            o.z = -o.z;
+            i.z = -i.z;
+        }
+        (o, i)
+    }
+
+    /// Geometric and shading hemispheres must agree, or the BSDF is zero: a shading
+    /// normal never moves a direction to the other side of the real surface.
+    #[inline]
+    fn consistent_reflection(&self, wo: Vec3, wi: Vec3, o: Vec3, i: Vec3) -> bool {
+        wo.dot(self.ng) * wi.dot(self.ng) > 0.0 && o.z > 0.0 && i.z > 0.0
+    }
+
+    /// Veach's adjoint correction for shading normals, applied to importance transport.
+    #[inline]
+    fn adjoint_factor(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
+        if mode == TransportMode::Radiance {
+            return 1.0;
+        }
+        let num = wo.dot(self.frame.n).abs() * wi.dot(self.ng).abs();
+        let den = wo.dot(self.ng).abs() * wi.dot(self.frame.n).abs();
+        if den == 0.0 {
+            0.0
+        } else {
+            num / den
+        }
+    }
+
+    /// Value of the non-delta lobes.
+    pub fn eval(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Vec3 {
+        let (o, i) = self.oriented(wo, wi);
+        if !self.consistent_reflection(wo, wi, o, i) {
+            return Vec3::ZERO;
+        }
+        let m = self.metallic;
+        let opaque = (1.0 - m) * (1.0 - self.transmission);
+        let h = (o + i).normalize();
+        let oh = o.dot(h);
+        let fs = fresnel::schlick(self.f0, oh);
+        let mut f = opaque * (1.0 - self.specular * fs.max_element()) * self.base * FRAC_1_PI;
+        if self.rough {
+            let fm = fresnel::schlick(self.base, oh);
+            let dg = self.ggx.d(h) * self.ggx.g2(o, i) / (4.0 * o.z * i.z);
+            f += dg * (opaque * self.specular * fs + m * fm);
+        }
+        f * self.adjoint_factor(wo, wi, mode)
+    }
+
+    /// Solid-angle pdf with which `sample` produces `wi` from `wo` (non-delta lobes).
+    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        let (o, i) = self.oriented(wo, wi);
+        if !self.consistent_reflection(wo, wi, o, i) {
+            return 0.0;
+        }
+        let p = self.probs(o.z, self.eta_for(wo));
+        let mut pdf = p.d * i.z * FRAC_1_PI;
+        if p.s > 0.0 {
+            pdf += p.s * self.ggx.pdf_reflect(o, i);
+        }
+        pdf
+    }
+
+    pub fn sample(&self, wo: Vec3, u_lobe: f32, u: Vec2, mode: TransportMode) -> Option<BsdfSample> {
+        let mut o = self.frame.to_local(wo);
+        let flip = o.z < 0.0;
+        if flip {
+            o.z = -o.z;
+        }
+        if o.z == 0.0 {
+            return None;
+        }
+        let eta = self.eta_for(wo);
+        let p = self.probs(o.z, eta);
+        let unorient = |mut v: Vec3| {
+            if flip {
+                v.z = -v.z;
+            }
+            self.frame.to_world(v).normalize()
+        };
+        if u_lobe < p.d + p.s {
+            let i = if u_lobe < p.d {
+                cosine_hemisphere(u)
+            } else {
+                let h = self.ggx.sample_visible_normal(o, u);
+                2.0 * o.dot(h) * h - o
+            };
+            if i.z <= 0.0 {
+                return None;
+            }
+            let wi = unorient(i);
+            let pdf = self.pdf(wo, wi);
+            let f = self.eval(wo, wi, mode);
+            if pdf <= 0.0 || f == Vec3::ZERO {
+                return None;
+            }
+            return Some(BsdfSample {
+                wi,
+                f,
+                pdf,
+                pdf_rev: self.pdf(wi, wo),
+                delta: false,
+                transmitted: false,
+            });
+        }
+        let m = self.metallic;
+        let t = self.transmission;
+        let fe = if t > 0.0 { fresnel::dielectric(o.z, eta) } else { 0.0 };
+        if u_lobe < p.d + p.s + p.r {
+            let i = Vec3::new(-o.x, -o.y, o.z);
+            let wi = unorient(i);
+            if wo.dot(self.ng) * wi.dot(self.ng) <= 0.0 {
+                return None;
+            }
+            let mut weight = (1.0 - m) * t * fe * Vec3::ONE;
+            if !self.rough {
+                let opaque = (1.0 - m) * (1.0 - t);
+                weight += opaque * self.specular * fresnel::schlick(self.f0, o.z) + m * fresnel::schlick(self.base, o.z);
+            }
+            let cos_i = wi.dot(self.frame.n).abs();
+            let pdf_rev = self.probs(i.z, self.eta_for(wi)).r;
+            return Some(BsdfSample {
+                wi,
+                f: weight * self.adjoint_factor(wo, wi, mode) / cos_i,
+                pdf: p.r,
+                pdf_rev,
+                delta: true,
+                transmitted: false,
+            });
+        }
+        if p.t <= 0.0 {
+            return None;
+        }
+        let (i, radiance_scale) = if self.volume {
+            let i = fresnel::refract(o, Vec3::Z, eta)?;
+            (i, 1.0 / (eta * eta))
+        } else {
+            (-o, 1.0)
+        };
+        let wi = unorient(i);
+        if wo.dot(self.ng) * wi.dot(self.ng) >= 0.0 {
+            return None;
+        }
+        let mut weight = (1.0 - m) * t * (1.0 - fe) * self.base;
+        if mode == TransportMode::Radiance {
+            weight *= radiance_scale;
+        }
+        let cos_i = wi.dot(self.frame.n).abs();
+        let pdf_rev = self.probs(-i.z, self.eta_for(wi)).t;
+        Some(BsdfSample {
+            wi,
+            f: weight * self.adjoint_factor(wo, wi, mode) / cos_i,
+            pdf: p.t,
+            pdf_rev,
+            delta: true,
+            transmitted: true,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests;

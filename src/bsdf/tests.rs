@@ -1,0 +1,232 @@
+//! Statistical tests of every lobe: chi-square of sampled directions against the pdf,
+//! pdf normalisation, reciprocity, energy, and the delta limits.
+
+use super::*;
+use crate::stats::chi_square_test;
+use std::f32::consts::PI;
+
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> f32 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((self.0 >> 40) as f32) / (1u64 << 24) as f32
+    }
+    fn v2(&mut self) -> Vec2 {
+        Vec2::new(self.next(), self.next())
+    }
+}
+
+fn params(base: f32, metallic: f32, roughness: f32, specular: f32) -> BsdfParams {
+    BsdfParams {
+        base_color: Vec3::splat(base),
+        metallic,
+        roughness,
+        specular,
+        specular_color: Vec3::ONE,
+        ior: 1.5,
+        transmission: 0.0,
+        volume: false,
+    }
+}
+
+/// Rough materials whose every lobe is non-delta.
+fn rough_materials() -> Vec<(&'static str, BsdfParams)> {
+    vec![
+        ("lambertian", params(0.8, 0.0, 1.0, 0.0)),
+        ("plastic rough 0.5", params(0.5, 0.0, 0.5, 1.0)),
+        ("plastic rough 0.7", params(0.9, 0.0, 0.7, 1.0)),
+        ("metal rough 0.5", params(0.9, 1.0, 0.5, 1.0)),
+        ("half metal rough 0.6", params(0.7, 0.5, 0.6, 1.0)),
+    ]
+}
+
+fn dir(cos_theta: f32, phi: f32) -> Vec3 {
+    let s = (1.0 - cos_theta * cos_theta).max(0.0).sqrt();
+    Vec3::new(s * phi.cos(), s * phi.sin(), cos_theta)
+}
+
+#[test]
+fn sampled_directions_follow_the_pdf_chi_square() {
+    let (nc, np) = (20usize, 40usize);
+    for (name, p) in rough_materials() {
+        for cos_o in [0.9f32, 0.4, 0.1] {
+            let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+            let wo = dir(cos_o, 0.7);
+            let mut rng = Lcg(17);
+            let n = 1_000_000;
+            let mut hist = vec![0.0f64; nc * np];
+            for _ in 0..n {
+                if let Some(s) = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance) {
+                    let c = ((s.wi.z + 1.0) * 0.5 * nc as f32) as usize;
+                    let phi = s.wi.y.atan2(s.wi.x).rem_euclid(2.0 * PI);
+                    let k = ((phi / (2.0 * PI)) * np as f32) as usize;
+                    hist[c.min(nc - 1) * np + k.min(np - 1)] += 1.0;
+                    assert!(!s.delta);
+                    // The sample's value and pdf are those eval and pdf give.
+                    let f = bsdf.eval(wo, s.wi, TransportMode::Radiance);
+                    assert!((f - s.f).abs().max_element() <= 1e-4 * f.max_element().max(1.0));
+                    assert!((bsdf.pdf(wo, s.wi) - s.pdf).abs() <= 1e-4 * s.pdf.max(1.0));
+                }
+            }
+            // Expected counts: midpoint quadrature of the pdf over each bin.
+            let sub = 16;
+            let mut expected = vec![0.0f64; nc * np];
+            for c in 0..nc {
+                for k in 0..np {
+                    let mut sum = 0.0f64;
+                    for a in 0..sub {
+                        for b in 0..sub {
+                            let ct = -1.0 + 2.0 * (c as f32 + (a as f32 + 0.5) / sub as f32) / nc as f32;
+                            let ph = 2.0 * PI * (k as f32 + (b as f32 + 0.5) / sub as f32) / np as f32;
+                            sum += bsdf.pdf(wo, dir(ct, ph)) as f64;
+                        }
+                    }
+                    let area = (2.0 / nc as f64) * (2.0 * std::f64::consts::PI / np as f64);
+                    expected[c * np + k] = sum / (sub * sub) as f64 * area * n as f64;
+                }
+            }
+            let pval = chi_square_test(&hist, &expected, 5.0);
+            assert!(pval > 1e-4, "{name}, cos_o {cos_o}: chi-square p = {pval}");
+        }
+    }
+}
+
+#[test]
+fn pdfs_integrate_to_at_most_one() {
+    let mut rng = Lcg(5);
+    for (name, p) in rough_materials() {
+        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        for cos_o in [0.95f32, 0.5, 0.05] {
+            let wo = dir(cos_o, 0.0);
+            // Uniform sphere sampling estimate of ∫ pdf dω.
+            let n = 400_000;
+            let mut sum = 0.0f64;
+            for _ in 0..n {
+                let w = crate::sampling::uniform_sphere(rng.v2());
+                sum += bsdf.pdf(wo, w) as f64 * 4.0 * std::f64::consts::PI;
+            }
+            let integral = sum / n as f64;
+            assert!(integral <= 1.0 + 0.02, "{name}: ∫pdf = {integral}");
+            assert!(integral > 0.5, "{name}: ∫pdf = {integral}, sampling loses too much");
+        }
+    }
+}
+
+#[test]
+fn reciprocity() {
+    let mut rng = Lcg(9);
+    for (name, p) in rough_materials() {
+        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        for _ in 0..10_000 {
+            let a = crate::sampling::uniform_sphere(rng.v2());
+            let b = crate::sampling::uniform_sphere(rng.v2());
+            let fab = bsdf.eval(a, b, TransportMode::Radiance);
+            let fba = bsdf.eval(b, a, TransportMode::Radiance);
+            assert!((fab - fba).abs().max_element() <= 1e-4 * fab.max_element().max(1e-3), "{name}: {fab} vs {fba}");
+        }
+    }
+}
+
+#[test]
+fn albedo_never_exceeds_one() {
+    // Estimated by importance sampling; the bound allows 4 standard errors of noise.
+    let mut rng = Lcg(11);
+    let mut materials = rough_materials();
+    materials.push(("white plastic 0.3", params(1.0, 0.0, 0.3, 1.0)));
+    materials.push(("white metal 0.3", params(1.0, 1.0, 0.3, 1.0)));
+    for (name, p) in materials {
+        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        for cos_o in [1.0f32, 0.7, 0.3, 0.05] {
+            let wo = dir(cos_o, 0.3);
+            let n = 200_000;
+            let (mut s, mut s2) = (0.0f64, 0.0f64);
+            for _ in 0..n {
+                let w = match bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance) {
+                    Some(smp) => (smp.f * smp.wi.z.abs() / smp.pdf).max_element() as f64,
+                    None => 0.0,
+                };
+                s += w;
+                s2 += w * w;
+            }
+            let mean = s / n as f64;
+            let se = ((s2 / n as f64 - mean * mean).max(0.0) / n as f64).sqrt();
+            assert!(mean <= 1.0 + 4.0 * se + 1e-6, "{name} cos {cos_o}: albedo {mean} ± {se}");
+        }
+    }
+}
+
+#[test]
+fn lambertian_limit_is_exact() {
+    let bsdf = Bsdf::new(&params(0.6, 0.0, 1.0, 0.0), Vec3::Z, Vec3::Z);
+    let f = bsdf.eval(dir(0.3, 0.0), dir(0.8, 2.0), TransportMode::Radiance);
+    assert!((f - Vec3::splat(0.6 / PI)).abs().max_element() < 1e-6);
+    // Light arriving from below the surface is not reflected up.
+    assert_eq!(bsdf.eval(dir(0.3, 0.0), dir(-0.8, 2.0), TransportMode::Radiance), Vec3::ZERO);
+}
+
+#[test]
+fn perfect_mirror_is_a_delta_of_weight_one() {
+    let bsdf = Bsdf::new(&params(1.0, 1.0, 0.0, 1.0), Vec3::Z, Vec3::Z);
+    assert!(bsdf.is_delta());
+    let wo = dir(0.6, 1.0);
+    let s = bsdf.sample(wo, 0.5, Vec2::new(0.3, 0.3), TransportMode::Radiance).unwrap();
+    assert!(s.delta);
+    assert!((s.wi - Vec3::new(-wo.x, -wo.y, wo.z)).length() < 1e-5);
+    let w = s.f * s.wi.z.abs() / s.pdf;
+    assert!((w - Vec3::ONE).abs().max_element() < 1e-5, "{w}");
+    assert_eq!(bsdf.eval(wo, s.wi, TransportMode::Radiance), Vec3::ZERO);
+}
+
+#[test]
+fn smooth_glass_conserves_energy_and_refracts() {
+    let p = BsdfParams {
+        transmission: 1.0,
+        volume: true,
+        roughness: 0.0,
+        ..params(1.0, 0.0, 0.0, 1.0)
+    };
+    let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+    assert!(bsdf.is_delta());
+    let mut rng = Lcg(3);
+    for cos_o in [0.9f32, 0.5, 0.1] {
+        let wo = dir(cos_o, 0.4);
+        // Importance transport carries no 1/η²: the expected weight is R + T = 1.
+        let n = 100_000;
+        let mut sum = 0.0f64;
+        let mut transmitted = 0;
+        for _ in 0..n {
+            let s = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Importance).unwrap();
+            sum += (s.f * s.wi.z.abs() / s.pdf).x as f64;
+            if s.transmitted {
+                transmitted += 1;
+                let sin_t = (1.0 - s.wi.z * s.wi.z).sqrt();
+                let sin_o = (1.0 - cos_o * cos_o).sqrt();
+                assert!((sin_o - 1.5 * sin_t).abs() < 1e-4);
+            }
+        }
+        assert!((sum / n as f64 - 1.0).abs() < 1e-4, "{}", sum / n as f64);
+        let f = fresnel::dielectric(cos_o, 1.5) as f64;
+        let frac = transmitted as f64 / n as f64;
+        assert!((frac - (1.0 - f)).abs() < 4.0 * (f * (1.0 - f) / n as f64).sqrt() + 1e-9);
+    }
+    // From inside beyond the critical angle: total internal reflection.
+    let wo = dir(-0.3, 0.0);
+    for _ in 0..100 {
+        let s = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance).unwrap();
+        assert!(!s.transmitted && s.wi.z < 0.0);
+    }
+}
+
+#[test]
+fn shading_normal_never_leaks_through_the_geometric_surface() {
+    // Shading normal tilted 60° from the geometric one.
+    let ns = Vec3::new(0.866, 0.0, 0.5);
+    let bsdf = Bsdf::new(&params(0.8, 0.0, 1.0, 0.0), ns, Vec3::Z);
+    let mut rng = Lcg(21);
+    for _ in 0..10_000 {
+        let wo = crate::sampling::uniform_sphere(rng.v2());
+        if let Some(s) = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance) {
+            assert!(wo.z * s.wi.z > 0.0, "reflection crossed the geometric surface");
+        }
+    }
+}

@@ -1,0 +1,184 @@
+//! The film: per-pixel sums in double precision (no loss at high sample counts), and
+//! image files written atomically (a temporary file renamed over the target, so a
+//! failed write never leaves a truncated image or destroys the previous one).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::error::OutputError;
+
+/// Accumulated radiance. A pixel's value is the sum over its samples divided by the
+/// sample count: the box filter over the pixel footprint.
+#[derive(Clone, Debug)]
+pub struct Film {
+    pub width: u32,
+    pub height: u32,
+    pub sum: Vec<[f64; 3]>,
+}
+
+impl Film {
+    pub fn new(width: u32, height: u32) -> Film {
+        Film {
+            width,
+            height,
+            sum: vec![[0.0; 3]; (width * height) as usize],
+        }
+    }
+
+    /// The mean radiance per pixel after `spp` samples per pixel.
+    pub fn image(&self, spp: u32) -> Vec<[f32; 3]> {
+        let inv = if spp == 0 { 0.0 } else { 1.0 / spp as f64 };
+        self.sum
+            .iter()
+            .map(|s| [(s[0] * inv) as f32, (s[1] * inv) as f32, (s[2] * inv) as f32])
+            .collect()
+    }
+}
+
+/// Metadata stored in the EXR header.
+#[derive(Clone, Debug, Default)]
+pub struct ImageInfo {
+    pub attributes: Vec<(String, AttrValue)>,
+}
+
+#[derive(Clone, Debug)]
+pub enum AttrValue {
+    Int(i32),
+    Float(f32),
+    Text(String),
+}
+
+fn temp_path(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.{}.partial", std::process::id()))
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder.
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    let tmp = temp_path(path);
+    let io = |source| OutputError::Io {
+        file: path.to_path_buf(),
+        source,
+    };
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}
+
+pub fn encode_exr(width: u32, height: u32, pixels: &[[f32; 3]], info: &ImageInfo) -> Result<Vec<u8>, String> {
+    use exr::prelude::*;
+    let (w, h) = (width as usize, height as usize);
+    let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
+        let c = pixels[p.y() * w + p.x()];
+        (c[0], c[1], c[2])
+    });
+    let mut attrs = LayerAttributes::default();
+    for (k, v) in &info.attributes {
+        let value = match v {
+            AttrValue::Int(i) => AttributeValue::I32(*i),
+            AttrValue::Float(f) => AttributeValue::F32(*f),
+            AttrValue::Text(t) => AttributeValue::Text(Text::from(t.as_str())),
+        };
+        attrs.other.insert(Text::from(k.as_str()), value);
+    }
+    let layer = Layer::new((w, h), attrs, Encoding::FAST_LOSSLESS, channels);
+    let image = Image::from_layer(layer);
+    let mut buf = std::io::Cursor::new(Vec::new());
+    image.write().non_parallel().to_buffered(&mut buf).map_err(|e| e.to_string())?;
+    Ok(buf.into_inner())
+}
+
+/// sRGB encoding after exposure (in stops), clamped to [0, 1].
+pub fn encode_png(width: u32, height: u32, pixels: &[[f32; 3]], exposure: f32) -> Result<Vec<u8>, String> {
+    let scale = 2f32.powf(exposure);
+    let encode = |x: f32| -> u8 {
+        let v = (x * scale).clamp(0.0, 1.0);
+        let s = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
+        (s * 255.0 + 0.5) as u8
+    };
+    let mut raw = Vec::with_capacity(pixels.len() * 3);
+    for p in pixels {
+        raw.extend(p.iter().map(|&c| encode(if c.is_finite() { c } else { 0.0 })));
+    }
+    let img = image::RgbImage::from_raw(width, height, raw).ok_or("image size mismatch")?;
+    let mut buf = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut buf, image::ImageFormat::Png).map_err(|e| e.to_string())?;
+    Ok(buf.into_inner())
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OutputFormat {
+    Exr,
+    Png,
+}
+
+pub fn output_format(path: &Path) -> Result<OutputFormat, OutputError> {
+    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("exr") => Ok(OutputFormat::Exr),
+        Some("png") => Ok(OutputFormat::Png),
+        _ => Err(OutputError::Format { file: path.to_path_buf() }),
+    }
+}
+
+/// Writes the image in the format the extension names.
+pub fn write_image(
+    path: &Path,
+    width: u32,
+    height: u32,
+    pixels: &[[f32; 3]],
+    info: &ImageInfo,
+    exposure: f32,
+) -> Result<(), OutputError> {
+    let bytes = match output_format(path)? {
+        OutputFormat::Exr => encode_exr(width, height, pixels, info),
+        OutputFormat::Png => encode_png(width, height, pixels, exposure),
+    }
+    .map_err(|message| OutputError::Encode {
+        file: path.to_path_buf(),
+        message,
+    })?;
+    write_atomically(path, &bytes)
+}
+
+/// Reads the first RGB(A) layer of an EXR file as linear RGB, row 0 at the top.
+pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>), String> {
+    use exr::prelude::*;
+    let image = read_first_rgba_layer_from_file(
+        path,
+        |resolution, _| {
+            let (w, h) = (resolution.width(), resolution.height());
+            (w, h, vec![[0f32; 3]; w * h])
+        },
+        |(w, _h, px): &mut (usize, usize, Vec<[f32; 3]>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+            px[pos.y() * *w + pos.x()] = [r, g, b];
+        },
+    )
+    .map_err(|e| format!("{}: {e}", path.display()))?;
+    let (w, h, px) = image.layer_data.channel_data.pixels;
+    Ok((w as u32, h as u32, px))
+}
+
+/// Reads the string and number attributes of an EXR file's first layer.
+pub fn read_exr_attributes(path: &Path) -> Result<Vec<(String, String)>, String> {
+    let meta = exr::meta::MetaData::read_from_file(path, false).map_err(|e| e.to_string())?;
+    let mut out = Vec::new();
+    if let Some(h) = meta.headers.first() {
+        for (k, v) in &h.own_attributes.other {
+            let s = match v {
+                exr::meta::attribute::AttributeValue::Text(t) => t.to_string(),
+                exr::meta::attribute::AttributeValue::I32(i) => i.to_string(),
+                exr::meta::attribute::AttributeValue::F32(f) => f.to_string(),
+                other => format!("{other:?}"),
+            };
+            out.push((k.to_string(), s));
+        }
+    }
+    Ok(out)
+}

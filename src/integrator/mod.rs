@@ -1,0 +1,93 @@
+//! The integrators of ALGORITHM.md: one random walk (`walk.rs`) builds subpaths of
+//! [`Vertex`] records (`vertex.rs`); the strategies that join them are evaluated on top
+//! (`pt.rs`: emitter hits and next-event estimation).
+
+pub mod pt;
+pub mod vertex;
+pub mod walk;
+
+use crate::accel::RayQuery;
+use crate::camera::Camera;
+use crate::lights::Lights;
+use crate::scene::Scene;
+
+/// Which strategies exist (ALGORITHM.md §3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum IntegratorKind {
+    /// Eye walk with next-event estimation and emitter hits (s ∈ {0, 1}).
+    Pt,
+}
+
+impl IntegratorKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            IntegratorKind::Pt => "pt",
+        }
+    }
+}
+
+/// How the strategies' estimates are combined.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Weights {
+    /// Veach's power heuristic (β = 2) over the feasible strategies.
+    Power,
+    /// The paper's classical path tracer: next-event estimation wherever it can join,
+    /// emitter hits only for the camera ray and after delta events.
+    Nee,
+}
+
+impl Weights {
+    pub fn name(self) -> &'static str {
+        match self {
+            Weights::Power => "power",
+            Weights::Nee => "nee",
+        }
+    }
+}
+
+/// Everything a sample needs, shared read-only by the worker threads.
+pub struct RenderContext<'a> {
+    pub scene: &'a Scene,
+    pub accel: &'a dyn RayQuery,
+    pub lights: &'a Lights,
+    pub camera: &'a Camera,
+}
+
+/// Ray counts by kind, as the paper's Table 1 reports them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RayStats {
+    pub camera: u64,
+    pub extension: u64,
+    pub shadow: u64,
+}
+
+impl RayStats {
+    pub fn total(&self) -> u64 {
+        self.camera + self.extension + self.shadow
+    }
+    pub fn add(&mut self, o: &RayStats) {
+        self.camera += o.camera;
+        self.extension += o.extension;
+        self.shadow += o.shadow;
+    }
+}
+
+/// Sampler dimensions: the pixel position first, then a fixed block per bounce so the
+/// same bounce always reads the same dimensions.
+pub mod dims {
+    pub const PIXEL: u32 = 0;
+    pub const FIRST_BOUNCE: u32 = 2;
+    pub const PER_BOUNCE: u32 = 8;
+    /// Within a bounce's block: BSDF lobe, BSDF direction (2), roulette.
+    pub const BSDF_LOBE: u32 = 0;
+    pub const BSDF_DIR: u32 = 1;
+    pub const ROULETTE: u32 = 3;
+    /// Next-event estimation: emitter choice, point on it (2).
+    pub const LIGHT_SELECT: u32 = 4;
+    pub const LIGHT_POINT: u32 = 5;
+
+    #[inline]
+    pub fn bounce(k: u32) -> u32 {
+        FIRST_BOUNCE + PER_BOUNCE * k
+    }
+}

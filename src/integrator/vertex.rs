@@ -1,0 +1,74 @@
+//! The vertex record of a subpath: where it is, what scatters there, the throughput
+//! that reached it, and the forward and reverse pdfs in area measure (pbrt-v4's layout),
+//! so that strategy weights are arithmetic over stored numbers.
+
+use glam::Vec3;
+
+use crate::bsdf::Bsdf;
+use crate::shading::SurfaceHit;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum VertexKind {
+    Camera,
+    Light,
+    Surface,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Vertex {
+    pub kind: VertexKind,
+    pub p: Vec3,
+    pub ng: Vec3,
+    pub ns: Vec3,
+    /// Surface vertices only.
+    pub hit: Option<SurfaceHit>,
+    pub bsdf: Option<Bsdf>,
+    /// Unit direction towards the previous vertex.
+    pub wo: Vec3,
+    /// Throughput of the subpath up to this vertex, its own BSDF excluded.
+    pub beta: Vec3,
+    /// Area pdf of this vertex, sampled from the previous one.
+    pub pdf_fwd: f32,
+    /// Area pdf of the previous vertex, sampled from this one.
+    pub pdf_rev: f32,
+    /// The direction leaving this vertex was sampled from a delta lobe.
+    pub delta: bool,
+}
+
+impl Vertex {
+    pub fn camera(p: Vec3, forward: Vec3) -> Vertex {
+        Vertex {
+            kind: VertexKind::Camera,
+            p,
+            ng: forward,
+            ns: forward,
+            hit: None,
+            bsdf: None,
+            wo: Vec3::ZERO,
+            beta: Vec3::ONE,
+            pdf_fwd: 1.0,
+            pdf_rev: 0.0,
+            delta: false,
+        }
+    }
+
+    pub fn is_on_surface(&self) -> bool {
+        self.kind == VertexKind::Surface
+    }
+
+    /// Converts a solid-angle pdf of leaving this vertex towards `next` into an area
+    /// pdf at `next`.
+    #[inline]
+    pub fn solid_angle_to_area(&self, pdf: f32, next_p: Vec3, next_ng: Vec3, next_on_surface: bool) -> f32 {
+        let d = next_p - self.p;
+        let d2 = d.length_squared();
+        if d2 == 0.0 {
+            return 0.0;
+        }
+        let mut pdf = pdf / d2;
+        if next_on_surface {
+            pdf *= (next_ng.dot(d) / d2.sqrt()).abs();
+        }
+        pdf
+    }
+}

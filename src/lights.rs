@@ -1,0 +1,181 @@
+//! Emitters: every emissive triangle (sampled by power through an alias table, then
+//! uniformly by area) and KHR_lights_punctual point lights (delta positions).
+
+use glam::{Vec2, Vec3};
+use std::f32::consts::PI;
+
+use crate::sampling::{uniform_triangle, AliasTable};
+use crate::scene::{PunctualKind, Scene};
+use crate::shading::{emission, surface_point};
+
+#[derive(Clone, Debug)]
+pub enum Emitter {
+    Triangle { prim: u32, area: f32 },
+    Point { position: Vec3, intensity: Vec3 },
+}
+
+/// A point chosen on an emitter.
+#[derive(Clone, Copy, Debug)]
+pub struct LightSample {
+    pub p: Vec3,
+    /// Geometric normal of an area emitter (front side); zero for point lights.
+    pub n: Vec3,
+    pub prim: u32,
+    pub b: Vec2,
+    /// Area-measure pdf of the point, emitter selection included; for point lights
+    /// the selection probability alone (a delta position).
+    pub pdf_pos: f32,
+    pub delta_pos: bool,
+    /// Radiant intensity of a point light (W/sr); zero for area lights.
+    pub intensity: Vec3,
+    pub emitter: u32,
+}
+
+pub struct Lights {
+    pub emitters: Vec<Emitter>,
+    table: AliasTable,
+    /// Triangle id → emitter index (u32::MAX: not an emitter).
+    emitter_of_prim: Vec<u32>,
+    pub total_power: f64,
+    pub warnings: Vec<String>,
+}
+
+#[inline]
+fn luminance(c: Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+/// Mean of a texture's texels (colour-space decoded), for power estimates.
+fn texture_mean(scene: &Scene, tex: u32) -> Vec3 {
+    let t = &scene.textures[tex as usize];
+    let (w, h) = (t.width.min(64), t.height.min(64));
+    let mut sum = Vec3::ZERO;
+    for y in 0..h {
+        for x in 0..w {
+            let uv = Vec2::new((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32);
+            sum += t.lookup(uv).truncate();
+        }
+    }
+    sum / (w * h) as f32
+}
+
+impl Lights {
+    pub fn build(scene: &Scene) -> Lights {
+        let g = &scene.geometry;
+        let mut emitters = Vec::new();
+        let mut power = Vec::new();
+        let mut emitter_of_prim = vec![u32::MAX; g.triangle_count()];
+        let mut warnings = Vec::new();
+        let tex_means: Vec<Option<Vec3>> = scene
+            .materials
+            .iter()
+            .map(|m| m.emissive_tex.map(|t| texture_mean(scene, t.texture)))
+            .collect();
+        for prim in 0..g.triangle_count() as u32 {
+            let mid = g.triangle_material[prim as usize] as usize;
+            let m = &scene.materials[mid];
+            if !m.is_emissive() {
+                continue;
+            }
+            let [a, b, c] = g.triangle(prim);
+            let area = 0.5 * (b - a).cross(c - a).length();
+            let le = m.emissive * tex_means[mid].unwrap_or(Vec3::ONE);
+            let sides = if m.double_sided { 2.0 } else { 1.0 };
+            let phi = PI * area * luminance(le) * sides;
+            if !(phi > 0.0 && phi.is_finite()) {
+                continue;
+            }
+            emitter_of_prim[prim as usize] = emitters.len() as u32;
+            emitters.push(Emitter::Triangle { prim, area });
+            power.push(phi);
+        }
+        for l in &scene.punctual_lights {
+            match l.kind {
+                PunctualKind::Point => {
+                    let phi = 4.0 * PI * luminance(l.intensity);
+                    if phi > 0.0 && phi.is_finite() {
+                        emitters.push(Emitter::Point {
+                            position: l.position,
+                            intensity: l.intensity,
+                        });
+                        power.push(phi);
+                    }
+                }
+                PunctualKind::Spot { .. } | PunctualKind::Directional => {
+                    let w = "spot and directional lights are not implemented yet and are ignored".to_string();
+                    if !warnings.contains(&w) {
+                        warnings.push(w);
+                    }
+                }
+            }
+        }
+        let total_power = power.iter().map(|&p| p as f64).sum();
+        Lights {
+            table: AliasTable::new(&power),
+            emitters,
+            emitter_of_prim,
+            total_power,
+            warnings,
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.table.is_empty()
+    }
+
+    pub fn is_emitter(&self, prim: u32) -> bool {
+        self.emitter_of_prim[prim as usize] != u32::MAX
+    }
+
+    /// Chooses an emitter by power and a point on it.
+    pub fn sample(&self, scene: &Scene, u_select: f32, u: Vec2) -> Option<LightSample> {
+        let (k, pmf) = self.table.sample(u_select)?;
+        Some(match self.emitters[k] {
+            Emitter::Triangle { prim, area } => {
+                let (b1, b2) = uniform_triangle(u);
+                let s = surface_point(scene, prim, b1, b2);
+                LightSample {
+                    p: s.p,
+                    n: s.ng,
+                    prim,
+                    b: Vec2::new(b1, b2),
+                    pdf_pos: pmf / area,
+                    delta_pos: false,
+                    intensity: Vec3::ZERO,
+                    emitter: k as u32,
+                }
+            }
+            Emitter::Point { position, intensity } => LightSample {
+                p: position,
+                n: Vec3::ZERO,
+                prim: u32::MAX,
+                b: Vec2::ZERO,
+                pdf_pos: pmf,
+                delta_pos: true,
+                intensity,
+                emitter: k as u32,
+            },
+        })
+    }
+
+    /// Area pdf with which `sample` picks a point on emissive triangle `prim`.
+    pub fn pdf_pos(&self, prim: u32) -> f32 {
+        let k = self.emitter_of_prim[prim as usize];
+        if k == u32::MAX {
+            return 0.0;
+        }
+        match self.emitters[k as usize] {
+            Emitter::Triangle { area, .. } => self.table.pmf(k as usize) / area,
+            Emitter::Point { .. } => 0.0,
+        }
+    }
+
+    /// Radiance leaving a sampled light point towards `w`.
+    pub fn radiance(&self, scene: &Scene, s: &LightSample, w: Vec3) -> Vec3 {
+        if s.delta_pos {
+            return Vec3::ZERO;
+        }
+        let hit = surface_point(scene, s.prim, s.b.x, s.b.y);
+        emission(scene, &hit, w)
+    }
+}

@@ -1,0 +1,197 @@
+//! The image loop: passes of samples over the whole image, rows spread over a thread
+//! pool, each pixel's samples summed in sample order so the image does not depend on
+//! the number of threads. Passes are short so that a time budget or an interruption
+//! ends the render cleanly, with every finished pass kept.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use glam::Vec2;
+use rayon::prelude::*;
+
+use crate::film::Film;
+use crate::integrator::pt::{self, PtScratch};
+use crate::integrator::{dims, IntegratorKind, RayStats, RenderContext, Weights};
+use crate::sampler::{Sampler, SamplerKind};
+
+#[derive(Clone, Debug)]
+pub struct RenderSettings {
+    /// Samples per pixel to take (a maximum when a time budget is set too).
+    pub spp: Option<u32>,
+    /// Render whole passes until this much time is spent.
+    pub time_budget: Option<Duration>,
+    pub integrator: IntegratorKind,
+    pub weights: Weights,
+    pub sampler: SamplerKind,
+    /// Maximum scattering events; None: unlimited, ended by Russian roulette.
+    pub max_depth: Option<u32>,
+    pub seed: u32,
+    /// Worker threads; 0 uses every core.
+    pub threads: usize,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            spp: Some(16),
+            time_budget: None,
+            integrator: IntegratorKind::Pt,
+            weights: Weights::Power,
+            sampler: SamplerKind::Stratified,
+            max_depth: None,
+            seed: 0,
+            threads: 0,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct RenderResult {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<[f32; 3]>,
+    pub spp: u32,
+    pub interrupted: bool,
+    pub elapsed: Duration,
+    pub rays: RayStats,
+    /// Samples whose estimate was NaN or infinite, discarded and counted.
+    pub rejected_samples: u64,
+}
+
+/// What the progress callback is told after each pass.
+#[derive(Clone, Copy, Debug)]
+pub struct Progress {
+    pub spp_done: u32,
+    pub spp_target: Option<u32>,
+    pub elapsed: Duration,
+    pub time_budget: Option<Duration>,
+    pub samples_per_second: f64,
+}
+
+/// Caps unlimited depth so a pathological scene cannot recurse forever; roulette ends
+/// real paths long before.
+const UNLIMITED_BOUNCES: u32 = 1024;
+
+pub fn render(
+    ctx: &RenderContext,
+    settings: &RenderSettings,
+    cancel: &AtomicBool,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<RenderResult, String> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(settings.threads)
+        .build()
+        .map_err(|e| format!("cannot start worker threads: {e}"))?;
+    pool.install(|| render_in_pool(ctx, settings, cancel, progress))
+}
+
+fn render_in_pool(
+    ctx: &RenderContext,
+    settings: &RenderSettings,
+    cancel: &AtomicBool,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<RenderResult, String> {
+    let (w, h) = (ctx.camera.width, ctx.camera.height);
+    let pixels = (w as u64) * (h as u64);
+    let start = Instant::now();
+    let target = match (settings.spp, settings.time_budget) {
+        (Some(s), _) => Some(s),
+        (None, Some(_)) => None,
+        (None, None) => Some(16),
+    };
+    // About a quarter of a million samples a pass: short enough to stop promptly.
+    let pass_spp = ((1u64 << 18) / pixels.max(1)).clamp(1, 64) as u32;
+    let spp_hint = target.unwrap_or(16);
+    let max_bounces = settings.max_depth.unwrap_or(UNLIMITED_BOUNCES);
+    let mut film = Film::new(w, h);
+    let mut rays = RayStats::default();
+    let mut rejected = 0u64;
+    let mut done = 0u32;
+    let mut interrupted = false;
+    loop {
+        if let Some(t) = target {
+            if done >= t {
+                break;
+            }
+        }
+        if let Some(b) = settings.time_budget {
+            if start.elapsed() >= b {
+                break;
+            }
+        }
+        if cancel.load(Ordering::Relaxed) {
+            interrupted = true;
+            break;
+        }
+        let n = match target {
+            Some(t) => pass_spp.min(t - done),
+            None => pass_spp,
+        };
+        let (s0, s1) = (done, done + n);
+        let (pass_rays, pass_rejected) = film
+            .sum
+            .par_chunks_mut(w as usize)
+            .enumerate()
+            .map(|(y, row)| {
+                let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
+                let mut scratch = PtScratch::new();
+                let mut stats = RayStats::default();
+                let mut rejected = 0u64;
+                for (x, acc) in row.iter_mut().enumerate() {
+                    let pixel = y as u32 * w + x as u32;
+                    for i in s0..s1 {
+                        sampler.start(pixel, i);
+                        sampler.set_dimension(dims::PIXEL);
+                        let raster = Vec2::new(x as f32, y as f32) + sampler.next_2d();
+                        let l = match settings.integrator {
+                            IntegratorKind::Pt => pt::radiance(
+                                ctx,
+                                &mut sampler,
+                                raster,
+                                settings.weights,
+                                max_bounces,
+                                &mut scratch,
+                                &mut stats,
+                            ),
+                        };
+                        if l.is_finite() {
+                            acc[0] += l.x as f64;
+                            acc[1] += l.y as f64;
+                            acc[2] += l.z as f64;
+                        } else {
+                            rejected += 1;
+                        }
+                    }
+                }
+                (stats, rejected)
+            })
+            .reduce(
+                || (RayStats::default(), 0),
+                |(mut a, ra), (b, rb)| {
+                    a.add(&b);
+                    (a, ra + rb)
+                },
+            );
+        rays.add(&pass_rays);
+        rejected += pass_rejected;
+        done = s1;
+        let elapsed = start.elapsed();
+        progress(&Progress {
+            spp_done: done,
+            spp_target: target,
+            elapsed,
+            time_budget: settings.time_budget,
+            samples_per_second: (done as f64 * pixels as f64) / elapsed.as_secs_f64().max(1e-9),
+        });
+    }
+    Ok(RenderResult {
+        width: w,
+        height: h,
+        pixels: film.image(done),
+        spp: done,
+        interrupted,
+        elapsed: start.elapsed(),
+        rays,
+        rejected_samples: rejected,
+    })
+}

@@ -1,0 +1,285 @@
+//! Warping functions from the unit square, the alias table, MIS heuristics and the
+//! orthonormal frame used by the BSDFs.
+
+use glam::{Vec2, Vec3};
+use std::f32::consts::{FRAC_1_PI, PI};
+
+/// An orthonormal basis around `n` (Duff et al. 2017, branchless).
+#[derive(Clone, Copy, Debug)]
+pub struct Frame {
+    pub s: Vec3,
+    pub t: Vec3,
+    pub n: Vec3,
+}
+
+impl Frame {
+    pub fn from_normal(n: Vec3) -> Frame {
+        let sign = 1.0f32.copysign(n.z);
+        let a = -1.0 / (sign + n.z);
+        let b = n.x * n.y * a;
+        Frame {
+            s: Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
+            t: Vec3::new(b, sign + n.y * n.y * a, -n.y),
+            n,
+        }
+    }
+    /// A frame whose first axis follows `tangent` projected onto the plane of `n`.
+    pub fn from_normal_tangent(n: Vec3, tangent: Vec3) -> Frame {
+        let s = (tangent - n * n.dot(tangent)).normalize_or_zero();
+        if s == Vec3::ZERO || !s.is_finite() {
+            return Frame::from_normal(n);
+        }
+        Frame { s, t: n.cross(s), n }
+    }
+    #[inline]
+    pub fn to_local(&self, v: Vec3) -> Vec3 {
+        Vec3::new(v.dot(self.s), v.dot(self.t), v.dot(self.n))
+    }
+    #[inline]
+    pub fn to_world(&self, v: Vec3) -> Vec3 {
+        self.s * v.x + self.t * v.y + self.n * v.z
+    }
+}
+
+#[inline]
+pub fn concentric_disk(u: Vec2) -> Vec2 {
+    let o = 2.0 * u - Vec2::ONE;
+    if o.x == 0.0 && o.y == 0.0 {
+        return Vec2::ZERO;
+    }
+    let (r, theta) = if o.x.abs() > o.y.abs() {
+        (o.x, PI / 4.0 * (o.y / o.x))
+    } else {
+        (o.y, PI / 2.0 - PI / 4.0 * (o.x / o.y))
+    };
+    r * Vec2::new(theta.cos(), theta.sin())
+}
+
+/// Cosine-weighted direction on the +z hemisphere; pdf = cos θ / π.
+#[inline]
+pub fn cosine_hemisphere(u: Vec2) -> Vec3 {
+    let d = concentric_disk(u);
+    let z = (1.0 - d.length_squared()).max(0.0).sqrt();
+    Vec3::new(d.x, d.y, z)
+}
+
+#[inline]
+pub fn cosine_hemisphere_pdf(cos_theta: f32) -> f32 {
+    cos_theta.max(0.0) * FRAC_1_PI
+}
+
+/// Uniform direction on the unit sphere; pdf = 1 / 4π.
+#[inline]
+pub fn uniform_sphere(u: Vec2) -> Vec3 {
+    let z = 1.0 - 2.0 * u.x;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = 2.0 * PI * u.y;
+    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+}
+
+pub const UNIFORM_SPHERE_PDF: f32 = 1.0 / (4.0 * PI);
+
+/// Uniform barycentrics (b1, b2) on a triangle (Heitz 2019, low distortion).
+#[inline]
+pub fn uniform_triangle(u: Vec2) -> (f32, f32) {
+    let (b0, b1);
+    if u.x < u.y {
+        b0 = u.x / 2.0;
+        b1 = u.y - b0;
+    } else {
+        b1 = u.y / 2.0;
+        b0 = u.x - b1;
+    }
+    // Returned as the weights of the second and third vertex.
+    (b1, 1.0 - b0 - b1)
+}
+
+/// Veach's power heuristic with β = 2, for `nf` samples of pdf `f` against `g`.
+#[inline]
+pub fn power_heuristic(f: f32, g: f32) -> f32 {
+    let (f2, g2) = (f * f, g * g);
+    if f2.is_infinite() {
+        return 1.0;
+    }
+    if f2 + g2 == 0.0 {
+        0.0
+    } else {
+        f2 / (f2 + g2)
+    }
+}
+
+/// Walker's alias method (Vose's construction): O(1) sampling of a discrete
+/// distribution.
+#[derive(Clone, Debug, Default)]
+pub struct AliasTable {
+    prob: Vec<f32>,
+    alias: Vec<u32>,
+    pmf: Vec<f32>,
+    total: f64,
+}
+
+impl AliasTable {
+    /// Weights must be finite and non-negative; an all-zero table samples nothing.
+    pub fn new(weights: &[f32]) -> AliasTable {
+        let n = weights.len();
+        let total: f64 = weights.iter().map(|&w| w.max(0.0) as f64).sum();
+        if n == 0 || total <= 0.0 {
+            return AliasTable {
+                prob: Vec::new(),
+                alias: Vec::new(),
+                pmf: vec![0.0; n],
+                total: 0.0,
+            };
+        }
+        let pmf: Vec<f32> = weights.iter().map(|&w| (w.max(0.0) as f64 / total) as f32).collect();
+        let mut scaled: Vec<f64> = weights.iter().map(|&w| w.max(0.0) as f64 / total * n as f64).collect();
+        let mut prob = vec![1.0f32; n];
+        let mut alias: Vec<u32> = (0..n as u32).collect();
+        let mut small: Vec<usize> = Vec::new();
+        let mut large: Vec<usize> = Vec::new();
+        for (i, &p) in scaled.iter().enumerate() {
+            if p < 1.0 { small.push(i) } else { large.push(i) }
+        }
+        while let (Some(&s), Some(&l)) = (small.last(), large.last()) {
+            small.pop();
+            prob[s] = scaled[s] as f32;
+            alias[s] = l as u32;
+            scaled[l] -= 1.0 - scaled[s];
+            if scaled[l] < 1.0 {
+                large.pop();
+                small.push(l);
+            }
+        }
+        // Leftovers are 1 up to rounding.
+        for i in small.into_iter().chain(large) {
+            prob[i] = 1.0;
+        }
+        AliasTable { prob, alias, pmf, total }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.prob.is_empty()
+    }
+    pub fn len(&self) -> usize {
+        self.pmf.len()
+    }
+    pub fn total(&self) -> f64 {
+        self.total
+    }
+
+    /// Samples an index with one uniform number (its fractional part is reused).
+    #[inline]
+    pub fn sample(&self, u: f32) -> Option<(usize, f32)> {
+        if self.prob.is_empty() {
+            return None;
+        }
+        let n = self.prob.len();
+        let x = u * n as f32;
+        let i = (x as usize).min(n - 1);
+        let frac = x - i as f32;
+        let k = if frac < self.prob[i] { i } else { self.alias[i] as usize };
+        Some((k, self.pmf[k]))
+    }
+
+    #[inline]
+    pub fn pmf(&self, i: usize) -> f32 {
+        self.pmf[i]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stats::chi_square_test;
+
+    fn rng(seed: u64) -> impl FnMut() -> f32 {
+        let mut s = seed;
+        move || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 40) as f32) / (1u64 << 24) as f32
+        }
+    }
+
+    #[test]
+    fn alias_table_matches_weights_chi_square() {
+        let w = [1.0, 0.0, 3.0, 0.5, 7.0, 2.5, 0.01, 4.0];
+        let t = AliasTable::new(&w);
+        let mut r = rng(1);
+        let n = 400_000;
+        let mut hist = vec![0.0f64; w.len()];
+        for _ in 0..n {
+            let (k, p) = t.sample(r()).unwrap();
+            assert!((p - t.pmf(k)).abs() < 1e-7);
+            hist[k] += 1.0;
+        }
+        let total: f32 = w.iter().sum();
+        let expected: Vec<f64> = w.iter().map(|&x| (x / total) as f64 * n as f64).collect();
+        let p = chi_square_test(&hist, &expected, 5.0);
+        assert!(p > 1e-3, "alias table chi-square p = {p}");
+        assert_eq!(hist[1], 0.0);
+    }
+
+    #[test]
+    fn cosine_hemisphere_chi_square() {
+        // Bins in (cos θ, φ); expected mass of each bin integrates the pdf exactly.
+        let (nt, np) = (10, 20);
+        let mut hist = vec![0.0f64; nt * np];
+        let n = 500_000;
+        let mut r = rng(2);
+        for _ in 0..n {
+            let d = cosine_hemisphere(Vec2::new(r(), r()));
+            assert!(d.z >= 0.0 && (d.length() - 1.0).abs() < 1e-5);
+            let i = ((d.z * nt as f32) as usize).min(nt - 1);
+            let phi = d.y.atan2(d.x).rem_euclid(2.0 * PI);
+            let j = ((phi / (2.0 * PI) * np as f32) as usize).min(np - 1);
+            hist[i * np + j] += 1.0;
+        }
+        // ∫ cos/π dω over cos∈[a,b], φ-slice = (b² − a²)/2 / np·2 ... = (b²−a²)/np
+        let mut expected = vec![0.0f64; nt * np];
+        for i in 0..nt {
+            let (a, b) = (i as f64 / nt as f64, (i + 1) as f64 / nt as f64);
+            for j in 0..np {
+                expected[i * np + j] = (b * b - a * a) / np as f64 * n as f64;
+            }
+        }
+        let p = chi_square_test(&hist, &expected, 5.0);
+        assert!(p > 1e-3, "p = {p}");
+    }
+
+    #[test]
+    fn uniform_triangle_is_uniform() {
+        let mut r = rng(3);
+        // Split the triangle (0,0),(1,0),(0,1) into 4 congruent sub-triangles.
+        let mut hist = [0.0f64; 4];
+        let n = 200_000;
+        for _ in 0..n {
+            let (b1, b2) = uniform_triangle(Vec2::new(r(), r()));
+            assert!(b1 >= 0.0 && b2 >= 0.0 && b1 + b2 <= 1.0 + 1e-6);
+            let k = if b1 > 0.5 {
+                0
+            } else if b2 > 0.5 {
+                1
+            } else if b1 + b2 < 0.5 {
+                2
+            } else {
+                3
+            };
+            hist[k] += 1.0;
+        }
+        let p = chi_square_test(&hist, &[n as f64 / 4.0; 4], 5.0);
+        assert!(p > 1e-3, "p = {p}");
+    }
+
+    #[test]
+    fn frame_is_orthonormal() {
+        let mut r = rng(4);
+        for _ in 0..1000 {
+            let n = uniform_sphere(Vec2::new(r(), r()));
+            let f = Frame::from_normal(n);
+            assert!(f.s.dot(f.t).abs() < 1e-5 && f.s.dot(n).abs() < 1e-5 && f.t.dot(n).abs() < 1e-5);
+            assert!((f.s.length() - 1.0).abs() < 1e-5 && (f.t.length() - 1.0).abs() < 1e-5);
+            let v = Vec3::new(0.3, -0.4, 0.5);
+            assert!((f.to_local(f.to_world(v)) - v).length() < 1e-5);
+        }
+    }
+}

@@ -1,0 +1,179 @@
+//! From a ray hit to what shading needs: the surface point with its normals and
+//! texture coordinates, the material parameters with textures applied, emission, and
+//! ray origins that cannot re-hit the surface they leave.
+
+use glam::{Vec2, Vec3, Vec4};
+
+use crate::accel::{Hit, Ray};
+use crate::bsdf::{Bsdf, BsdfParams};
+use crate::scene::{Scene, TextureRef};
+
+#[derive(Clone, Copy, Debug)]
+pub struct SurfaceHit {
+    pub p: Vec3,
+    /// Geometric normal; points to the front (counter-clockwise) side.
+    pub ng: Vec3,
+    /// Shading normal (interpolated vertex normal), on the same side as `ng`.
+    pub ns: Vec3,
+    pub uv: [Vec2; 2],
+    pub color: Vec4,
+    pub prim: u32,
+    pub material: u32,
+}
+
+/// The point at barycentrics (b1, b2) of triangle `prim`.
+pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
+    let g = &scene.geometry;
+    let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
+    let b0 = 1.0 - b1 - b2;
+    let (p0, p1, p2) = (g.positions[i0], g.positions[i1], g.positions[i2]);
+    let p = b0 * p0 + b1 * p1 + b2 * p2;
+    let ng = (p1 - p0).cross(p2 - p0).normalize();
+    let mut ns = ng;
+    if g.triangle_smooth[prim as usize] {
+        let n = (b0 * g.normals[i0] + b1 * g.normals[i1] + b2 * g.normals[i2]).normalize_or_zero();
+        if n != Vec3::ZERO {
+            // Vertex normals may disagree with the winding; keep them on its side.
+            ns = if n.dot(ng) < 0.0 { -n } else { n };
+        }
+    }
+    let uv0 = b0 * g.uv0[i0] + b1 * g.uv0[i1] + b2 * g.uv0[i2];
+    let uv1 = if g.has_uv1 {
+        b0 * g.uv1[i0] + b1 * g.uv1[i1] + b2 * g.uv1[i2]
+    } else {
+        Vec2::ZERO
+    };
+    let color = if g.has_colors {
+        b0 * g.colors[i0] + b1 * g.colors[i1] + b2 * g.colors[i2]
+    } else {
+        Vec4::ONE
+    };
+    SurfaceHit {
+        p,
+        ng,
+        ns,
+        uv: [uv0, uv1],
+        color,
+        prim,
+        material: g.triangle_material[prim as usize],
+    }
+}
+
+pub fn surface_hit(scene: &Scene, hit: &Hit) -> SurfaceHit {
+    surface_point(scene, hit.prim, hit.u, hit.v)
+}
+
+#[inline]
+fn lookup(scene: &Scene, r: &Option<TextureRef>, hit: &SurfaceHit) -> Option<Vec4> {
+    r.as_ref().map(|r| {
+        let uv = hit.uv[(r.texcoord as usize).min(1)];
+        scene.textures[r.texture as usize].lookup(r.apply(uv))
+    })
+}
+
+/// Material parameters at the hit, every texture applied.
+pub fn material_params(scene: &Scene, hit: &SurfaceHit) -> BsdfParams {
+    let m = &scene.materials[hit.material as usize];
+    let mut base = m.base_color * hit.color;
+    if let Some(t) = lookup(scene, &m.base_color_tex, hit) {
+        base *= t;
+    }
+    let (mut metallic, mut roughness) = (m.metallic, m.roughness);
+    if let Some(t) = lookup(scene, &m.metallic_roughness_tex, hit) {
+        metallic *= t.z;
+        roughness *= t.y;
+    }
+    let mut specular = m.specular;
+    if let Some(t) = lookup(scene, &m.specular_tex, hit) {
+        specular *= t.w;
+    }
+    let mut specular_color = m.specular_color;
+    if let Some(t) = lookup(scene, &m.specular_color_tex, hit) {
+        specular_color *= t.truncate();
+    }
+    let mut transmission = m.transmission;
+    if let Some(t) = lookup(scene, &m.transmission_tex, hit) {
+        transmission *= t.x;
+    }
+    BsdfParams {
+        base_color: base.truncate().clamp(Vec3::ZERO, Vec3::ONE),
+        metallic: metallic.clamp(0.0, 1.0),
+        roughness: roughness.clamp(0.0, 1.0),
+        specular: specular.clamp(0.0, 1.0),
+        specular_color: specular_color.max(Vec3::ZERO),
+        ior: m.ior,
+        transmission: transmission.clamp(0.0, 1.0),
+        volume: m.thickness > 0.0,
+    }
+}
+
+pub fn bsdf_at(scene: &Scene, hit: &SurfaceHit) -> Bsdf {
+    Bsdf::new(&material_params(scene, hit), hit.ns, hit.ng)
+}
+
+/// Radiance emitted from the hit towards `wo` (front side only unless double-sided).
+pub fn emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3) -> Vec3 {
+    let m = &scene.materials[hit.material as usize];
+    if !m.is_emissive() || (!m.double_sided && wo.dot(hit.ng) <= 0.0) {
+        return Vec3::ZERO;
+    }
+    let mut le = m.emissive;
+    if let Some(t) = lookup(scene, &m.emissive_tex, hit) {
+        le *= t.truncate();
+    }
+    le
+}
+
+/// Origin for a ray leaving `p` towards `dir`: offset along the geometric normal by a
+/// few ulps of the coordinates (Wächter & Binder, Ray Tracing Gems ch. 6), which scales
+/// with the magnitude of the point instead of a fixed epsilon.
+#[inline]
+pub fn offset_origin(p: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
+    let n = if ng.dot(dir) < 0.0 { -ng } else { ng };
+    let of = (INT_SCALE * n).as_ivec3();
+    let shift = |x: f32, o: i32| -> f32 {
+        let bits = x.to_bits() as i32;
+        f32::from_bits((if x < 0.0 { bits - o } else { bits + o }) as u32)
+    };
+    let pi = Vec3::new(shift(p.x, of.x), shift(p.y, of.y), shift(p.z, of.z));
+    Vec3::new(
+        if p.x.abs() < ORIGIN { p.x + FLOAT_SCALE * n.x } else { pi.x },
+        if p.y.abs() < ORIGIN { p.y + FLOAT_SCALE * n.y } else { pi.y },
+        if p.z.abs() < ORIGIN { p.z + FLOAT_SCALE * n.z } else { pi.z },
+    )
+}
+
+pub fn spawn_ray(p: Vec3, ng: Vec3, dir: Vec3) -> Ray {
+    Ray::new(offset_origin(p, ng, dir), dir)
+}
+
+/// A shadow ray between two surface points, both ends offset, to be tested on (0, 1).
+pub fn shadow_ray(p: Vec3, ng: Vec3, q: Vec3, nq: Vec3) -> Ray {
+    let o = offset_origin(p, ng, q - p);
+    let t = if nq == Vec3::ZERO { q } else { offset_origin(q, nq, p - q) };
+    Ray::new(o, t - o)
+}
+
+/// Upper end of the shadow ray's range: just short of the target.
+pub const SHADOW_T_MAX: f32 = 1.0 - 1e-4;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offset_moves_to_the_requested_side_at_every_scale() {
+        for scale in [1e-6f32, 1e-3, 1.0, 1e3, 1e6] {
+            let p = Vec3::new(0.3, -0.7, 0.11) * scale;
+            let n = Vec3::new(0.0, 0.0, 1.0);
+            let up = offset_origin(p, n, n);
+            let down = offset_origin(p, n, -n);
+            assert!(up.z > p.z && down.z < p.z, "scale {scale}");
+            // Small relative to the magnitude.
+            assert!((up - p).length() <= 1e-3 * scale.max(1.0));
+        }
+    }
+}
