@@ -14,6 +14,8 @@ pub struct Film {
     pub width: u32,
     pub height: u32,
     pub sum: Vec<[f64; 3]>,
+    /// Sums of squared sample values, for the variance of each pixel's estimate.
+    pub sum_sq: Vec<[f64; 3]>,
 }
 
 impl Film {
@@ -22,6 +24,7 @@ impl Film {
             width,
             height,
             sum: vec![[0.0; 3]; (width * height) as usize],
+            sum_sq: vec![[0.0; 3]; (width * height) as usize],
         }
     }
 
@@ -31,6 +34,28 @@ impl Film {
         self.sum
             .iter()
             .map(|s| [(s[0] * inv) as f32, (s[1] * inv) as f32, (s[2] * inv) as f32])
+            .collect()
+    }
+}
+
+impl Film {
+    /// Estimated variance of each pixel's mean after `spp` samples (unbiased sample
+    /// variance divided by the sample count).
+    pub fn variance_of_mean(&self, spp: u32) -> Vec<[f32; 3]> {
+        let n = spp as f64;
+        self.sum
+            .iter()
+            .zip(&self.sum_sq)
+            .map(|(s, q)| {
+                let mut v = [0f32; 3];
+                if spp > 1 {
+                    for c in 0..3 {
+                        let var = ((q[c] - s[c] * s[c] / n) / (n - 1.0)).max(0.0);
+                        v[c] = (var / n) as f32;
+                    }
+                }
+                v
+            })
             .collect()
     }
 }

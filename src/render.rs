@@ -50,6 +50,8 @@ pub struct RenderResult {
     pub width: u32,
     pub height: u32,
     pub pixels: Vec<[f32; 3]>,
+    /// Estimated variance of each pixel's value.
+    pub variance: Vec<[f32; 3]>,
     pub spp: u32,
     pub interrupted: bool,
     pub elapsed: Duration,
@@ -131,13 +133,14 @@ fn render_in_pool(
         let (pass_rays, pass_rejected) = film
             .sum
             .par_chunks_mut(w as usize)
+            .zip(film.sum_sq.par_chunks_mut(w as usize))
             .enumerate()
-            .map(|(y, row)| {
+            .map(|(y, (row, row_sq))| {
                 let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
                 let mut scratch = PtScratch::new();
                 let mut stats = RayStats::default();
                 let mut rejected = 0u64;
-                for (x, acc) in row.iter_mut().enumerate() {
+                for (x, (acc, acc_sq)) in row.iter_mut().zip(row_sq.iter_mut()).enumerate() {
                     let pixel = y as u32 * w + x as u32;
                     for i in s0..s1 {
                         sampler.start(pixel, i);
@@ -155,9 +158,10 @@ fn render_in_pool(
                             ),
                         };
                         if l.is_finite() {
-                            acc[0] += l.x as f64;
-                            acc[1] += l.y as f64;
-                            acc[2] += l.z as f64;
+                            for (c, v) in l.to_array().into_iter().enumerate() {
+                                acc[c] += v as f64;
+                                acc_sq[c] += v as f64 * v as f64;
+                            }
                         } else {
                             rejected += 1;
                         }
@@ -188,6 +192,7 @@ fn render_in_pool(
         width: w,
         height: h,
         pixels: film.image(done),
+        variance: film.variance_of_mean(done),
         spp: done,
         interrupted,
         elapsed: start.elapsed(),

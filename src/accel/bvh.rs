@@ -7,7 +7,7 @@
 //! memory it costs (one copy of each instanced mesh) is small for the scenes a path
 //! tracer is given; `halfway info` reports it.
 
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 use rayon::prelude::*;
 
 use super::triangle::{self, RayShear};
@@ -15,7 +15,7 @@ use super::{Hit, Ray, RayQuery};
 use crate::scene::{Bounds, Geometry};
 
 const BINS: usize = 16;
-const MAX_LEAF: usize = 8;
+const MAX_LEAF: usize = 4;
 const MAX_DEPTH: usize = 60;
 /// Nodes with more references than this are split on another thread.
 const PARALLEL_THRESHOLD: usize = 16 * 1024;
@@ -253,9 +253,12 @@ fn partition(refs: &mut [u32], left: impl Fn(u32) -> bool) -> usize {
 }
 
 #[inline(always)]
-fn box_entry(node: &Node, origin: Vec3, inv_dir: Vec3, t_max: f32) -> Option<f32> {
-    let t0 = (Vec3::from_array(node.min) - origin) * inv_dir;
-    let t1 = (Vec3::from_array(node.max) - origin) * inv_dir;
+fn box_entry(node: &Node, origin: Vec3A, inv_dir: Vec3A, t_max: f32) -> Option<f32> {
+    // Both corners as full 16-byte loads; the fourth lanes (offset, count) are ignored.
+    let lo = glam::Vec4::from_array([node.min[0], node.min[1], node.min[2], f32::from_bits(node.offset)]);
+    let hi = glam::Vec4::from_array([node.max[0], node.max[1], node.max[2], f32::from_bits(node.count)]);
+    let t0 = (Vec3A::from_vec4(lo) - origin) * inv_dir;
+    let t1 = (Vec3A::from_vec4(hi) - origin) * inv_dir;
     // f32::min/max ignore the NaN of 0·∞ (a ray in a box's face plane): conservative.
     let near = t0.min(t1).max_element().max(0.0);
     let far = t0.max(t1).min_element().min(t_max) * BOX_EPS;
@@ -309,11 +312,12 @@ impl Bvh {
         if self.nodes.is_empty() || !(t_max > 0.0) {
             return None;
         }
-        let inv_dir = ray.dir.recip();
+        let inv_dir = Vec3A::from(ray.dir).recip();
+        let origin = Vec3A::from(ray.origin);
         let shear = RayShear::new(ray.origin, ray.dir);
         let mut closest = t_max;
         let mut best: Option<(u32, f32, f32)> = None;
-        box_entry(&self.nodes[0], ray.origin, inv_dir, closest)?;
+        box_entry(&self.nodes[0], origin, inv_dir, closest)?;
         let mut stack = [0u32; MAX_DEPTH + 4];
         let mut sp = 0usize;
         let mut idx = 0usize;
@@ -333,8 +337,8 @@ impl Bvh {
                 }
             } else {
                 let (l, r) = (idx + 1, node.offset as usize);
-                let hl = box_entry(&self.nodes[l], ray.origin, inv_dir, closest);
-                let hr = box_entry(&self.nodes[r], ray.origin, inv_dir, closest);
+                let hl = box_entry(&self.nodes[l], origin, inv_dir, closest);
+                let hr = box_entry(&self.nodes[r], origin, inv_dir, closest);
                 match (hl, hr) {
                     (Some(tl), Some(tr)) => {
                         let (near, far) = if tl <= tr { (l, r) } else { (r, l) };

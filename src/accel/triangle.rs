@@ -3,18 +3,18 @@
 //! back to double precision, so a ray through a shared edge or vertex hits at least
 //! one of the triangles that share it.
 
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 
-/// Per-ray constants of the shear transform.
+/// Per-ray constants of the shear transform. The permutation and shear are folded
+/// into three row vectors, so that `x = row_x · (p − o)` is the paper's
+/// `p[kx] − Sx·p[kz]` exactly (the other products are by exact zeros and ones) without
+/// indexing by a run-time axis.
 #[derive(Clone, Copy, Debug)]
 pub struct RayShear {
-    pub origin: Vec3,
-    kx: usize,
-    ky: usize,
-    kz: usize,
-    sx: f32,
-    sy: f32,
-    sz: f32,
+    pub origin: Vec3A,
+    row_x: Vec3A,
+    row_y: Vec3A,
+    row_z: Vec3A,
 }
 
 impl RayShear {
@@ -35,14 +35,20 @@ impl RayShear {
             std::mem::swap(&mut kx, &mut ky);
         }
         let dz = dir[kz];
+        let (sx, sy, sz) = (dir[kx] / dz, dir[ky] / dz, 1.0 / dz);
+        let mut row_x = [0.0f32; 3];
+        let mut row_y = [0.0f32; 3];
+        let mut row_z = [0.0f32; 3];
+        row_x[kx] = 1.0;
+        row_x[kz] = -sx;
+        row_y[ky] = 1.0;
+        row_y[kz] = -sy;
+        row_z[kz] = sz;
         RayShear {
-            origin,
-            kx,
-            ky,
-            kz,
-            sx: dir[kx] / dz,
-            sy: dir[ky] / dz,
-            sz: 1.0 / dz,
+            origin: Vec3A::from(origin),
+            row_x: Vec3A::from_array(row_x),
+            row_y: Vec3A::from_array(row_y),
+            row_z: Vec3A::from_array(row_z),
         }
     }
 }
@@ -50,18 +56,16 @@ impl RayShear {
 /// Returns (t, b1, b2) for a hit with `0 < t < t_max`.
 #[inline(always)]
 pub fn intersect(r: &RayShear, p0: Vec3, p1: Vec3, p2: Vec3, t_max: f32) -> Option<(f32, f32, f32)> {
-    let a = p0 - r.origin;
-    let b = p1 - r.origin;
-    let c = p2 - r.origin;
-    let (akx, aky, akz) = (a[r.kx], a[r.ky], a[r.kz]);
-    let (bkx, bky, bkz) = (b[r.kx], b[r.ky], b[r.kz]);
-    let (ckx, cky, ckz) = (c[r.kx], c[r.ky], c[r.kz]);
-    let ax = akx - r.sx * akz;
-    let ay = aky - r.sy * akz;
-    let bx = bkx - r.sx * bkz;
-    let by = bky - r.sy * bkz;
-    let cx = ckx - r.sx * ckz;
-    let cy = cky - r.sy * ckz;
+    let a = Vec3A::from(p0) - r.origin;
+    let b = Vec3A::from(p1) - r.origin;
+    let c = Vec3A::from(p2) - r.origin;
+    // Sheared x and y of the three vertices; z is scaled later, only for hits.
+    let ax = axis_dot(r.row_x, a);
+    let ay = axis_dot(r.row_y, a);
+    let bx = axis_dot(r.row_x, b);
+    let by = axis_dot(r.row_y, b);
+    let cx = axis_dot(r.row_x, c);
+    let cy = axis_dot(r.row_y, c);
     let mut u = cx * by - cy * bx;
     let mut v = ax * cy - ay * cx;
     let mut w = bx * ay - by * ax;
@@ -78,9 +82,9 @@ pub fn intersect(r: &RayShear, p0: Vec3, p1: Vec3, p2: Vec3, t_max: f32) -> Opti
     if det == 0.0 {
         return None;
     }
-    let az = r.sz * akz;
-    let bz = r.sz * bkz;
-    let cz = r.sz * ckz;
+    let az = axis_dot(r.row_z, a);
+    let bz = axis_dot(r.row_z, b);
+    let cz = axis_dot(r.row_z, c);
     let t_raw = u * az + v * bz + w * cz;
     // Compare t·det against the range without dividing, sign-corrected.
     let (t_scaled, det_abs) = if det < 0.0 { (-t_raw, -det) } else { (t_raw, det) };
@@ -93,6 +97,13 @@ pub fn intersect(r: &RayShear, p0: Vec3, p1: Vec3, p2: Vec3, t_max: f32) -> Opti
         return None;
     }
     Some((t, v * inv, w * inv))
+}
+
+/// `row · v` summed in axis order, as the scalar formulation rounds.
+#[inline(always)]
+fn axis_dot(row: Vec3A, v: Vec3A) -> f32 {
+    let m = row * v;
+    m.x + m.y + m.z
 }
 
 #[cfg(test)]

@@ -1,0 +1,104 @@
+//! Helpers shared by the rendering tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+use halfway::accel::{self, Backend};
+use halfway::camera::{image_size, Camera};
+use halfway::integrator::RenderContext;
+use halfway::lights::Lights;
+use halfway::render::{render, RenderResult, RenderSettings};
+use halfway::scene::{self, Scene};
+
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn load(rel: &str) -> Scene {
+    scene::load(&root().join(rel), &Default::default()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Renders with the scene's first camera (or automatic framing) and checks that no
+/// pixel is NaN or infinite and no sample was rejected.
+pub fn render_scene(scene: &Scene, width: u32, height: u32, settings: &RenderSettings, backend: Backend) -> RenderResult {
+    let desc = scene.cameras.first();
+    let (w, h) = image_size(desc, Some(width), Some(height));
+    let camera = match desc {
+        Some(d) => Camera::from_desc(d, w, h),
+        None => Camera::auto_frame(&scene.geometry.bounds(), w, h),
+    };
+    let lights = Lights::build(scene);
+    let accel = accel::build(&scene.geometry, backend);
+    let ctx = RenderContext {
+        scene,
+        accel: accel.as_ref(),
+        lights: &lights,
+        camera: &camera,
+    };
+    let r = render(&ctx, settings, &AtomicBool::new(false), &|_| {}).expect("render");
+    assert!(r.pixels.iter().flatten().all(|v| v.is_finite()), "NaN or Inf pixel");
+    assert_eq!(r.rejected_samples, 0, "samples rejected as NaN/Inf");
+    r
+}
+
+pub fn read_exr(path: &Path) -> (u32, u32, Vec<[f32; 3]>) {
+    halfway::film::read_exr(path).unwrap()
+}
+
+/// Block-wise z-scores of `image` against `reference`: for each block and channel, the
+/// difference of the block means divided by its standard error, which combines the
+/// render's per-pixel variance estimate and the reference's own noise.
+pub fn block_z_scores(
+    image: &[[f32; 3]],
+    variance: &[[f32; 3]],
+    reference: &[[f32; 3]],
+    reference_relmse: f64,
+    width: usize,
+    block: usize,
+) -> Vec<f64> {
+    let height = image.len() / width;
+    let mut z = Vec::new();
+    for by in (0..height).step_by(block) {
+        for bx in (0..width).step_by(block) {
+            for c in 0..3 {
+                let (mut d, mut var, mut n) = (0.0f64, 0.0f64, 0.0f64);
+                for y in by..(by + block).min(height) {
+                    for x in bx..(bx + block).min(width) {
+                        let i = y * width + x;
+                        let r = reference[i][c] as f64;
+                        d += image[i][c] as f64 - r;
+                        // relMSE noise of the reference, per pixel: σ² ≈ relMSE·(r² + 0.01).
+                        var += variance[i][c] as f64 + reference_relmse * (r * r + 0.01);
+                        n += 1.0;
+                    }
+                }
+                let se = var.sqrt() / n;
+                let mean_d = d / n;
+                z.push(if se > 0.0 { mean_d / se } else if mean_d == 0.0 { 0.0 } else { f64::INFINITY });
+            }
+        }
+    }
+    z
+}
+
+/// The two-sided normal quantile for a Bonferroni-corrected family of `m` tests at
+/// overall level `alpha` (bisection on the complementary error function).
+pub fn bonferroni_z(alpha: f64, m: usize) -> f64 {
+    let target = alpha / m as f64;
+    let (mut lo, mut hi) = (0.0f64, 40.0f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if erfc(mid / std::f64::consts::SQRT_2) > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+fn erfc(x: f64) -> f64 {
+    // Q(1/2, x²) = erfc(x) for x ≥ 0.
+    halfway::stats::gamma_q(0.5, x * x)
+}
