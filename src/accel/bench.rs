@@ -25,7 +25,8 @@ pub fn bumpy_sphere(triangles: u32) -> Geometry {
         for s in 0..segs {
             let phi = 2.0 * std::f32::consts::PI * s as f32 / segs as f32;
             let d = Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
-            let bump = 1.0 + 0.08 * (7.0 * phi).sin() * (5.0 * theta).sin() + 0.03 * (23.0 * phi + 11.0 * theta).sin();
+            // The bumps vanish at the poles, whose copies must coincide for the mesh to close.
+            let bump = 1.0 + theta.sin() * (0.08 * (7.0 * phi).sin() * (5.0 * theta).sin() + 0.03 * (23.0 * phi + 11.0 * theta).sin());
             mesh.positions.push(d * bump);
         }
     }

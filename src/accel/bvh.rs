@@ -259,9 +259,15 @@ fn box_entry(node: &Node, origin: Vec3A, inv_dir: Vec3A, t_max: f32) -> Option<f
     let hi = glam::Vec4::from_array([node.max[0], node.max[1], node.max[2], f32::from_bits(node.count)]);
     let t0 = (Vec3A::from_vec4(lo) - origin) * inv_dir;
     let t1 = (Vec3A::from_vec4(hi) - origin) * inv_dir;
-    // f32::min/max ignore the NaN of 0·∞ (a ray in a box's face plane): conservative.
-    let near = t0.min(t1).max_element().max(0.0);
-    let far = t0.max(t1).min_element().min(t_max) * BOX_EPS;
+    // 0·∞ = NaN: the ray lies in a slab's boundary plane, parallel to it, so it is
+    // inside that slab for every t; make the slab's interval unbounded.
+    let inf = Vec3A::splat(f32::INFINITY);
+    let lo0 = Vec3A::select(t0.is_nan_mask(), -inf, t0);
+    let lo1 = Vec3A::select(t1.is_nan_mask(), -inf, t1);
+    let hi0 = Vec3A::select(t0.is_nan_mask(), inf, t0);
+    let hi1 = Vec3A::select(t1.is_nan_mask(), inf, t1);
+    let near = lo0.min(lo1).max_element().max(0.0);
+    let far = hi0.max(hi1).min_element().min(t_max) * BOX_EPS;
     (near <= far).then_some(near)
 }
 

@@ -86,11 +86,12 @@ pub fn intersect(r: &RayShear, p0: Vec3, p1: Vec3, p2: Vec3, t_max: f32) -> Opti
     let bz = axis_dot(r.row_z, b);
     let cz = axis_dot(r.row_z, c);
     let t_raw = u * az + v * bz + w * cz;
-    // Compare t·det against the range without dividing, sign-corrected.
-    let (t_scaled, det_abs) = if det < 0.0 { (-t_raw, -det) } else { (t_raw, det) };
-    if t_scaled <= 0.0 || t_scaled >= t_max * det_abs {
+    // Behind the origin: the signs of t·det and det differ (cheap, before dividing).
+    if (t_raw <= 0.0 && det > 0.0) || (t_raw >= 0.0 && det < 0.0) {
         return None;
     }
+    // The range test is on the divided distance, so that every caller (any traversal
+    // order, brute force) compares the same rounded numbers.
     let inv = 1.0 / det;
     let t = t_raw * inv;
     if !(t > 0.0 && t < t_max) {

@@ -3,7 +3,8 @@
 //! mirror, smooth glass) and the Lambertian limit (specular 0).
 //!
 //! Lobes, each sampled with a probability estimated from the outgoing direction:
-//! - D: diffuse `(1 − s·max F) · baseColor / π` of the opaque dielectric part;
+//! - D: diffuse `(1 − s·F) · baseColor / π` of the opaque dielectric part (F the larger
+//!   directional Schlick term of the two directions, see `eval`);
 //! - S: GGX reflection, the dielectric layer (Schlick, f0 from ior and specular colour)
 //!   plus the metal (Schlick, f0 = baseColor), when α ≥ [`DELTA_ALPHA`];
 //! - R: delta reflection: the same layers when α < [`DELTA_ALPHA`], plus the reflection
@@ -204,7 +205,13 @@ impl Bsdf {
         let h = (o + i).normalize();
         let oh = o.dot(h);
         let fs = fresnel::schlick(self.f0, oh);
-        let mut f = opaque * (1.0 - self.specular * fs.max_element()) * self.base * FRAC_1_PI;
+        // The specification weighs the diffuse base by 1 − s·F(v·h), which lets a white
+        // base reflect slightly more than it receives. Using the larger of the two
+        // directional Fresnel terms keeps the BSDF reciprocal and its albedo ≤ 1.
+        let f_dir = fresnel::schlick(self.f0, o.z)
+            .max_element()
+            .max(fresnel::schlick(self.f0, i.z).max_element());
+        let mut f = opaque * (1.0 - self.specular * f_dir) * self.base * FRAC_1_PI;
         if self.rough {
             let fm = fresnel::schlick(self.base, oh);
             let dg = self.ggx.d(h) * self.ggx.g2(o, i) / (4.0 * o.z * i.z);
