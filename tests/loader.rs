@@ -1,0 +1,384 @@
+//! The glTF loader: node hierarchies and instancing on a hand-written scene, the real
+//! exported corpus, and one test per class of bad input.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use base64::Engine;
+use glam::Vec3;
+use halfway::error::LoadError;
+use halfway::scene::{load, LoadOptions};
+use serde_json::{json, Value};
+
+/// One triangle (0,0,0), (1,0,0), (0,1,0) as a data-URI buffer with u16 indices.
+fn triangle_doc() -> Value {
+    let mut buf = Vec::new();
+    for p in [[0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+        for c in p {
+            buf.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for i in [0u16, 1, 2, 0] {
+        buf.extend_from_slice(&i.to_le_bytes());
+    }
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&buf)
+    );
+    json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+        "buffers": [{"byteLength": buf.len(), "uri": uri}],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": 36},
+            {"buffer": 0, "byteOffset": 36, "byteLength": 6}
+        ],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+             "min": [0, 0, 0], "max": [1, 1, 0]},
+            {"bufferView": 1, "componentType": 5123, "count": 3, "type": "SCALAR"}
+        ]
+    })
+}
+
+fn write(dir: &Path, name: &str, doc: &Value) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, serde_json::to_vec_pretty(doc).unwrap()).unwrap();
+    p
+}
+
+fn load_err(doc: &Value) -> String {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "bad.gltf", doc);
+    match load(&p, &LoadOptions::default()) {
+        Ok(_) => panic!("loaded a bad file"),
+        Err(e) => {
+            let m = e.to_string();
+            assert!(m.contains("bad.gltf"), "message does not name the file: {m}");
+            m
+        }
+    }
+}
+
+#[test]
+fn the_triangle_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "t.gltf", &triangle_doc());
+    let s = load(&p, &LoadOptions::default()).unwrap();
+    assert_eq!(s.triangle_count(), 1);
+}
+
+#[test]
+fn node_hierarchy_and_instancing() {
+    // Mesh 0 is instanced twice: under a parent (translate +10 x, scale 2) with a child
+    // TRS (rotate 90° about z, translate +1 y), and once by a matrix node.
+    let mut doc = triangle_doc();
+    let s = std::f32::consts::FRAC_1_SQRT_2;
+    doc["nodes"] = json!([
+        {"name": "parent", "translation": [10, 0, 0], "scale": [2, 2, 2], "children": [1]},
+        {"name": "child", "translation": [0, 1, 0], "rotation": [0, 0, s, s], "mesh": 0},
+        {"name": "matrix", "matrix": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,-5,1], "mesh": 0}
+    ]);
+    doc["scenes"] = json!([{"nodes": [0, 2]}]);
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "h.gltf", &doc);
+    let scene = load(&p, &LoadOptions::default()).unwrap();
+    assert_eq!(scene.meshes.len(), 1, "a shared mesh is converted once");
+    assert_eq!(scene.instances.len(), 2);
+    let g = &scene.geometry;
+    assert_eq!(g.triangle_count(), 2);
+    // child: p' = T(10,0,0)·S(2)·(T(0,1,0)·Rz(90°)·p)
+    let expect_child = [Vec3::new(10.0, 2.0, 0.0), Vec3::new(10.0, 4.0, 0.0), Vec3::new(8.0, 2.0, 0.0)];
+    let expect_matrix = [Vec3::new(0.0, 0.0, -5.0), Vec3::new(1.0, 0.0, -5.0), Vec3::new(0.0, 1.0, -5.0)];
+    let t0 = g.triangle(0);
+    let t1 = g.triangle(1);
+    for (got, want) in t0.iter().zip(expect_child).chain(t1.iter().zip(expect_matrix)) {
+        assert!((*got - want).length() < 1e-5, "{got} vs {want}");
+    }
+    let b = g.bounds();
+    assert!((b.min - Vec3::new(0.0, 0.0, -5.0)).length() < 1e-5, "{:?}", b);
+    assert!((b.max - Vec3::new(10.0, 4.0, 0.0)).length() < 1e-5, "{:?}", b);
+}
+
+#[test]
+fn strips_fans_and_index_widths() {
+    for (mode, expected) in [(4, 1), (5, 2), (6, 2)] {
+        for (ctype, size) in [(5121u32, 1usize), (5123, 2), (5125, 4)] {
+            let mut doc = triangle_doc();
+            // A quad (0,0),(1,0),(0,1),(1,1) indexed 0 1 2 3.
+            let mut buf = Vec::new();
+            for p in [[0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]] {
+                for c in p {
+                    buf.extend_from_slice(&c.to_le_bytes());
+                }
+            }
+            let idx: Vec<u32> = if mode == 4 { vec![0, 1, 2] } else if mode == 5 { vec![0, 1, 2, 3] } else { vec![0, 1, 3, 2] };
+            for i in &idx {
+                buf.extend_from_slice(&i.to_le_bytes()[..size]);
+            }
+            while buf.len() % 4 != 0 {
+                buf.push(0);
+            }
+            let uri = format!("data:application/octet-stream;base64,{}", base64::engine::general_purpose::STANDARD.encode(&buf));
+            doc["buffers"] = json!([{"byteLength": buf.len(), "uri": uri}]);
+            doc["bufferViews"] = json!([
+                {"buffer": 0, "byteOffset": 0, "byteLength": 48},
+                {"buffer": 0, "byteOffset": 48, "byteLength": idx.len() * size}
+            ]);
+            doc["accessors"][0]["count"] = json!(4);
+            doc["accessors"][0]["max"] = json!([1, 1, 0]);
+            doc["accessors"][1]["count"] = json!(idx.len());
+            doc["accessors"][1]["componentType"] = json!(ctype);
+            doc["meshes"][0]["primitives"][0]["mode"] = json!(mode);
+            let dir = tempfile::tempdir().unwrap();
+            let p = write(dir.path(), "m.gltf", &doc);
+            let s = load(&p, &LoadOptions::default()).unwrap_or_else(|e| panic!("mode {mode} type {ctype}: {e}"));
+            assert_eq!(s.triangle_count(), expected, "mode {mode} type {ctype}");
+            // Strip and fan triangles keep a consistent winding (+z normal).
+            for t in 0..s.triangle_count() as u32 {
+                let [a, b, c] = s.geometry.triangle(t);
+                assert!((b - a).cross(c - a).z > 0.0, "mode {mode}: triangle {t} flipped");
+            }
+        }
+    }
+}
+
+#[test]
+fn degenerate_triangles_are_dropped_and_counted() {
+    let mut doc = triangle_doc();
+    doc["accessors"][1]["count"] = json!(3);
+    // Indices 0 1 2 → make them 0 0 2 by rewriting the buffer is awkward; instead use a
+    // non-indexed primitive whose three positions coincide with the first vertex twice.
+    doc["meshes"][0]["primitives"][0] = json!({"attributes": {"POSITION": 0}, "indices": 1});
+    let dir = tempfile::tempdir().unwrap();
+    let mut buf = Vec::new();
+    for p in [[0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]] {
+        for c in p {
+            buf.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for i in [0u16, 1, 2, 0] {
+        buf.extend_from_slice(&i.to_le_bytes());
+    }
+    let uri = format!("data:application/octet-stream;base64,{}", base64::engine::general_purpose::STANDARD.encode(&buf));
+    doc["buffers"][0]["uri"] = json!(uri);
+    doc["accessors"][0]["max"] = json!([2, 0, 0]);
+    let p = write(dir.path(), "d.gltf", &doc);
+    let s = load(&p, &LoadOptions::default()).unwrap();
+    assert_eq!(s.triangle_count(), 0);
+    assert_eq!(s.stats.degenerate_triangles, 1);
+    assert!(s.warnings.iter().any(|w| w.contains("degenerate")));
+}
+
+#[test]
+fn glb_loads_like_gltf() {
+    let corpus = common::root().join("tests/corpus/blender-roundtrip/01_cube/01_cube.gltf");
+    let gltf = load(&corpus, &LoadOptions::default()).unwrap();
+    // Pack the same document and its buffer into a GLB.
+    let mut doc: Value = serde_json::from_slice(&std::fs::read(&corpus).unwrap()).unwrap();
+    let bin = std::fs::read(corpus.with_file_name("01_cube.bin")).unwrap();
+    doc["buffers"] = json!([{"byteLength": bin.len()}]);
+    let mut json_bytes = serde_json::to_vec(&doc).unwrap();
+    while json_bytes.len() % 4 != 0 {
+        json_bytes.push(b' ');
+    }
+    let mut bin_padded = bin.clone();
+    while bin_padded.len() % 4 != 0 {
+        bin_padded.push(0);
+    }
+    let total = 12 + 8 + json_bytes.len() + 8 + bin_padded.len();
+    let mut glb = Vec::new();
+    glb.extend_from_slice(b"glTF");
+    glb.extend_from_slice(&2u32.to_le_bytes());
+    glb.extend_from_slice(&(total as u32).to_le_bytes());
+    glb.extend_from_slice(&(json_bytes.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"JSON");
+    glb.extend_from_slice(&json_bytes);
+    glb.extend_from_slice(&(bin_padded.len() as u32).to_le_bytes());
+    glb.extend_from_slice(b"BIN\0");
+    glb.extend_from_slice(&bin_padded);
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("cube.glb");
+    std::fs::write(&p, &glb).unwrap();
+    let s = load(&p, &LoadOptions::default()).unwrap();
+    assert_eq!(s.triangle_count(), gltf.triangle_count());
+    assert_eq!(s.geometry.positions, gltf.geometry.positions);
+    // A GLB cut short is refused, not a panic.
+    let cut = dir.path().join("cut.glb");
+    std::fs::write(&cut, &glb[..glb.len() / 2]).unwrap();
+    let e = load(&cut, &LoadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("cut.glb"), "{e}");
+}
+
+#[test]
+fn every_corpus_file_loads_or_is_refused_by_name() {
+    let root = common::root().join("tests/corpus/blender-roundtrip");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&root)
+        .unwrap()
+        .map(|d| d.unwrap().path())
+        .filter(|d| d.is_dir())
+        .flat_map(|d| std::fs::read_dir(d).unwrap())
+        .map(|e| e.unwrap().path())
+        .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("gltf" | "glb")))
+        .collect();
+    files.sort();
+    assert_eq!(files.len(), 64, "the corpus has 64 scenes");
+    let mut refused = Vec::new();
+    for f in &files {
+        match load(f, &LoadOptions::default()) {
+            Ok(s) => {
+                assert!(s.geometry.positions.iter().all(|p| p.is_finite()));
+                // And it renders: no panic, no NaN (checked by the helper).
+                let settings = halfway::render::RenderSettings { spp: Some(2), ..Default::default() };
+                common::render_scene(&s, 16, 16, &settings, halfway::accel::Backend::Bvh);
+            }
+            Err(LoadError::UnsupportedRequiredExtension { extension, .. }) => {
+                refused.push((f.file_name().unwrap().to_string_lossy().to_string(), extension));
+            }
+            Err(e) => panic!("{}: refused without naming a feature: {e}", f.display()),
+        }
+    }
+    // Exactly the files that require an extension halfway does not implement.
+    let names: Vec<&str> = refused.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "01_unlit.gltf",
+            "04_sphere_specular_glossiness.gltf",
+            "14_emission_strength.gltf",
+            "24_animation_pointer.gltf"
+        ]
+    );
+}
+
+#[test]
+fn error_missing_file() {
+    let e = load(Path::new("/nonexistent/scene.gltf"), &LoadOptions::default()).unwrap_err();
+    assert!(matches!(e, LoadError::Io { .. }));
+    assert!(e.to_string().contains("/nonexistent/scene.gltf"));
+}
+
+#[test]
+fn error_bad_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad.gltf");
+    std::fs::write(&p, b"{\"asset\": {\"version\": \"2.0\"}, \"nodes\": [").unwrap();
+    let e = load(&p, &LoadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("bad.gltf") && e.contains("JSON") && e.contains("line"), "{e}");
+}
+
+#[test]
+fn error_missing_buffer_file() {
+    let mut doc = triangle_doc();
+    doc["buffers"][0]["uri"] = json!("missing.bin");
+    let e = load_err(&doc);
+    assert!(e.contains("buffers[0].uri") && e.contains("missing.bin"), "{e}");
+}
+
+#[test]
+fn error_short_buffer() {
+    let mut doc = triangle_doc();
+    doc["buffers"][0]["byteLength"] = json!(10_000_000_000u64);
+    let e = load_err(&doc);
+    assert!(e.contains("buffers[0].byteLength"), "{e}");
+}
+
+#[test]
+fn error_accessor_beyond_its_view() {
+    // A huge count must be refused by the bounds check, not allocated.
+    let mut doc = triangle_doc();
+    doc["accessors"][0]["count"] = json!(1_000_000_000u64);
+    let e = load_err(&doc);
+    assert!(e.contains("POSITION") && e.contains("do not fit"), "{e}");
+}
+
+#[test]
+fn error_index_out_of_range() {
+    let mut doc = triangle_doc();
+    doc["meshes"][0]["primitives"][0]["indices"] = json!(7);
+    let e = load_err(&doc);
+    assert!(e.contains("meshes[0].primitives[0].indices") && e.contains("index out of range"), "{e}");
+    // An index value beyond the vertex count.
+    let mut doc = triangle_doc();
+    doc["accessors"][0]["count"] = json!(2);
+    let e = load_err(&doc);
+    assert!(e.contains("indices") && e.contains("out of range"), "{e}");
+}
+
+#[test]
+fn error_accessor_of_wrong_type() {
+    let mut doc = triangle_doc();
+    doc["accessors"][0]["type"] = json!("VEC2");
+    let e = load_err(&doc);
+    assert!(e.contains("POSITION") && e.contains("VEC2") && e.contains("expected VEC3"), "{e}");
+}
+
+#[test]
+fn error_nan_positions() {
+    let mut doc = triangle_doc();
+    let mut buf = Vec::new();
+    for p in [[0f32, 0.0, 0.0], [f32::NAN, 0.0, 0.0], [0.0, f32::INFINITY, 0.0]] {
+        for c in p {
+            buf.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for i in [0u16, 1, 2, 0] {
+        buf.extend_from_slice(&i.to_le_bytes());
+    }
+    doc["buffers"][0]["uri"] = json!(format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&buf)
+    ));
+    let e = load_err(&doc);
+    assert!(e.contains("POSITION") && e.contains("NaN"), "{e}");
+}
+
+#[test]
+fn error_unsupported_required_extension() {
+    let mut doc = triangle_doc();
+    doc["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
+    doc["extensionsRequired"] = json!(["KHR_draco_mesh_compression"]);
+    let e = load_err(&doc);
+    assert!(e.contains("KHR_draco_mesh_compression") && e.contains("required"), "{e}");
+}
+
+#[test]
+fn unknown_used_extension_is_a_warning() {
+    let mut doc = triangle_doc();
+    doc["extensionsUsed"] = json!(["EXT_something"]);
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "w.gltf", &doc);
+    let s = load(&p, &LoadOptions::default()).unwrap();
+    assert_eq!(s.warnings.iter().filter(|w| w.contains("EXT_something")).count(), 1);
+}
+
+#[test]
+fn error_undecodable_texture() {
+    let mut doc = triangle_doc();
+    doc["images"] = json!([{"uri": "data:image/png;base64,bm90IGEgcG5n"}]);
+    doc["textures"] = json!([{"source": 0}]);
+    doc["materials"] = json!([{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]);
+    doc["meshes"][0]["primitives"][0]["material"] = json!(0);
+    let e = load_err(&doc);
+    assert!(e.contains("images[0]") && e.contains("undecodable"), "{e}");
+}
+
+#[test]
+fn error_uri_outside_the_scene_folder() {
+    let mut doc = triangle_doc();
+    doc["buffers"][0]["uri"] = json!("../../etc/passwd");
+    let e = load_err(&doc);
+    assert!(e.contains("outside the scene's folder"), "{e}");
+}
+
+#[test]
+fn error_cyclic_node_hierarchy() {
+    let mut doc = triangle_doc();
+    doc["nodes"] = json!([{"children": [1]}, {"children": [0], "mesh": 0}]);
+    let e = load_err(&doc);
+    assert!(e.contains("not a tree"), "{e}");
+}
