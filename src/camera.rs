@@ -29,10 +29,16 @@ pub struct Camera {
 
 /// Resolves the image size: what the user gave, else the camera's aspect ratio with a
 /// default width.
-pub fn image_size(desc: Option<&CameraDesc>, width: Option<u32>, height: Option<u32>) -> (u32, u32) {
+pub fn image_size(
+    desc: Option<&CameraDesc>,
+    width: Option<u32>,
+    height: Option<u32>,
+) -> (u32, u32) {
     const DEFAULT_WIDTH: u32 = 512;
     let aspect = match desc.map(|d| d.projection) {
-        Some(Projection::Perspective { aspect: Some(a), .. }) if a > 0.0 && a.is_finite() => a,
+        Some(Projection::Perspective {
+            aspect: Some(a), ..
+        }) if a > 0.0 && a.is_finite() => a,
         Some(Projection::Orthographic { xmag, ymag }) => (xmag / ymag).abs(),
         _ => 1.0,
     };
@@ -40,7 +46,10 @@ pub fn image_size(desc: Option<&CameraDesc>, width: Option<u32>, height: Option<
         (Some(w), Some(h)) => (w, h),
         (Some(w), None) => (w, ((w as f32 / aspect).round() as u32).max(1)),
         (None, Some(h)) => (((h as f32 * aspect).round() as u32).max(1), h),
-        (None, None) => (DEFAULT_WIDTH, ((DEFAULT_WIDTH as f32 / aspect).round() as u32).max(1)),
+        (None, None) => (
+            DEFAULT_WIDTH,
+            ((DEFAULT_WIDTH as f32 / aspect).round() as u32).max(1),
+        ),
     }
 }
 
@@ -117,8 +126,13 @@ impl Camera {
             1.0 - 2.0 * raster.y / self.height as f32,
         );
         match self.kind {
-            CameraKind::Perspective { tan_half_x, tan_half_y } => {
-                let d = self.forward + self.right * (ndc.x * tan_half_x) + self.up * (ndc.y * tan_half_y);
+            CameraKind::Perspective {
+                tan_half_x,
+                tan_half_y,
+            } => {
+                let d = self.forward
+                    + self.right * (ndc.x * tan_half_x)
+                    + self.up * (ndc.y * tan_half_y);
                 Ray::new(self.origin, d.normalize())
             }
             CameraKind::Orthographic { half_x, half_y } => Ray::new(
@@ -135,7 +149,10 @@ impl Camera {
     /// Area of the image plane at distance 1 (perspective).
     fn plane_area(&self) -> f32 {
         match self.kind {
-            CameraKind::Perspective { tan_half_x, tan_half_y } => 4.0 * tan_half_x * tan_half_y,
+            CameraKind::Perspective {
+                tan_half_x,
+                tan_half_y,
+            } => 4.0 * tan_half_x * tan_half_y,
             CameraKind::Orthographic { half_x, half_y } => 4.0 * half_x * half_y,
         }
     }
@@ -143,7 +160,10 @@ impl Camera {
     /// Raster position of a world point seen by the camera, if it is in the image.
     pub fn raster_of(&self, p: Vec3) -> Option<Vec2> {
         match self.kind {
-            CameraKind::Perspective { tan_half_x, tan_half_y } => {
+            CameraKind::Perspective {
+                tan_half_x,
+                tan_half_y,
+            } => {
                 let d = p - self.origin;
                 let z = d.dot(self.forward);
                 if z <= 0.0 {
@@ -168,7 +188,8 @@ impl Camera {
             (x + 1.0) * 0.5 * self.width as f32,
             (1.0 - y) * 0.5 * self.height as f32,
         );
-        (r.x >= 0.0 && r.y >= 0.0 && r.x < self.width as f32 && r.y < self.height as f32).then_some(r)
+        (r.x >= 0.0 && r.y >= 0.0 && r.x < self.width as f32 && r.y < self.height as f32)
+            .then_some(r)
     }
 
     /// Importance We(ω) of the pinhole for a world direction leaving the camera,
@@ -208,8 +229,12 @@ mod tests {
     fn cam() -> Camera {
         let desc = CameraDesc {
             name: "c".into(),
-            projection: Projection::Perspective { yfov: 0.8, aspect: None },
-            transform: Mat4::from_translation(Vec3::new(1.0, 2.0, 3.0)) * Mat4::from_rotation_y(0.3),
+            projection: Projection::Perspective {
+                yfov: 0.8,
+                aspect: None,
+            },
+            transform: Mat4::from_translation(Vec3::new(1.0, 2.0, 3.0))
+                * Mat4::from_rotation_y(0.3),
         };
         Camera::from_desc(&desc, 64, 32)
     }

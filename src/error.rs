@@ -27,7 +27,11 @@ pub enum LoadError {
 }
 
 impl LoadError {
-    pub fn invalid(file: &std::path::Path, what: impl Into<String>, message: impl Into<String>) -> Self {
+    pub fn invalid(
+        file: &std::path::Path,
+        what: impl Into<String>,
+        message: impl Into<String>,
+    ) -> Self {
         LoadError::Invalid {
             file: file.to_path_buf(),
             what: what.into(),

@@ -33,7 +33,13 @@ impl Film {
         let inv = if spp == 0 { 0.0 } else { 1.0 / spp as f64 };
         self.sum
             .iter()
-            .map(|s| [(s[0] * inv) as f32, (s[1] * inv) as f32, (s[2] * inv) as f32])
+            .map(|s| {
+                [
+                    (s[0] * inv) as f32,
+                    (s[1] * inv) as f32,
+                    (s[2] * inv) as f32,
+                ]
+            })
             .collect()
     }
 }
@@ -74,7 +80,10 @@ pub enum AttrValue {
 }
 
 fn temp_path(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
     path.with_file_name(format!(".{name}.{}.partial", std::process::id()))
 }
 
@@ -97,7 +106,12 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     result.map_err(io)
 }
 
-pub fn encode_exr(width: u32, height: u32, pixels: &[[f32; 3]], info: &ImageInfo) -> Result<Vec<u8>, String> {
+pub fn encode_exr(
+    width: u32,
+    height: u32,
+    pixels: &[[f32; 3]],
+    info: &ImageInfo,
+) -> Result<Vec<u8>, String> {
     use exr::prelude::*;
     let (w, h) = (width as usize, height as usize);
     let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
@@ -116,25 +130,42 @@ pub fn encode_exr(width: u32, height: u32, pixels: &[[f32; 3]], info: &ImageInfo
     let layer = Layer::new((w, h), attrs, Encoding::FAST_LOSSLESS, channels);
     let image = Image::from_layer(layer);
     let mut buf = std::io::Cursor::new(Vec::new());
-    image.write().non_parallel().to_buffered(&mut buf).map_err(|e| e.to_string())?;
+    image
+        .write()
+        .non_parallel()
+        .to_buffered(&mut buf)
+        .map_err(|e| e.to_string())?;
     Ok(buf.into_inner())
 }
 
 /// sRGB encoding after exposure (in stops), clamped to [0, 1].
-pub fn encode_png(width: u32, height: u32, pixels: &[[f32; 3]], exposure: f32) -> Result<Vec<u8>, String> {
+pub fn encode_png(
+    width: u32,
+    height: u32,
+    pixels: &[[f32; 3]],
+    exposure: f32,
+) -> Result<Vec<u8>, String> {
     let scale = 2f32.powf(exposure);
     let encode = |x: f32| -> u8 {
         let v = (x * scale).clamp(0.0, 1.0);
-        let s = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
+        let s = if v <= 0.003_130_8 {
+            12.92 * v
+        } else {
+            1.055 * v.powf(1.0 / 2.4) - 0.055
+        };
         (s * 255.0 + 0.5) as u8
     };
     let mut raw = Vec::with_capacity(pixels.len() * 3);
     for p in pixels {
-        raw.extend(p.iter().map(|&c| encode(if c.is_finite() { c } else { 0.0 })));
+        raw.extend(
+            p.iter()
+                .map(|&c| encode(if c.is_finite() { c } else { 0.0 })),
+        );
     }
     let img = image::RgbImage::from_raw(width, height, raw).ok_or("image size mismatch")?;
     let mut buf = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut buf, image::ImageFormat::Png).map_err(|e| e.to_string())?;
+    img.write_to(&mut buf, image::ImageFormat::Png)
+        .map_err(|e| e.to_string())?;
     Ok(buf.into_inner())
 }
 
@@ -145,10 +176,17 @@ pub enum OutputFormat {
 }
 
 pub fn output_format(path: &Path) -> Result<OutputFormat, OutputError> {
-    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("exr") => Ok(OutputFormat::Exr),
         Some("png") => Ok(OutputFormat::Png),
-        _ => Err(OutputError::Format { file: path.to_path_buf() }),
+        _ => Err(OutputError::Format {
+            file: path.to_path_buf(),
+        }),
     }
 }
 
@@ -181,7 +219,9 @@ pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>), String> {
             let (w, h) = (resolution.width(), resolution.height());
             (w, h, vec![[0f32; 3]; w * h])
         },
-        |(w, _h, px): &mut (usize, usize, Vec<[f32; 3]>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+        |(w, _h, px): &mut (usize, usize, Vec<[f32; 3]>),
+         pos,
+         (r, g, b, _a): (f32, f32, f32, f32)| {
             px[pos.y() * *w + pos.x()] = [r, g, b];
         },
     )

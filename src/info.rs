@@ -7,7 +7,13 @@ use std::time::Duration;
 use crate::lights::{Emitter, Lights};
 use crate::scene::{Projection, PunctualKind, Scene};
 
-pub fn report(scene: &Scene, lights: &Lights, backend: &str, build_time: Duration, accel_bytes: usize) -> String {
+pub fn report(
+    scene: &Scene,
+    lights: &Lights,
+    backend: &str,
+    build_time: Duration,
+    accel_bytes: usize,
+) -> String {
     let mut s = String::new();
     let g = &scene.geometry;
     let _ = writeln!(s, "scene        {}", scene.source.display());
@@ -22,7 +28,11 @@ pub fn report(scene: &Scene, lights: &Lights, backend: &str, build_time: Duratio
         g.positions.len()
     );
     if scene.stats.degenerate_triangles > 0 {
-        let _ = writeln!(s, "             {} degenerate triangles dropped", scene.stats.degenerate_triangles);
+        let _ = writeln!(
+            s,
+            "             {} degenerate triangles dropped",
+            scene.stats.degenerate_triangles
+        );
     }
     let b = g.bounds();
     if b.is_empty() {
@@ -43,24 +53,56 @@ pub fn report(scene: &Scene, lights: &Lights, backend: &str, build_time: Duratio
         }
     }
     let kinds: Vec<String> = kinds.iter().map(|(k, n)| format!("{n} {k}")).collect();
-    let _ = writeln!(s, "materials    {}", if kinds.is_empty() { "none".into() } else { kinds.join(", ") });
+    let _ = writeln!(
+        s,
+        "materials    {}",
+        if kinds.is_empty() {
+            "none".into()
+        } else {
+            kinds.join(", ")
+        }
+    );
     let _ = writeln!(
         s,
         "textures     {} ({:.1} MiB decoded)",
         scene.textures.len(),
-        scene.textures.iter().map(|t| t.memory_bytes()).sum::<usize>() as f64 / (1 << 20) as f64
+        scene
+            .textures
+            .iter()
+            .map(|t| t.memory_bytes())
+            .sum::<usize>() as f64
+            / (1 << 20) as f64
     );
-    let area = lights.emitters.iter().filter(|e| matches!(e, Emitter::Triangle { .. })).count();
-    let point = scene.punctual_lights.iter().filter(|l| l.kind == PunctualKind::Point).count();
-    let spot = scene.punctual_lights.iter().filter(|l| matches!(l.kind, PunctualKind::Spot { .. })).count();
-    let dir = scene.punctual_lights.iter().filter(|l| l.kind == PunctualKind::Directional).count();
+    let area = lights
+        .emitters
+        .iter()
+        .filter(|e| matches!(e, Emitter::Triangle { .. }))
+        .count();
+    let point = scene
+        .punctual_lights
+        .iter()
+        .filter(|l| l.kind == PunctualKind::Point)
+        .count();
+    let spot = scene
+        .punctual_lights
+        .iter()
+        .filter(|l| matches!(l.kind, PunctualKind::Spot { .. }))
+        .count();
+    let dir = scene
+        .punctual_lights
+        .iter()
+        .filter(|l| l.kind == PunctualKind::Directional)
+        .count();
     let _ = writeln!(
         s,
         "lights       {area} emissive triangles, {point} point, {spot} spot, {dir} directional; emitted power {:.4} W (luminance)",
         lights.total_power
     );
     if scene.cameras.is_empty() {
-        let _ = writeln!(s, "cameras      none (the renderer frames the bounding box from +Z)");
+        let _ = writeln!(
+            s,
+            "cameras      none (the renderer frames the bounding box from +Z)"
+        );
     }
     for (i, c) in scene.cameras.iter().enumerate() {
         let p = c.transform.transform_point3(glam::Vec3::ZERO);
@@ -68,16 +110,28 @@ pub fn report(scene: &Scene, lights: &Lights, backend: &str, build_time: Duratio
             Projection::Perspective { yfov, aspect } => format!(
                 "perspective, yfov {:.2}°{}",
                 yfov.to_degrees(),
-                aspect.map(|a| format!(", aspect {a:.3}")).unwrap_or_default()
+                aspect
+                    .map(|a| format!(", aspect {a:.3}"))
+                    .unwrap_or_default()
             ),
-            Projection::Orthographic { xmag, ymag } => format!("orthographic, xmag {xmag}, ymag {ymag}"),
+            Projection::Orthographic { xmag, ymag } => {
+                format!("orthographic, xmag {xmag}, ymag {ymag}")
+            }
         };
-        let _ = writeln!(s, "camera {i:<6}'{}': {proj}, at [{:.3}, {:.3}, {:.3}]", c.name, p.x, p.y, p.z);
+        let _ = writeln!(
+            s,
+            "camera {i:<6}'{}': {proj}, at [{:.3}, {:.3}, {:.3}]",
+            c.name, p.x, p.y, p.z
+        );
     }
     let _ = writeln!(
         s,
         "extensions   {}",
-        if scene.extensions_used.is_empty() { "none".into() } else { scene.extensions_used.join(", ") }
+        if scene.extensions_used.is_empty() {
+            "none".into()
+        } else {
+            scene.extensions_used.join(", ")
+        }
     );
     let _ = writeln!(
         s,
@@ -85,7 +139,11 @@ pub fn report(scene: &Scene, lights: &Lights, backend: &str, build_time: Duratio
         build_time.as_secs_f64(),
         accel_bytes as f64 / (1 << 20) as f64
     );
-    let _ = writeln!(s, "loading      {:.3} s", scene.stats.load_time.as_secs_f64());
+    let _ = writeln!(
+        s,
+        "loading      {:.3} s",
+        scene.stats.load_time.as_secs_f64()
+    );
     for w in scene.warnings.iter().chain(&lights.warnings) {
         let _ = writeln!(s, "warning      {w}");
     }

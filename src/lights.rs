@@ -102,7 +102,8 @@ impl Lights {
                     }
                 }
                 PunctualKind::Spot { .. } | PunctualKind::Directional => {
-                    let w = "spot and directional lights are not implemented yet and are ignored".to_string();
+                    let w = "spot and directional lights are not implemented yet and are ignored"
+                        .to_string();
                     if !warnings.contains(&w) {
                         warnings.push(w);
                     }
@@ -145,7 +146,10 @@ impl Lights {
                     emitter: k as u32,
                 }
             }
-            Emitter::Point { position, intensity } => LightSample {
+            Emitter::Point {
+                position,
+                intensity,
+            } => LightSample {
                 p: position,
                 n: Vec3::ZERO,
                 prim: u32::MAX,

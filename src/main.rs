@@ -21,7 +21,11 @@ use halfway::sampler::SamplerKind;
 use halfway::scene::{self, LoadOptions};
 
 #[derive(Parser)]
-#[command(name = "halfway", version, about = "Bidirectional path tracing of glTF 2.0 scenes")]
+#[command(
+    name = "halfway",
+    version,
+    about = "Bidirectional path tracing of glTF 2.0 scenes"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -94,6 +98,13 @@ enum Command {
         #[command(flatten)]
         scene: SceneArgs,
     },
+    /// Compare an image with a reference: relMSE, RMSE and mean per channel.
+    Compare {
+        /// The image to judge (.exr).
+        image: PathBuf,
+        /// The reference (.exr) of the same size.
+        reference: PathBuf,
+    },
     /// Measure ray throughput of the backends on generated meshes.
     BenchRays {
         /// Triangle counts of the generated meshes.
@@ -109,7 +120,9 @@ enum Command {
 }
 
 fn parse_seconds(s: &str) -> std::result::Result<f64, String> {
-    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number of seconds"))?;
+    let v: f64 = s
+        .parse()
+        .map_err(|_| format!("'{s}' is not a number of seconds"))?;
     if !(v > 0.0 && v.is_finite()) {
         return Err("the time budget must be a positive number of seconds".into());
     }
@@ -161,9 +174,16 @@ fn main() -> ExitCode {
                 seed,
                 threads: threads.unwrap_or(0) as usize,
             };
-            render_cmd(&scene, &output, width, height, camera, &settings, exposure, quiet)
+            render_cmd(
+                &scene, &output, width, height, camera, &settings, exposure, quiet,
+            )
         }
-        Command::BenchRays { triangles, rays, threads } => halfway_bench_rays(&triangles, rays, &threads),
+        Command::Compare { image, reference } => compare(&image, &reference),
+        Command::BenchRays {
+            triangles,
+            rays,
+            threads,
+        } => halfway_bench_rays(&triangles, rays, &threads),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -183,7 +203,10 @@ fn info(args: &SceneArgs) -> Result<()> {
     let name = match backend(args.accel) {
         Backend::Bvh => "bvh (built-in)",
     };
-    print!("{}", halfway::info::report(&scene, &lights, name, build, bvh.memory_bytes()));
+    print!(
+        "{}",
+        halfway::info::report(&scene, &lights, name, build, bvh.memory_bytes())
+    );
     Ok(())
 }
 
@@ -225,7 +248,9 @@ fn render_cmd(
         Some(d) => Camera::from_desc(d, w, h),
         None => {
             if verbose {
-                eprintln!("halfway: note: the scene has no camera; framing its bounding box from +Z");
+                eprintln!(
+                    "halfway: note: the scene has no camera; framing its bounding box from +Z"
+                );
             }
             Camera::auto_frame(&scene.geometry.bounds(), w, h)
         }
@@ -273,7 +298,11 @@ fn render_cmd(
                 }
                 _ => {}
             }
-            bar.set_message(format!("{} spp, {:.2} Msamples/s", p.spp_done, p.samples_per_second / 1e6));
+            bar.set_message(format!(
+                "{} spp, {:.2} Msamples/s",
+                p.spp_done,
+                p.samples_per_second / 1e6
+            ));
         }
     };
     let result = render(&ctx, settings, &cancel, &report).map_err(anyhow::Error::msg)?;
@@ -284,17 +313,48 @@ fn render_cmd(
     let mut info = ImageInfo::default();
     let a = &mut info.attributes;
     a.push(("halfway/spp".into(), AttrValue::Int(result.spp as i32)));
-    a.push(("halfway/integrator".into(), AttrValue::Text(settings.integrator.name().into())));
-    a.push(("halfway/weights".into(), AttrValue::Text(settings.weights.name().into())));
-    a.push(("halfway/sampler".into(), AttrValue::Text(settings.sampler.name().into())));
+    a.push((
+        "halfway/integrator".into(),
+        AttrValue::Text(settings.integrator.name().into()),
+    ));
+    a.push((
+        "halfway/weights".into(),
+        AttrValue::Text(settings.weights.name().into()),
+    ));
+    a.push((
+        "halfway/sampler".into(),
+        AttrValue::Text(settings.sampler.name().into()),
+    ));
     a.push(("halfway/seed".into(), AttrValue::Int(settings.seed as i32)));
-    a.push(("halfway/renderTime".into(), AttrValue::Float(result.elapsed.as_secs_f32())));
-    a.push(("halfway/version".into(), AttrValue::Text(env!("CARGO_PKG_VERSION").into())));
-    a.push(("halfway/backend".into(), AttrValue::Text(accel.backend_name().into())));
-    a.push(("halfway/rejectedSamples".into(), AttrValue::Int(result.rejected_samples.min(i32::MAX as u64) as i32)));
-    a.push(("halfway/interrupted".into(), AttrValue::Text(result.interrupted.to_string())));
+    a.push((
+        "halfway/renderTime".into(),
+        AttrValue::Float(result.elapsed.as_secs_f32()),
+    ));
+    a.push((
+        "halfway/version".into(),
+        AttrValue::Text(env!("CARGO_PKG_VERSION").into()),
+    ));
+    a.push((
+        "halfway/backend".into(),
+        AttrValue::Text(accel.backend_name().into()),
+    ));
+    a.push((
+        "halfway/rejectedSamples".into(),
+        AttrValue::Int(result.rejected_samples.min(i32::MAX as u64) as i32),
+    ));
+    a.push((
+        "halfway/interrupted".into(),
+        AttrValue::Text(result.interrupted.to_string()),
+    ));
     for o in outputs {
-        film::write_image(o, result.width, result.height, &result.pixels, &info, exposure)?;
+        film::write_image(
+            o,
+            result.width,
+            result.height,
+            &result.pixels,
+            &info,
+            exposure,
+        )?;
     }
     if verbose {
         let secs = result.elapsed.as_secs_f64().max(1e-9);
@@ -335,10 +395,15 @@ fn check_writable(path: &Path) -> Result<()> {
         _ => PathBuf::from("."),
     };
     if !dir.is_dir() {
-        bail!("{}: cannot write: folder {} does not exist", path.display(), dir.display());
+        bail!(
+            "{}: cannot write: folder {} does not exist",
+            path.display(),
+            dir.display()
+        );
     }
     let probe = dir.join(format!(".halfway-write-test-{}", std::process::id()));
-    std::fs::write(&probe, b"").with_context(|| format!("{}: cannot write into {}", path.display(), dir.display()))?;
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("{}: cannot write into {}", path.display(), dir.display()))?;
     let _ = std::fs::remove_file(&probe);
     if path.is_dir() {
         bail!("{}: cannot write: it is a folder", path.display());
@@ -346,9 +411,42 @@ fn check_writable(path: &Path) -> Result<()> {
     Ok(())
 }
 
+fn compare(image: &Path, reference: &Path) -> Result<()> {
+    let (w, h, a) = film::read_exr(image).map_err(anyhow::Error::msg)?;
+    let (rw, rh, b) = film::read_exr(reference).map_err(anyhow::Error::msg)?;
+    if (w, h) != (rw, rh) {
+        bail!(
+            "{}: {w}×{h} does not match the reference {} ({rw}×{rh})",
+            image.display(),
+            reference.display()
+        );
+    }
+    let mean = |v: &[[f32; 3]]| {
+        let mut m = [0f64; 3];
+        for p in v {
+            for c in 0..3 {
+                m[c] += p[c] as f64 / v.len() as f64;
+            }
+        }
+        m
+    };
+    let (ma, mb) = (mean(&a), mean(&b));
+    let nonfinite = a.iter().flatten().filter(|v| !v.is_finite()).count();
+    println!("relMSE {:.6}", halfway::stats::rel_mse(&a, &b));
+    println!("RMSE   {:.6}", halfway::stats::rmse(&a, &b));
+    println!("mean   [{:.5}, {:.5}, {:.5}] (reference [{:.5}, {:.5}, {:.5}])", ma[0], ma[1], ma[2], mb[0], mb[1], mb[2]);
+    println!("non-finite values {nonfinite}");
+    Ok(())
+}
+
 fn halfway_bench_rays(triangles: &[u32], rays: u32, threads: &[usize]) -> Result<()> {
     let threads = if threads.is_empty() {
-        vec![1, std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)]
+        vec![
+            1,
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1),
+        ]
     } else {
         threads.to_vec()
     };

@@ -35,7 +35,12 @@ pub fn hash32(mut x: u32) -> u32 {
 
 #[inline]
 pub fn hash_combine(a: u32, b: u32) -> u32 {
-    hash32(a ^ b.wrapping_add(0x9e3779b9).wrapping_add(a << 6).wrapping_add(a >> 2))
+    hash32(
+        a ^ b
+            .wrapping_add(0x9e3779b9)
+            .wrapping_add(a << 6)
+            .wrapping_add(a >> 2),
+    )
 }
 
 #[inline]
@@ -92,6 +97,10 @@ pub struct Sampler {
     dim: u32,
     /// Strata per side for the stratified sampler (group size `side²`).
     side: u32,
+    /// Hashes of (seed, pixel, index) and (seed, pixel, group), computed once per sample.
+    sample_key: u32,
+    group_key: u32,
+    pixel_key: u32,
 }
 
 /// Stratified groups have this many strata per side unless the render takes fewer
@@ -113,6 +122,9 @@ impl Sampler {
             index: 0,
             dim: 0,
             side,
+            sample_key: 0,
+            group_key: 0,
+            pixel_key: 0,
         }
     }
 
@@ -122,6 +134,9 @@ impl Sampler {
         self.pixel = pixel;
         self.index = index;
         self.dim = 0;
+        self.pixel_key = hash_combine(self.seed, pixel);
+        self.sample_key = hash_combine(self.pixel_key, index);
+        self.group_key = hash_combine(self.pixel_key ^ 0x5bd1e995, index / (self.side * self.side));
     }
 
     /// Skips to a fixed dimension, so that each bounce uses the same dimensions
@@ -133,10 +148,7 @@ impl Sampler {
 
     #[inline]
     fn random(&self, dim: u32) -> f32 {
-        to_unit(hash_combine(
-            hash_combine(hash_combine(self.seed, self.pixel), self.index),
-            dim,
-        ))
+        to_unit(hash_combine(self.sample_key, dim))
     }
 
     #[inline]
@@ -144,7 +156,7 @@ impl Sampler {
         // The Sobol tables cover 2^16 samples and 256 dimensions; beyond those, fresh
         // scrambles decorrelate the blocks (as the crate documents).
         let block = (self.index >> 16) ^ ((dim / 256) << 16);
-        let seed = hash_combine(hash_combine(self.seed, self.pixel), block);
+        let seed = if block == 0 { self.pixel_key } else { hash_combine(self.pixel_key, block) };
         sobol_burley::sample(self.index & 0xffff, dim % 256, seed)
     }
 
@@ -155,9 +167,7 @@ impl Sampler {
             SamplerKind::Sobol => self.sobol(d),
             SamplerKind::Stratified => {
                 let n = self.side * self.side;
-                let group = self.index / n;
-                let key = hash_combine(hash_combine(hash_combine(self.seed ^ 0x5bd1e995, self.pixel), group), d);
-                let stratum = permute(self.index % n, n, key);
+                let stratum = permute(self.index % n, n, hash_combine(self.group_key, d));
                 ((stratum as f32 + self.random(d)) / n as f32).min(1.0 - f32::EPSILON / 2.0)
             }
         }
@@ -170,9 +180,7 @@ impl Sampler {
             SamplerKind::Sobol => Vec2::new(self.sobol(d), self.sobol(d + 1)),
             SamplerKind::Stratified => {
                 let n = self.side * self.side;
-                let group = self.index / n;
-                let key = hash_combine(hash_combine(hash_combine(self.seed ^ 0x68e31da4, self.pixel), group), d);
-                let stratum = permute(self.index % n, n, key);
+                let stratum = permute(self.index % n, n, hash_combine(self.group_key ^ 0x68e31da4, d));
                 let (sx, sy) = (stratum % self.side, stratum / self.side);
                 let j = Vec2::new(self.random(d), self.random(d + 1));
                 let one = 1.0 - f32::EPSILON / 2.0;

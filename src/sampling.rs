@@ -29,7 +29,11 @@ impl Frame {
         if s == Vec3::ZERO || !s.is_finite() {
             return Frame::from_normal(n);
         }
-        Frame { s, t: n.cross(s), n }
+        Frame {
+            s,
+            t: n.cross(s),
+            n,
+        }
     }
     #[inline]
     pub fn to_local(&self, v: Vec3) -> Vec3 {
@@ -131,14 +135,24 @@ impl AliasTable {
                 total: 0.0,
             };
         }
-        let pmf: Vec<f32> = weights.iter().map(|&w| (w.max(0.0) as f64 / total) as f32).collect();
-        let mut scaled: Vec<f64> = weights.iter().map(|&w| w.max(0.0) as f64 / total * n as f64).collect();
+        let pmf: Vec<f32> = weights
+            .iter()
+            .map(|&w| (w.max(0.0) as f64 / total) as f32)
+            .collect();
+        let mut scaled: Vec<f64> = weights
+            .iter()
+            .map(|&w| w.max(0.0) as f64 / total * n as f64)
+            .collect();
         let mut prob = vec![1.0f32; n];
         let mut alias: Vec<u32> = (0..n as u32).collect();
         let mut small: Vec<usize> = Vec::new();
         let mut large: Vec<usize> = Vec::new();
         for (i, &p) in scaled.iter().enumerate() {
-            if p < 1.0 { small.push(i) } else { large.push(i) }
+            if p < 1.0 {
+                small.push(i)
+            } else {
+                large.push(i)
+            }
         }
         while let (Some(&s), Some(&l)) = (small.last(), large.last()) {
             small.pop();
@@ -154,7 +168,12 @@ impl AliasTable {
         for i in small.into_iter().chain(large) {
             prob[i] = 1.0;
         }
-        AliasTable { prob, alias, pmf, total }
+        AliasTable {
+            prob,
+            alias,
+            pmf,
+            total,
+        }
     }
 
     pub fn is_empty(&self) -> bool {
@@ -177,7 +196,11 @@ impl AliasTable {
         let x = u * n as f32;
         let i = (x as usize).min(n - 1);
         let frac = x - i as f32;
-        let k = if frac < self.prob[i] { i } else { self.alias[i] as usize };
+        let k = if frac < self.prob[i] {
+            i
+        } else {
+            self.alias[i] as usize
+        };
         Some((k, self.pmf[k]))
     }
 
@@ -195,7 +218,9 @@ mod tests {
     fn rng(seed: u64) -> impl FnMut() -> f32 {
         let mut s = seed;
         move || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((s >> 40) as f32) / (1u64 << 24) as f32
         }
     }
@@ -276,7 +301,9 @@ mod tests {
         for _ in 0..1000 {
             let n = uniform_sphere(Vec2::new(r(), r()));
             let f = Frame::from_normal(n);
-            assert!(f.s.dot(f.t).abs() < 1e-5 && f.s.dot(n).abs() < 1e-5 && f.t.dot(n).abs() < 1e-5);
+            assert!(
+                f.s.dot(f.t).abs() < 1e-5 && f.s.dot(n).abs() < 1e-5 && f.t.dot(n).abs() < 1e-5
+            );
             assert!((f.s.length() - 1.0).abs() < 1e-5 && (f.t.length() - 1.0).abs() < 1e-5);
             let v = Vec3::new(0.3, -0.4, 0.5);
             assert!((f.to_local(f.to_world(v)) - v).length() < 1e-5);

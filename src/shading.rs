@@ -140,9 +140,21 @@ pub fn offset_origin(p: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
     };
     let pi = Vec3::new(shift(p.x, of.x), shift(p.y, of.y), shift(p.z, of.z));
     Vec3::new(
-        if p.x.abs() < ORIGIN { p.x + FLOAT_SCALE * n.x } else { pi.x },
-        if p.y.abs() < ORIGIN { p.y + FLOAT_SCALE * n.y } else { pi.y },
-        if p.z.abs() < ORIGIN { p.z + FLOAT_SCALE * n.z } else { pi.z },
+        if p.x.abs() < ORIGIN {
+            p.x + FLOAT_SCALE * n.x
+        } else {
+            pi.x
+        },
+        if p.y.abs() < ORIGIN {
+            p.y + FLOAT_SCALE * n.y
+        } else {
+            pi.y
+        },
+        if p.z.abs() < ORIGIN {
+            p.z + FLOAT_SCALE * n.z
+        } else {
+            pi.z
+        },
     )
 }
 
@@ -153,7 +165,11 @@ pub fn spawn_ray(p: Vec3, ng: Vec3, dir: Vec3) -> Ray {
 /// A shadow ray between two surface points, both ends offset, to be tested on (0, 1).
 pub fn shadow_ray(p: Vec3, ng: Vec3, q: Vec3, nq: Vec3) -> Ray {
     let o = offset_origin(p, ng, q - p);
-    let t = if nq == Vec3::ZERO { q } else { offset_origin(q, nq, p - q) };
+    let t = if nq == Vec3::ZERO {
+        q
+    } else {
+        offset_origin(q, nq, p - q)
+    };
     Ray::new(o, t - o)
 }
 

@@ -12,7 +12,10 @@ use halfway::scene::{Geometry, Mesh, Scene};
 struct Rng(u64);
 impl Rng {
     fn f(&mut self) -> f32 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 40) as f32) / (1u64 << 24) as f32
     }
     fn v3(&mut self) -> Vec3 {
@@ -32,7 +35,11 @@ fn soup(n: usize, seed: u64) -> Geometry {
         let s = if i % 7 == 0 { 0.5 } else { 0.08 };
         let a = c + (r.v3() - Vec3::splat(0.5)) * s;
         let b = c + (r.v3() - Vec3::splat(0.5)) * s;
-        let d = if i % 11 == 0 { a + (b - a) * 0.5 + Vec3::splat(1e-4) } else { c + (r.v3() - Vec3::splat(0.5)) * s };
+        let d = if i % 11 == 0 {
+            a + (b - a) * 0.5 + Vec3::splat(1e-4)
+        } else {
+            c + (r.v3() - Vec3::splat(0.5)) * s
+        };
         let base = mesh.positions.len() as u32;
         mesh.positions.extend([a, b, d]);
         mesh.indices.push([base, base + 1, base + 2]);
@@ -71,7 +78,10 @@ fn meshes() -> Vec<(&'static str, Geometry)> {
     vec![
         ("bumpy sphere", bumpy_sphere(20_000)),
         ("triangle soup", soup(5_000, 7)),
-        ("cornell box", common::load("scenes/cornell-box/cornell-box.gltf").geometry),
+        (
+            "cornell box",
+            common::load("scenes/cornell-box/cornell-box.gltf").geometry,
+        ),
     ]
 }
 
@@ -83,7 +93,11 @@ fn bvh_matches_brute_force_on_random_rays() {
         let mut r = Rng(99);
         for i in 0..4000 {
             let o = b.min + (b.max - b.min) * (r.v3() * 1.4 - Vec3::splat(0.2));
-            let t_max = if i % 3 == 0 { r.f() * 3.0 } else { f32::INFINITY };
+            let t_max = if i % 3 == 0 {
+                r.f() * 3.0
+            } else {
+                f32::INFINITY
+            };
             let ray = Ray::new(o, r.dir());
             agree(&g, &bvh, &ray, t_max).unwrap_or_else(|e| panic!("{name}: {e}"));
         }

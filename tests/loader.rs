@@ -58,7 +58,10 @@ fn load_err(doc: &Value) -> String {
         Ok(_) => panic!("loaded a bad file"),
         Err(e) => {
             let m = e.to_string();
-            assert!(m.contains("bad.gltf"), "message does not name the file: {m}");
+            assert!(
+                m.contains("bad.gltf"),
+                "message does not name the file: {m}"
+            );
             m
         }
     }
@@ -92,16 +95,36 @@ fn node_hierarchy_and_instancing() {
     let g = &scene.geometry;
     assert_eq!(g.triangle_count(), 2);
     // child: p' = T(10,0,0)·S(2)·(T(0,1,0)·Rz(90°)·p)
-    let expect_child = [Vec3::new(10.0, 2.0, 0.0), Vec3::new(10.0, 4.0, 0.0), Vec3::new(8.0, 2.0, 0.0)];
-    let expect_matrix = [Vec3::new(0.0, 0.0, -5.0), Vec3::new(1.0, 0.0, -5.0), Vec3::new(0.0, 1.0, -5.0)];
+    let expect_child = [
+        Vec3::new(10.0, 2.0, 0.0),
+        Vec3::new(10.0, 4.0, 0.0),
+        Vec3::new(8.0, 2.0, 0.0),
+    ];
+    let expect_matrix = [
+        Vec3::new(0.0, 0.0, -5.0),
+        Vec3::new(1.0, 0.0, -5.0),
+        Vec3::new(0.0, 1.0, -5.0),
+    ];
     let t0 = g.triangle(0);
     let t1 = g.triangle(1);
-    for (got, want) in t0.iter().zip(expect_child).chain(t1.iter().zip(expect_matrix)) {
+    for (got, want) in t0
+        .iter()
+        .zip(expect_child)
+        .chain(t1.iter().zip(expect_matrix))
+    {
         assert!((*got - want).length() < 1e-5, "{got} vs {want}");
     }
     let b = g.bounds();
-    assert!((b.min - Vec3::new(0.0, 0.0, -5.0)).length() < 1e-5, "{:?}", b);
-    assert!((b.max - Vec3::new(10.0, 4.0, 0.0)).length() < 1e-5, "{:?}", b);
+    assert!(
+        (b.min - Vec3::new(0.0, 0.0, -5.0)).length() < 1e-5,
+        "{:?}",
+        b
+    );
+    assert!(
+        (b.max - Vec3::new(10.0, 4.0, 0.0)).length() < 1e-5,
+        "{:?}",
+        b
+    );
 }
 
 #[test]
@@ -111,19 +134,33 @@ fn strips_fans_and_index_widths() {
             let mut doc = triangle_doc();
             // A quad (0,0),(1,0),(0,1),(1,1) indexed 0 1 2 3.
             let mut buf = Vec::new();
-            for p in [[0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]] {
+            for p in [
+                [0f32, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [1.0, 1.0, 0.0],
+            ] {
                 for c in p {
                     buf.extend_from_slice(&c.to_le_bytes());
                 }
             }
-            let idx: Vec<u32> = if mode == 4 { vec![0, 1, 2] } else if mode == 5 { vec![0, 1, 2, 3] } else { vec![0, 1, 3, 2] };
+            let idx: Vec<u32> = if mode == 4 {
+                vec![0, 1, 2]
+            } else if mode == 5 {
+                vec![0, 1, 2, 3]
+            } else {
+                vec![0, 1, 3, 2]
+            };
             for i in &idx {
                 buf.extend_from_slice(&i.to_le_bytes()[..size]);
             }
             while buf.len() % 4 != 0 {
                 buf.push(0);
             }
-            let uri = format!("data:application/octet-stream;base64,{}", base64::engine::general_purpose::STANDARD.encode(&buf));
+            let uri = format!(
+                "data:application/octet-stream;base64,{}",
+                base64::engine::general_purpose::STANDARD.encode(&buf)
+            );
             doc["buffers"] = json!([{"byteLength": buf.len(), "uri": uri}]);
             doc["bufferViews"] = json!([
                 {"buffer": 0, "byteOffset": 0, "byteLength": 48},
@@ -136,12 +173,16 @@ fn strips_fans_and_index_widths() {
             doc["meshes"][0]["primitives"][0]["mode"] = json!(mode);
             let dir = tempfile::tempdir().unwrap();
             let p = write(dir.path(), "m.gltf", &doc);
-            let s = load(&p, &LoadOptions::default()).unwrap_or_else(|e| panic!("mode {mode} type {ctype}: {e}"));
+            let s = load(&p, &LoadOptions::default())
+                .unwrap_or_else(|e| panic!("mode {mode} type {ctype}: {e}"));
             assert_eq!(s.triangle_count(), expected, "mode {mode} type {ctype}");
             // Strip and fan triangles keep a consistent winding (+z normal).
             for t in 0..s.triangle_count() as u32 {
                 let [a, b, c] = s.geometry.triangle(t);
-                assert!((b - a).cross(c - a).z > 0.0, "mode {mode}: triangle {t} flipped");
+                assert!(
+                    (b - a).cross(c - a).z > 0.0,
+                    "mode {mode}: triangle {t} flipped"
+                );
             }
         }
     }
@@ -164,7 +205,10 @@ fn degenerate_triangles_are_dropped_and_counted() {
     for i in [0u16, 1, 2, 0] {
         buf.extend_from_slice(&i.to_le_bytes());
     }
-    let uri = format!("data:application/octet-stream;base64,{}", base64::engine::general_purpose::STANDARD.encode(&buf));
+    let uri = format!(
+        "data:application/octet-stream;base64,{}",
+        base64::engine::general_purpose::STANDARD.encode(&buf)
+    );
     doc["buffers"][0]["uri"] = json!(uri);
     doc["accessors"][0]["max"] = json!([2, 0, 0]);
     let p = write(dir.path(), "d.gltf", &doc);
@@ -233,11 +277,17 @@ fn every_corpus_file_loads_or_is_refused_by_name() {
             Ok(s) => {
                 assert!(s.geometry.positions.iter().all(|p| p.is_finite()));
                 // And it renders: no panic, no NaN (checked by the helper).
-                let settings = halfway::render::RenderSettings { spp: Some(2), ..Default::default() };
+                let settings = halfway::render::RenderSettings {
+                    spp: Some(2),
+                    ..Default::default()
+                };
                 common::render_scene(&s, 16, 16, &settings, halfway::accel::Backend::Bvh);
             }
             Err(LoadError::UnsupportedRequiredExtension { extension, .. }) => {
-                refused.push((f.file_name().unwrap().to_string_lossy().to_string(), extension));
+                refused.push((
+                    f.file_name().unwrap().to_string_lossy().to_string(),
+                    extension,
+                ));
             }
             Err(e) => panic!("{}: refused without naming a feature: {e}", f.display()),
         }
@@ -257,7 +307,11 @@ fn every_corpus_file_loads_or_is_refused_by_name() {
 
 #[test]
 fn error_missing_file() {
-    let e = load(Path::new("/nonexistent/scene.gltf"), &LoadOptions::default()).unwrap_err();
+    let e = load(
+        Path::new("/nonexistent/scene.gltf"),
+        &LoadOptions::default(),
+    )
+    .unwrap_err();
     assert!(matches!(e, LoadError::Io { .. }));
     assert!(e.to_string().contains("/nonexistent/scene.gltf"));
 }
@@ -268,7 +322,10 @@ fn error_bad_json() {
     let p = dir.path().join("bad.gltf");
     std::fs::write(&p, b"{\"asset\": {\"version\": \"2.0\"}, \"nodes\": [").unwrap();
     let e = load(&p, &LoadOptions::default()).unwrap_err().to_string();
-    assert!(e.contains("bad.gltf") && e.contains("JSON") && e.contains("line"), "{e}");
+    assert!(
+        e.contains("bad.gltf") && e.contains("JSON") && e.contains("line"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -276,7 +333,10 @@ fn error_missing_buffer_file() {
     let mut doc = triangle_doc();
     doc["buffers"][0]["uri"] = json!("missing.bin");
     let e = load_err(&doc);
-    assert!(e.contains("buffers[0].uri") && e.contains("missing.bin"), "{e}");
+    assert!(
+        e.contains("buffers[0].uri") && e.contains("missing.bin"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -301,7 +361,10 @@ fn error_index_out_of_range() {
     let mut doc = triangle_doc();
     doc["meshes"][0]["primitives"][0]["indices"] = json!(7);
     let e = load_err(&doc);
-    assert!(e.contains("meshes[0].primitives[0].indices") && e.contains("index out of range"), "{e}");
+    assert!(
+        e.contains("meshes[0].primitives[0].indices") && e.contains("index out of range"),
+        "{e}"
+    );
     // An index value beyond the vertex count.
     let mut doc = triangle_doc();
     doc["accessors"][0]["count"] = json!(2);
@@ -314,14 +377,21 @@ fn error_accessor_of_wrong_type() {
     let mut doc = triangle_doc();
     doc["accessors"][0]["type"] = json!("VEC2");
     let e = load_err(&doc);
-    assert!(e.contains("POSITION") && e.contains("VEC2") && e.contains("expected VEC3"), "{e}");
+    assert!(
+        e.contains("POSITION") && e.contains("VEC2") && e.contains("expected VEC3"),
+        "{e}"
+    );
 }
 
 #[test]
 fn error_nan_positions() {
     let mut doc = triangle_doc();
     let mut buf = Vec::new();
-    for p in [[0f32, 0.0, 0.0], [f32::NAN, 0.0, 0.0], [0.0, f32::INFINITY, 0.0]] {
+    for p in [
+        [0f32, 0.0, 0.0],
+        [f32::NAN, 0.0, 0.0],
+        [0.0, f32::INFINITY, 0.0],
+    ] {
         for c in p {
             buf.extend_from_slice(&c.to_le_bytes());
         }
@@ -343,7 +413,10 @@ fn error_unsupported_required_extension() {
     doc["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
     doc["extensionsRequired"] = json!(["KHR_draco_mesh_compression"]);
     let e = load_err(&doc);
-    assert!(e.contains("KHR_draco_mesh_compression") && e.contains("required"), "{e}");
+    assert!(
+        e.contains("KHR_draco_mesh_compression") && e.contains("required"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -353,7 +426,13 @@ fn unknown_used_extension_is_a_warning() {
     let dir = tempfile::tempdir().unwrap();
     let p = write(dir.path(), "w.gltf", &doc);
     let s = load(&p, &LoadOptions::default()).unwrap();
-    assert_eq!(s.warnings.iter().filter(|w| w.contains("EXT_something")).count(), 1);
+    assert_eq!(
+        s.warnings
+            .iter()
+            .filter(|w| w.contains("EXT_something"))
+            .count(),
+        1
+    );
 }
 
 #[test]

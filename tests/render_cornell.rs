@@ -39,10 +39,16 @@ fn check(weights: Weights, sampler: SamplerKind, spp: u32) {
     let mean_sq = z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64;
     let rel = halfway::stats::rel_mse(&r.pixels, &reference);
     eprintln!("{weights:?}/{sampler:?} {spp} spp: max |z| {worst:.2} (limit {limit:.2}), mean z² {mean_sq:.3}, relMSE {rel:.4}");
-    assert!(worst < limit, "a block differs from the reference by {worst:.2} standard errors");
+    assert!(
+        worst < limit,
+        "a block differs from the reference by {worst:.2} standard errors"
+    );
     // Mean z² is chi-square/m: 1 ± sqrt(2/m); allow five of those.
     let band = 5.0 * (2.0 / z.len() as f64).sqrt();
-    assert!(mean_sq < 1.0 + band, "mean z² {mean_sq:.3}: errors exceed the noise");
+    assert!(
+        mean_sq < 1.0 + band,
+        "mean z² {mean_sq:.3}: errors exceed the noise"
+    );
 }
 
 #[test]
@@ -69,5 +75,8 @@ fn the_z_test_detects_a_darker_image() {
     let dark: Vec<[f32; 3]> = r.pixels.iter().map(|p| p.map(|v| v * 0.97)).collect();
     let z = common::block_z_scores(&dark, &r.variance, &reference, ref_noise, 256, 32);
     let mean_sq = z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64;
-    assert!(mean_sq > 1.0 + 5.0 * (2.0 / z.len() as f64).sqrt(), "mean z² {mean_sq}");
+    assert!(
+        mean_sq > 1.0 + 5.0 * (2.0 / z.len() as f64).sqrt(),
+        "mean z² {mean_sq}"
+    );
 }

@@ -59,6 +59,9 @@ fn furnace_with_max_depth_is_the_truncated_series() {
         let n = v.len() as f64;
         let mean = v.iter().sum::<f64>() / n;
         let se = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
-        assert!((mean - expected).abs() < 3.0 * se + 1e-6, "depth {depth}: {mean} vs {expected} ± {se}");
+        assert!(
+            (mean - expected).abs() < 3.0 * se + 1e-6,
+            "depth {depth}: {mean} vs {expected} ± {se}"
+        );
     }
 }

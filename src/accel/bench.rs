@@ -24,9 +24,16 @@ pub fn bumpy_sphere(triangles: u32) -> Geometry {
         let theta = std::f32::consts::PI * r as f32 / rings as f32;
         for s in 0..segs {
             let phi = 2.0 * std::f32::consts::PI * s as f32 / segs as f32;
-            let d = Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
+            let d = Vec3::new(
+                theta.sin() * phi.cos(),
+                theta.cos(),
+                theta.sin() * phi.sin(),
+            );
             // The bumps vanish at the poles, whose copies must coincide for the mesh to close.
-            let bump = 1.0 + theta.sin() * (0.08 * (7.0 * phi).sin() * (5.0 * theta).sin() + 0.03 * (23.0 * phi + 11.0 * theta).sin());
+            let bump = 1.0
+                + theta.sin()
+                    * (0.08 * (7.0 * phi).sin() * (5.0 * theta).sin()
+                        + 0.03 * (23.0 * phi + 11.0 * theta).sin());
             mesh.positions.push(d * bump);
         }
     }
@@ -62,9 +69,11 @@ fn hash_rng(i: u32, k: u32) -> f32 {
 pub fn random_rays(bounds_half: f32, count: u32) -> Vec<(Ray, f32, f32)> {
     (0..count)
         .map(|i| {
-            let o = (Vec3::new(hash_rng(i, 1), hash_rng(i, 2), hash_rng(i, 3)) * 2.0 - Vec3::ONE) * bounds_half;
+            let o = (Vec3::new(hash_rng(i, 1), hash_rng(i, 2), hash_rng(i, 3)) * 2.0 - Vec3::ONE)
+                * bounds_half;
             let d = uniform_sphere(Vec2::new(hash_rng(i, 4), hash_rng(i, 5)));
-            let q = (Vec3::new(hash_rng(i, 6), hash_rng(i, 7), hash_rng(i, 8)) * 2.0 - Vec3::ONE) * bounds_half;
+            let q = (Vec3::new(hash_rng(i, 6), hash_rng(i, 7), hash_rng(i, 8)) * 2.0 - Vec3::ONE)
+                * bounds_half;
             let len = (q - o).length();
             (Ray::new(o, d), len, 0.0)
         })
@@ -72,7 +81,10 @@ pub fn random_rays(bounds_half: f32, count: u32) -> Vec<(Ray, f32, f32)> {
 }
 
 fn measure(accel: &dyn RayQuery, rays: &[(Ray, f32, f32)], threads: usize, any: bool) -> f64 {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
     pool.install(|| {
         // Warm-up pass, then the timed one.
         let run = || {
@@ -100,7 +112,10 @@ fn measure(accel: &dyn RayQuery, rays: &[(Ray, f32, f32)], threads: usize, any: 
 
 pub fn run(triangles: &[u32], rays: u32, threads: &[usize]) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "| mesh | backend | build (s) | threads | closest-hit Mrays/s | any-hit Mrays/s |");
+    let _ = writeln!(
+        out,
+        "| mesh | backend | build (s) | threads | closest-hit Mrays/s | any-hit Mrays/s |"
+    );
     let _ = writeln!(out, "|---|---|---|---|---|---|");
     for &n in triangles {
         let g = bumpy_sphere(n);

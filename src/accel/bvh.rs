@@ -106,7 +106,10 @@ impl Builder<'_> {
         if refs.len() >= PARALLEL_THRESHOLD {
             refs.par_iter()
                 .fold(|| (Bounds::EMPTY, Bounds::EMPTY), fold)
-                .reduce(|| (Bounds::EMPTY, Bounds::EMPTY), |a, b| (a.0.union(&b.0), a.1.union(&b.1)))
+                .reduce(
+                    || (Bounds::EMPTY, Bounds::EMPTY),
+                    |a, b| (a.0.union(&b.0), a.1.union(&b.1)),
+                )
         } else {
             refs.iter().fold((Bounds::EMPTY, Bounds::EMPTY), fold)
         }
@@ -140,7 +143,10 @@ impl Builder<'_> {
         let (left, right) = refs.split_at_mut(mid);
         nodes[me].count = 0;
         if n >= PARALLEL_THRESHOLD {
-            let (l, r) = rayon::join(|| self.build(left, depth + 1), || self.build(right, depth + 1));
+            let (l, r) = rayon::join(
+                || self.build(left, depth + 1),
+                || self.build(right, depth + 1),
+            );
             let base = nodes.len() as u32;
             for mut node in l {
                 if node.count == 0 {
@@ -212,7 +218,8 @@ impl Builder<'_> {
                 if cnt == 0 || right_count[i + 1] == 0 {
                     continue;
                 }
-                let cost = acc.surface_area() * cnt as f32 + right_area[i + 1] * right_count[i + 1] as f32;
+                let cost =
+                    acc.surface_area() * cnt as f32 + right_area[i + 1] * right_count[i + 1] as f32;
                 if cost < best.0 {
                     best = (cost, axis, i + 1);
                 }
@@ -230,7 +237,9 @@ impl Builder<'_> {
         let (_, axis, split_bin) = best;
         let (cmin, s) = (cbounds.min[axis], scale[axis]);
         let info = self.info;
-        let mid = partition(refs, |r| bin_index(info[r as usize].centroid[axis], cmin, s) < split_bin);
+        let mid = partition(refs, |r| {
+            bin_index(info[r as usize].centroid[axis], cmin, s) < split_bin
+        });
         if mid == 0 || mid == n {
             return Some(n / 2);
         }
@@ -255,8 +264,18 @@ fn partition(refs: &mut [u32], left: impl Fn(u32) -> bool) -> usize {
 #[inline(always)]
 fn box_entry(node: &Node, origin: Vec3A, inv_dir: Vec3A, t_max: f32) -> Option<f32> {
     // Both corners as full 16-byte loads; the fourth lanes (offset, count) are ignored.
-    let lo = glam::Vec4::from_array([node.min[0], node.min[1], node.min[2], f32::from_bits(node.offset)]);
-    let hi = glam::Vec4::from_array([node.max[0], node.max[1], node.max[2], f32::from_bits(node.count)]);
+    let lo = glam::Vec4::from_array([
+        node.min[0],
+        node.min[1],
+        node.min[2],
+        f32::from_bits(node.offset),
+    ]);
+    let hi = glam::Vec4::from_array([
+        node.max[0],
+        node.max[1],
+        node.max[2],
+        f32::from_bits(node.count),
+    ]);
     let t0 = (Vec3A::from_vec4(lo) - origin) * inv_dir;
     let t1 = (Vec3A::from_vec4(hi) - origin) * inv_dir;
     // 0·∞ = NaN: the ray lies in a slab's boundary plane, parallel to it, so it is
@@ -309,13 +328,15 @@ impl Bvh {
     }
 
     pub fn memory_bytes(&self) -> usize {
-        self.nodes.len() * std::mem::size_of::<Node>() + self.tris.len() * 36 + self.prim_ids.len() * 4
+        self.nodes.len() * std::mem::size_of::<Node>()
+            + self.tris.len() * 36
+            + self.prim_ids.len() * 4
     }
 
     /// Walks the tree; `on_leaf_hit` returns true to stop (any-hit).
     #[inline(always)]
     fn traverse(&self, ray: &Ray, t_max: f32, any: bool) -> Option<Hit> {
-        if self.nodes.is_empty() || !(t_max > 0.0) {
+        if self.nodes.is_empty() || t_max.is_nan() || t_max <= 0.0 {
             return None;
         }
         let inv_dir = Vec3A::from(ray.dir).recip();
@@ -337,7 +358,12 @@ impl Bvh {
                         closest = t;
                         best = Some((i as u32, u, v));
                         if any {
-                            return best.map(|(i, u, v)| Hit { t, prim: self.prim_ids[i as usize], u, v });
+                            return best.map(|(i, u, v)| Hit {
+                                t,
+                                prim: self.prim_ids[i as usize],
+                                u,
+                                v,
+                            });
                         }
                     }
                 }
@@ -400,7 +426,12 @@ pub fn brute_force(geometry: &Geometry, ray: &Ray, t_max: f32) -> Option<Hit> {
         let [a, b, c] = geometry.triangle(t);
         if let Some((d, u, v)) = triangle::intersect(&shear, a, b, c, closest) {
             closest = d;
-            best = Some(Hit { t: d, prim: t, u, v });
+            best = Some(Hit {
+                t: d,
+                prim: t,
+                u,
+                v,
+            });
         }
     }
     best

@@ -22,7 +22,11 @@ impl RayShear {
     pub fn new(origin: Vec3, dir: Vec3) -> RayShear {
         let a = dir.abs();
         let kz = if a.x > a.y {
-            if a.x > a.z { 0 } else { 2 }
+            if a.x > a.z {
+                0
+            } else {
+                2
+            }
         } else if a.y > a.z {
             1
         } else {
@@ -55,7 +59,13 @@ impl RayShear {
 
 /// Returns (t, b1, b2) for a hit with `0 < t < t_max`.
 #[inline(always)]
-pub fn intersect(r: &RayShear, p0: Vec3, p1: Vec3, p2: Vec3, t_max: f32) -> Option<(f32, f32, f32)> {
+pub fn intersect(
+    r: &RayShear,
+    p0: Vec3,
+    p1: Vec3,
+    p2: Vec3,
+    t_max: f32,
+) -> Option<(f32, f32, f32)> {
     let a = Vec3A::from(p0) - r.origin;
     let b = Vec3A::from(p1) - r.origin;
     let c = Vec3A::from(p2) - r.origin;
@@ -70,7 +80,9 @@ pub fn intersect(r: &RayShear, p0: Vec3, p1: Vec3, p2: Vec3, t_max: f32) -> Opti
     let mut v = ax * cy - ay * cx;
     let mut w = bx * ay - by * ax;
     if u == 0.0 || v == 0.0 || w == 0.0 {
-        let (ax, ay, bx, by, cx, cy) = (ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64);
+        let (ax, ay, bx, by, cx, cy) = (
+            ax as f64, ay as f64, bx as f64, by as f64, cx as f64, cy as f64,
+        );
         u = (cx * by - cy * bx) as f32;
         v = (ax * cy - ay * cx) as f32;
         w = (bx * ay - by * ax) as f32;

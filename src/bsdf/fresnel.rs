@@ -14,7 +14,11 @@ pub fn schlick(f0: Vec3, cos: f32) -> Vec3 {
 /// normal on the incident side's hemisphere when positive; `eta` = n_transmitted /
 /// n_incident for that orientation. Returns 1 under total internal reflection.
 pub fn dielectric(cos_i: f32, eta: f32) -> f32 {
-    let (cos_i, eta) = if cos_i < 0.0 { (-cos_i, 1.0 / eta) } else { (cos_i, eta) };
+    let (cos_i, eta) = if cos_i < 0.0 {
+        (-cos_i, 1.0 / eta)
+    } else {
+        (cos_i, eta)
+    };
     let cos_i = cos_i.min(1.0);
     let sin2_t = (1.0 - cos_i * cos_i) / (eta * eta);
     if sin2_t >= 1.0 {

@@ -78,6 +78,9 @@ pub struct Bsdf {
     ior: f32,
     transmission: f32,
     volume: bool,
+    /// Only the diffuse lobe exists (metallic 0, specular 0, no transmission): the
+    /// common case gets a short path through eval, pdf and sample.
+    lambertian: bool,
 }
 
 #[inline]
@@ -103,13 +106,16 @@ impl Bsdf {
             ng,
             base: p.base_color,
             metallic: p.metallic,
-            ggx: Ggx { alpha: alpha.max(DELTA_ALPHA) },
+            ggx: Ggx {
+                alpha: alpha.max(DELTA_ALPHA),
+            },
             rough: alpha >= DELTA_ALPHA,
             specular: p.specular,
             f0: (r * r * p.specular_color).min(Vec3::ONE),
             ior: p.ior,
             transmission: p.transmission,
             volume: p.volume,
+            lambertian: p.metallic == 0.0 && p.specular == 0.0 && p.transmission == 0.0,
         }
     }
 
@@ -124,9 +130,7 @@ impl Bsdf {
     /// The ratio of refractive indices across the surface, n_t / n_i, for light
     /// leaving along `wo`'s side.
     fn eta_for(&self, wo: Vec3) -> f32 {
-        if !self.volume {
-            self.ior
-        } else if wo.dot(self.ng) >= 0.0 {
+        if !self.volume || wo.dot(self.ng) >= 0.0 {
             self.ior
         } else {
             1.0 / self.ior
@@ -134,13 +138,21 @@ impl Bsdf {
     }
 
     fn probs(&self, cos_o: f32, eta: f32) -> LobeProbs {
+        if self.lambertian {
+            let d = if self.base.max_element() > 0.0 { 1.0 } else { 0.0 };
+            return LobeProbs { d, ..Default::default() };
+        }
         let m = self.metallic;
         let t = self.transmission;
         let fs = fresnel::schlick(self.f0, cos_o);
         let fm = fresnel::schlick(self.base, cos_o);
         let opaque = (1.0 - m) * (1.0 - t);
         let spec = opaque * self.specular * mean(fs) + m * mean(fm);
-        let fe = if t > 0.0 { fresnel::dielectric(cos_o, eta) } else { 0.0 };
+        let fe = if t > 0.0 {
+            fresnel::dielectric(cos_o, eta)
+        } else {
+            0.0
+        };
         let mut p = LobeProbs {
             d: opaque * (1.0 - self.specular * fs.max_element()) * mean(self.base),
             s: if self.rough { spec } else { 0.0 },
@@ -200,6 +212,9 @@ impl Bsdf {
         if !self.consistent_reflection(wo, wi, o, i) {
             return Vec3::ZERO;
         }
+        if self.lambertian {
+            return self.base * (FRAC_1_PI * self.adjoint_factor(wo, wi, mode));
+        }
         let m = self.metallic;
         let opaque = (1.0 - m) * (1.0 - self.transmission);
         let h = (o + i).normalize();
@@ -234,7 +249,13 @@ impl Bsdf {
         pdf
     }
 
-    pub fn sample(&self, wo: Vec3, u_lobe: f32, u: Vec2, mode: TransportMode) -> Option<BsdfSample> {
+    pub fn sample(
+        &self,
+        wo: Vec3,
+        u_lobe: f32,
+        u: Vec2,
+        mode: TransportMode,
+    ) -> Option<BsdfSample> {
         let mut o = self.frame.to_local(wo);
         let flip = o.z < 0.0;
         if flip {
@@ -278,7 +299,11 @@ impl Bsdf {
         }
         let m = self.metallic;
         let t = self.transmission;
-        let fe = if t > 0.0 { fresnel::dielectric(o.z, eta) } else { 0.0 };
+        let fe = if t > 0.0 {
+            fresnel::dielectric(o.z, eta)
+        } else {
+            0.0
+        };
         if u_lobe < p.d + p.s + p.r {
             let i = Vec3::new(-o.x, -o.y, o.z);
             let wi = unorient(i);
@@ -288,7 +313,8 @@ impl Bsdf {
             let mut weight = (1.0 - m) * t * fe * Vec3::ONE;
             if !self.rough {
                 let opaque = (1.0 - m) * (1.0 - t);
-                weight += opaque * self.specular * fresnel::schlick(self.f0, o.z) + m * fresnel::schlick(self.base, o.z);
+                weight += opaque * self.specular * fresnel::schlick(self.f0, o.z)
+                    + m * fresnel::schlick(self.base, o.z);
             }
             let cos_i = wi.dot(self.frame.n).abs();
             let pdf_rev = self.probs(i.z, self.eta_for(wi)).r;

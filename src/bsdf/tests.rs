@@ -8,7 +8,10 @@ use std::f32::consts::PI;
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f32 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 40) as f32) / (1u64 << 24) as f32
     }
     fn v2(&mut self) -> Vec2 {
@@ -76,8 +79,10 @@ fn sampled_directions_follow_the_pdf_chi_square() {
                     let mut sum = 0.0f64;
                     for a in 0..sub {
                         for b in 0..sub {
-                            let ct = -1.0 + 2.0 * (c as f32 + (a as f32 + 0.5) / sub as f32) / nc as f32;
-                            let ph = 2.0 * PI * (k as f32 + (b as f32 + 0.5) / sub as f32) / np as f32;
+                            let ct =
+                                -1.0 + 2.0 * (c as f32 + (a as f32 + 0.5) / sub as f32) / nc as f32;
+                            let ph =
+                                2.0 * PI * (k as f32 + (b as f32 + 0.5) / sub as f32) / np as f32;
                             sum += bsdf.pdf(wo, dir(ct, ph)) as f64;
                         }
                     }
@@ -107,7 +112,10 @@ fn pdfs_integrate_to_at_most_one() {
             }
             let integral = sum / n as f64;
             assert!(integral <= 1.0 + 0.02, "{name}: ∫pdf = {integral}");
-            assert!(integral > 0.5, "{name}: ∫pdf = {integral}, sampling loses too much");
+            assert!(
+                integral > 0.5,
+                "{name}: ∫pdf = {integral}, sampling loses too much"
+            );
         }
     }
 }
@@ -122,7 +130,10 @@ fn reciprocity() {
             let b = crate::sampling::uniform_sphere(rng.v2());
             let fab = bsdf.eval(a, b, TransportMode::Radiance);
             let fba = bsdf.eval(b, a, TransportMode::Radiance);
-            assert!((fab - fba).abs().max_element() <= 1e-4 * fab.max_element().max(1e-3), "{name}: {fab} vs {fba}");
+            assert!(
+                (fab - fba).abs().max_element() <= 1e-4 * fab.max_element().max(1e-3),
+                "{name}: {fab} vs {fba}"
+            );
         }
     }
 }
@@ -150,7 +161,10 @@ fn albedo_never_exceeds_one() {
             }
             let mean = s / n as f64;
             let se = ((s2 / n as f64 - mean * mean).max(0.0) / n as f64).sqrt();
-            assert!(mean <= 1.0 + 4.0 * se + 1e-6, "{name} cos {cos_o}: albedo {mean} ± {se}");
+            assert!(
+                mean <= 1.0 + 4.0 * se + 1e-6,
+                "{name} cos {cos_o}: albedo {mean} ± {se}"
+            );
         }
     }
 }
@@ -161,7 +175,10 @@ fn lambertian_limit_is_exact() {
     let f = bsdf.eval(dir(0.3, 0.0), dir(0.8, 2.0), TransportMode::Radiance);
     assert!((f - Vec3::splat(0.6 / PI)).abs().max_element() < 1e-6);
     // Light arriving from below the surface is not reflected up.
-    assert_eq!(bsdf.eval(dir(0.3, 0.0), dir(-0.8, 2.0), TransportMode::Radiance), Vec3::ZERO);
+    assert_eq!(
+        bsdf.eval(dir(0.3, 0.0), dir(-0.8, 2.0), TransportMode::Radiance),
+        Vec3::ZERO
+    );
 }
 
 #[test]
@@ -169,7 +186,9 @@ fn perfect_mirror_is_a_delta_of_weight_one() {
     let bsdf = Bsdf::new(&params(1.0, 1.0, 0.0, 1.0), Vec3::Z, Vec3::Z);
     assert!(bsdf.is_delta());
     let wo = dir(0.6, 1.0);
-    let s = bsdf.sample(wo, 0.5, Vec2::new(0.3, 0.3), TransportMode::Radiance).unwrap();
+    let s = bsdf
+        .sample(wo, 0.5, Vec2::new(0.3, 0.3), TransportMode::Radiance)
+        .unwrap();
     assert!(s.delta);
     assert!((s.wi - Vec3::new(-wo.x, -wo.y, wo.z)).length() < 1e-5);
     let w = s.f * s.wi.z.abs() / s.pdf;
@@ -195,7 +214,9 @@ fn smooth_glass_conserves_energy_and_refracts() {
         let mut sum = 0.0f64;
         let mut transmitted = 0;
         for _ in 0..n {
-            let s = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Importance).unwrap();
+            let s = bsdf
+                .sample(wo, rng.next(), rng.v2(), TransportMode::Importance)
+                .unwrap();
             sum += (s.f * s.wi.z.abs() / s.pdf).x as f64;
             if s.transmitted {
                 transmitted += 1;
@@ -212,7 +233,9 @@ fn smooth_glass_conserves_energy_and_refracts() {
     // From inside beyond the critical angle: total internal reflection.
     let wo = dir(-0.3, 0.0);
     for _ in 0..100 {
-        let s = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance).unwrap();
+        let s = bsdf
+            .sample(wo, rng.next(), rng.v2(), TransportMode::Radiance)
+            .unwrap();
         assert!(!s.transmitted && s.wi.z < 0.0);
     }
 }
@@ -226,7 +249,10 @@ fn shading_normal_never_leaks_through_the_geometric_surface() {
     for _ in 0..10_000 {
         let wo = crate::sampling::uniform_sphere(rng.v2());
         if let Some(s) = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance) {
-            assert!(wo.z * s.wi.z > 0.0, "reflection crossed the geometric surface");
+            assert!(
+                wo.z * s.wi.z > 0.0,
+                "reflection crossed the geometric surface"
+            );
         }
     }
 }

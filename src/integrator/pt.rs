@@ -4,7 +4,7 @@
 use glam::{Vec2, Vec3};
 
 use super::vertex::Vertex;
-use super::walk::random_walk;
+use super::walk::{random_walk, WalkStart};
 use super::{dims, RayStats, RenderContext, Weights};
 use crate::bsdf::TransportMode;
 use crate::sampler::Sampler;
@@ -18,7 +18,9 @@ pub struct PtScratch {
 
 impl PtScratch {
     pub fn new() -> PtScratch {
-        PtScratch { eye: Vec::with_capacity(64) }
+        PtScratch {
+            eye: Vec::with_capacity(64),
+        }
     }
 }
 
@@ -44,7 +46,13 @@ pub fn radiance(
     path.clear();
     path.push(Vertex::camera(ray.origin, cam.forward));
     let pdf_dir = cam.pdf_direction(ray.dir);
-    random_walk(ctx, sampler, ray, pdf_dir, TransportMode::Radiance, max_bounces, path, stats);
+    let start = WalkStart {
+        ray,
+        pdf_dir,
+        mode: TransportMode::Radiance,
+        max_bounces,
+    };
+    random_walk(ctx, sampler, start, path, stats);
 
     let mut l = Vec3::ZERO;
     for k in 1..path.len() {
@@ -100,7 +108,10 @@ fn next_event(
     let (le, cos_l) = if ls.delta_pos {
         (ls.intensity, 1.0)
     } else {
-        (ctx.lights.radiance(ctx.scene, &ls, -wi), ls.n.dot(-wi).abs())
+        (
+            ctx.lights.radiance(ctx.scene, &ls, -wi),
+            ls.n.dot(-wi).abs(),
+        )
     };
     if le == Vec3::ZERO || cos_l == 0.0 {
         return Vec3::ZERO;

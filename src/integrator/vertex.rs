@@ -59,7 +59,13 @@ impl Vertex {
     /// Converts a solid-angle pdf of leaving this vertex towards `next` into an area
     /// pdf at `next`.
     #[inline]
-    pub fn solid_angle_to_area(&self, pdf: f32, next_p: Vec3, next_ng: Vec3, next_on_surface: bool) -> f32 {
+    pub fn solid_angle_to_area(
+        &self,
+        pdf: f32,
+        next_p: Vec3,
+        next_ng: Vec3,
+        next_on_surface: bool,
+    ) -> f32 {
         let d = next_p - self.p;
         let d2 = d.length_squared();
         if d2 == 0.0 {

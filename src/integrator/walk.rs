@@ -15,21 +15,34 @@ use crate::shading::{bsdf_at, spawn_ray, surface_hit};
 /// Bounces after which Russian roulette starts.
 const ROULETTE_DEPTH: u32 = 3;
 
-/// Extends `path` (which holds the start vertex) by surface vertices. `pdf_dir` is the
-/// solid-angle pdf of `ray`'s direction at the start vertex. At most `max_bounces`
+/// How a walk starts and how far it may go.
+#[derive(Clone, Copy, Debug)]
+pub struct WalkStart {
+    /// The first ray, leaving the start vertex.
+    pub ray: Ray,
+    /// Solid-angle pdf of the ray's direction at the start vertex.
+    pub pdf_dir: f32,
+    pub mode: TransportMode,
+    pub max_bounces: u32,
+}
+
+/// Extends `path` (which holds the start vertex) by surface vertices. At most `max_bounces`
 /// scattering events are sampled, so the path ends with at most `max_bounces + 1`
 /// surface vertices. Roulette is throughput-based and divides it out, so the
 /// estimator stays unbiased.
 pub fn random_walk(
     ctx: &RenderContext,
     sampler: &mut Sampler,
-    mut ray: Ray,
-    mut pdf_dir: f32,
-    mode: TransportMode,
-    max_bounces: u32,
+    start: WalkStart,
     path: &mut Vec<Vertex>,
     stats: &mut RayStats,
 ) {
+    let WalkStart {
+        mut ray,
+        mut pdf_dir,
+        mode,
+        max_bounces,
+    } = start;
     let beta0 = path.last().expect("start vertex").beta.max_element();
     let mut beta = path.last().expect("start vertex").beta;
     let mut bounces = 0u32;
@@ -43,7 +56,8 @@ pub fn random_walk(
         let Some(hit) = hit else { break };
         let sh = surface_hit(ctx.scene, &hit);
         let bsdf = bsdf_at(ctx.scene, &sh);
-        let prev = *path.last().expect("start vertex");
+        let prev = path.last().expect("start vertex");
+        let (prev_p, prev_ng, prev_on_surface) = (prev.p, prev.ng, prev.is_on_surface());
         let mut v = Vertex {
             kind: VertexKind::Surface,
             p: sh.p,
@@ -58,6 +72,7 @@ pub fn random_walk(
             delta: false,
         };
         v.pdf_fwd = prev.solid_angle_to_area(pdf_dir, v.p, v.ng, true);
+        let wo = v.wo;
         path.push(v);
         if bounces >= max_bounces {
             break;
@@ -66,18 +81,24 @@ pub fn random_walk(
         let u_lobe = sampler.next_1d();
         let u_dir = sampler.next_2d();
         let u_rr = sampler.next_1d();
-        let Some(s) = bsdf.sample(v.wo, u_lobe, u_dir, mode) else { break };
+        let Some(s) = bsdf.sample(wo, u_lobe, u_dir, mode) else {
+            break;
+        };
         let cos = s.wi.dot(sh.ns).abs();
         beta *= s.f * (cos / s.pdf);
         if !beta.is_finite() || beta == Vec3::ZERO {
             break;
         }
         let n = path.len();
-        let (pdf_fwd, pdf_rev) = if s.delta { (0.0, 0.0) } else { (s.pdf, s.pdf_rev) };
+        let (pdf_fwd, pdf_rev) = if s.delta {
+            (0.0, 0.0)
+        } else {
+            (s.pdf, s.pdf_rev)
+        };
         path[n - 1].delta = s.delta;
         // The reverse pdf belongs to the previous vertex, as sampled from this one.
-        let cur = path[n - 1];
-        path[n - 2].pdf_rev = cur.solid_angle_to_area(pdf_rev, prev.p, prev.ng, prev.is_on_surface());
+        let rev = path[n - 1].solid_angle_to_area(pdf_rev, prev_p, prev_ng, prev_on_surface);
+        path[n - 2].pdf_rev = rev;
         pdf_dir = pdf_fwd;
         bounces += 1;
         if bounces >= ROULETTE_DEPTH {

@@ -41,19 +41,35 @@ fn read_component(bytes: &[u8], t: DataType, normalized: bool) -> f32 {
         DataType::F32 => f32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]),
         DataType::U8 => {
             let v = bytes[0] as f32;
-            if normalized { v / 255.0 } else { v }
+            if normalized {
+                v / 255.0
+            } else {
+                v
+            }
         }
         DataType::I8 => {
             let v = bytes[0] as i8 as f32;
-            if normalized { (v / 127.0).max(-1.0) } else { v }
+            if normalized {
+                (v / 127.0).max(-1.0)
+            } else {
+                v
+            }
         }
         DataType::U16 => {
             let v = u16::from_le_bytes([bytes[0], bytes[1]]) as f32;
-            if normalized { v / 65535.0 } else { v }
+            if normalized {
+                v / 65535.0
+            } else {
+                v
+            }
         }
         DataType::I16 => {
             let v = i16::from_le_bytes([bytes[0], bytes[1]]) as f32;
-            if normalized { (v / 32767.0).max(-1.0) } else { v }
+            if normalized {
+                (v / 32767.0).max(-1.0)
+            } else {
+                v
+            }
         }
         DataType::U32 => u32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]) as f32,
     }
@@ -171,7 +187,10 @@ impl<'a> Buffers<'a> {
                 if acc.sparse().is_none() || count > MAX_UNBACKED_ELEMENTS {
                     return Err(self.err(
                         what,
-                        format!("accessor {} has neither a bufferView nor sparse data of a sane size", acc.index()),
+                        format!(
+                            "accessor {} has neither a bufferView nor sparse data of a sane size",
+                            acc.index()
+                        ),
                     ));
                 }
                 vec![0.0; count * n]
@@ -180,7 +199,10 @@ impl<'a> Buffers<'a> {
         if let Some(sparse) = acc.sparse() {
             let sc = sparse.count();
             if sc > count {
-                return Err(self.err(what, format!("sparse count {sc} exceeds accessor count {count}")));
+                return Err(self.err(
+                    what,
+                    format!("sparse count {sc} exceeds accessor count {count}"),
+                ));
             }
             let iv = sparse.indices();
             let it = match iv.index_type() {
@@ -189,19 +211,43 @@ impl<'a> Buffers<'a> {
                 gltf::accessor::sparse::IndexType::U32 => DataType::U32,
             };
             let isz = component_size(it);
-            let (ib, istride) = self.view_region(&format!("{what}.sparse.indices"), &iv.view(), iv.offset(), sc, isz)?;
+            let (ib, istride) = self.view_region(
+                &format!("{what}.sparse.indices"),
+                &iv.view(),
+                iv.offset(),
+                sc,
+                isz,
+            )?;
             let vv = sparse.values();
-            let (vb, vstride) = self.view_region(&format!("{what}.sparse.values"), &vv.view(), vv.offset(), sc, n * cs)?;
+            let (vb, vstride) = self.view_region(
+                &format!("{what}.sparse.values"),
+                &vv.view(),
+                vv.offset(),
+                sc,
+                n * cs,
+            )?;
             // Sparse index and value views are tightly packed by the specification.
-            let istride = if iv.view().stride().is_some() { istride } else { isz };
-            let vstride = if vv.view().stride().is_some() { vstride } else { n * cs };
+            let istride = if iv.view().stride().is_some() {
+                istride
+            } else {
+                isz
+            };
+            let vstride = if vv.view().stride().is_some() {
+                vstride
+            } else {
+                n * cs
+            };
             for k in 0..sc {
                 let idx = read_uint(&ib[k * istride..], it) as usize;
                 if idx >= count {
-                    return Err(self.err(what, format!("sparse index {idx} out of range (count {count})")));
+                    return Err(self.err(
+                        what,
+                        format!("sparse index {idx} out of range (count {count})"),
+                    ));
                 }
                 for c in 0..n {
-                    out[idx * n + c] = read_component(&vb[k * vstride + c * cs..], t, acc.normalized());
+                    out[idx * n + c] =
+                        read_component(&vb[k * vstride + c * cs..], t, acc.normalized());
                 }
             }
         }
@@ -213,14 +259,21 @@ impl<'a> Buffers<'a> {
         if acc.dimensions() != Dimensions::Scalar {
             return Err(self.err(
                 what,
-                format!("accessor {} is {}, expected SCALAR", acc.index(), dims_name(acc.dimensions())),
+                format!(
+                    "accessor {} is {}, expected SCALAR",
+                    acc.index(),
+                    dims_name(acc.dimensions())
+                ),
             ));
         }
         let t = acc.data_type();
         if !matches!(t, DataType::U8 | DataType::U16 | DataType::U32) {
             return Err(self.err(
                 what,
-                format!("accessor {} has component type {t:?}, expected an unsigned integer", acc.index()),
+                format!(
+                    "accessor {} has component type {t:?}, expected an unsigned integer",
+                    acc.index()
+                ),
             ));
         }
         if acc.sparse().is_some() || acc.view().is_none() {
@@ -231,6 +284,8 @@ impl<'a> Buffers<'a> {
         let view = acc.view().expect("checked above");
         let cs = component_size(t);
         let (bytes, stride) = self.view_region(what, &view, acc.offset(), acc.count(), cs)?;
-        Ok((0..acc.count()).map(|i| read_uint(&bytes[i * stride..], t)).collect())
+        Ok((0..acc.count())
+            .map(|i| read_uint(&bytes[i * stride..], t))
+            .collect())
     }
 }

@@ -5,8 +5,8 @@ use std::collections::{BTreeSet, HashMap};
 use std::path::{Component, Path, PathBuf};
 use std::time::Instant;
 
-use gltf::accessor::Dimensions;
 use glam::{Mat4, Vec2, Vec3, Vec4};
+use gltf::accessor::Dimensions;
 
 use super::accessor::Buffers;
 use super::texture::{texture_transform, Texture, TextureRef, Wrap};
@@ -104,11 +104,16 @@ fn parse(file: &Path, bytes: &[u8]) -> Result<(gltf::Document, Option<Vec<u8>>, 
         .is_some_and(|a| a.as_array().is_some_and(|a| !a.is_empty()));
     if let Some(scenes) = obj.get_mut("scenes").and_then(|s| s.as_array_mut()) {
         for s in scenes.iter_mut().filter_map(|s| s.as_object_mut()) {
-            s.entry("nodes").or_insert_with(|| serde_json::Value::Array(Vec::new()));
+            s.entry("nodes")
+                .or_insert_with(|| serde_json::Value::Array(Vec::new()));
         }
     }
     let root: gltf::json::Root = serde_json::from_value(value).map_err(json_err)?;
-    Ok((gltf::Document::from_json_without_validation(root), blob, dropped))
+    Ok((
+        gltf::Document::from_json_without_validation(root),
+        blob,
+        dropped,
+    ))
 }
 
 fn validation_message(e: &gltf::json::validation::Error) -> &'static str {
@@ -175,7 +180,11 @@ impl<'a> Loader<'a> {
             let what = format!("buffers[{}]", buffer.index());
             let bytes = match buffer.source() {
                 gltf::buffer::Source::Bin => blob.take().ok_or_else(|| {
-                    LoadError::invalid(file, &what, "refers to the GLB binary chunk, which is missing")
+                    LoadError::invalid(
+                        file,
+                        &what,
+                        "refers to the GLB binary chunk, which is missing",
+                    )
                 })?,
                 gltf::buffer::Source::Uri(uri) => loader.read_uri(&format!("{what}.uri"), uri)?.0,
             };
@@ -183,7 +192,11 @@ impl<'a> Loader<'a> {
                 return Err(LoadError::invalid(
                     file,
                     format!("{what}.byteLength"),
-                    format!("declares {} bytes but only {} are present", buffer.length(), bytes.len()),
+                    format!(
+                        "declares {} bytes but only {} are present",
+                        buffer.length(),
+                        bytes.len()
+                    ),
                 ));
             }
             data.push(bytes);
@@ -200,17 +213,27 @@ impl<'a> Loader<'a> {
     /// from the scene's folder (and may not leave it unless the options allow).
     fn read_uri(&self, what: &str, uri: &str) -> Result<(Vec<u8>, Option<String>), LoadError> {
         if let Some(rest) = uri.strip_prefix("data:") {
-            let (header, payload) = rest
-                .split_once(',')
-                .ok_or_else(|| LoadError::invalid(self.file, what, "malformed data URI (no comma)"))?;
-            let mime = header.split(';').next().filter(|m| !m.is_empty()).map(str::to_string);
+            let (header, payload) = rest.split_once(',').ok_or_else(|| {
+                LoadError::invalid(self.file, what, "malformed data URI (no comma)")
+            })?;
+            let mime = header
+                .split(';')
+                .next()
+                .filter(|m| !m.is_empty())
+                .map(str::to_string);
             if !header.ends_with(";base64") {
-                return Err(LoadError::invalid(self.file, what, "data URI is not base64-encoded"));
+                return Err(LoadError::invalid(
+                    self.file,
+                    what,
+                    "data URI is not base64-encoded",
+                ));
             }
             use base64::Engine;
             let bytes = base64::engine::general_purpose::STANDARD
                 .decode(payload.trim())
-                .map_err(|e| LoadError::invalid(self.file, what, format!("bad base64 in data URI: {e}")))?;
+                .map_err(|e| {
+                    LoadError::invalid(self.file, what, format!("bad base64 in data URI: {e}"))
+                })?;
             return Ok((bytes, mime));
         }
         if uri.contains("://") {
@@ -220,7 +243,9 @@ impl<'a> Loader<'a> {
                 format!("'{uri}' is not a local file; only relative paths and data URIs are read"),
             ));
         }
-        let decoded = percent_encoding::percent_decode_str(uri).decode_utf8_lossy().to_string();
+        let decoded = percent_encoding::percent_decode_str(uri)
+            .decode_utf8_lossy()
+            .to_string();
         let rel = Path::new(&decoded);
         if !self.options.allow_outside_uris {
             let mut depth: i32 = 0;
@@ -242,7 +267,11 @@ impl<'a> Loader<'a> {
         }
         let full = self.dir.join(rel);
         let bytes = std::fs::read(&full).map_err(|e| {
-            LoadError::invalid(self.file, what, format!("cannot read '{}': {e}", full.display()))
+            LoadError::invalid(
+                self.file,
+                what,
+                format!("cannot read '{}': {e}", full.display()),
+            )
         })?;
         Ok((bytes, None))
     }
@@ -257,7 +286,10 @@ impl<'a> Loader<'a> {
         let (bytes, mime) = match image.source() {
             gltf::image::Source::View { view, mime_type } => {
                 let data = &self.buffers.data[view.buffer().index()];
-                let end = view.offset().checked_add(view.length()).filter(|&e| e <= data.len());
+                let end = view
+                    .offset()
+                    .checked_add(view.length())
+                    .filter(|&e| e <= data.len());
                 let end = end.ok_or_else(|| {
                     LoadError::invalid(
                         self.file,
@@ -265,7 +297,10 @@ impl<'a> Loader<'a> {
                         "exceeds its buffer",
                     )
                 })?;
-                (data[view.offset()..end].to_vec(), Some(mime_type.to_string()))
+                (
+                    data[view.offset()..end].to_vec(),
+                    Some(mime_type.to_string()),
+                )
             }
             gltf::image::Source::Uri { uri, mime_type } => {
                 let (b, m) = self.read_uri(&format!("{what}.uri"), uri)?;
@@ -280,7 +315,11 @@ impl<'a> Loader<'a> {
 
     /// A material's texture reference, decoding the image the first time it is used
     /// with this colour space.
-    fn texture_ref(&mut self, info: &gltf::texture::Info, srgb: bool) -> Result<TextureRef, LoadError> {
+    fn texture_ref(
+        &mut self,
+        info: &gltf::texture::Info,
+        srgb: bool,
+    ) -> Result<TextureRef, LoadError> {
         let tex = info.texture();
         let image_index = tex.source().index();
         let key = (tex.index(), srgb);
@@ -297,7 +336,10 @@ impl<'a> Loader<'a> {
                 };
                 t.wrap_s = wrap(sampler.wrap_s());
                 t.wrap_t = wrap(sampler.wrap_t());
-                t.nearest = matches!(sampler.mag_filter(), Some(gltf::texture::MagFilter::Nearest));
+                t.nearest = matches!(
+                    sampler.mag_filter(),
+                    Some(gltf::texture::MagFilter::Nearest)
+                );
                 if t.name.is_empty() {
                     t.name = format!("image {image_index}");
                 }
@@ -321,7 +363,11 @@ impl<'a> Loader<'a> {
         })
     }
 
-    fn opt_ref(&mut self, info: Option<gltf::texture::Info>, srgb: bool) -> Result<Option<TextureRef>, LoadError> {
+    fn opt_ref(
+        &mut self,
+        info: Option<gltf::texture::Info>,
+        srgb: bool,
+    ) -> Result<Option<TextureRef>, LoadError> {
         info.map(|i| self.texture_ref(&i, srgb)).transpose()
     }
 
@@ -349,11 +395,17 @@ impl<'a> Loader<'a> {
         if let Some(n) = m.normal_texture() {
             out.normal_scale = n.scale();
             let tex = n.texture();
-            let info = TextureRefSource { tex, tex_coord: n.tex_coord() };
+            let info = TextureRefSource {
+                tex,
+                tex_coord: n.tex_coord(),
+            };
             out.normal_tex = Some(self.plain_ref(info, false)?);
         }
         if let Some(o) = m.occlusion_texture() {
-            let info = TextureRefSource { tex: o.texture(), tex_coord: o.tex_coord() };
+            let info = TextureRefSource {
+                tex: o.texture(),
+                tex_coord: o.tex_coord(),
+            };
             out.occlusion_tex = Some(self.plain_ref(info, false)?);
         }
         if let Some(s) = m.specular() {
@@ -379,7 +431,11 @@ impl<'a> Loader<'a> {
             && out.roughness.is_finite()
             && out.ior.is_finite();
         if !finite {
-            return Err(LoadError::invalid(self.file, what, "a factor is NaN or infinite"));
+            return Err(LoadError::invalid(
+                self.file,
+                what,
+                "a factor is NaN or infinite",
+            ));
         }
         out.base_color = out.base_color.clamp(Vec4::ZERO, Vec4::ONE);
         out.metallic = out.metallic.clamp(0.0, 1.0);
@@ -394,7 +450,10 @@ impl<'a> Loader<'a> {
         if let Some(exts) = m.extensions() {
             for key in exts.keys() {
                 if !IMPLEMENTED_EXTENSIONS.contains(&key.as_str()) {
-                    self.warn(format!("{key} on material '{}' is not implemented and ignored", out.name));
+                    self.warn(format!(
+                        "{key} on material '{}' is not implemented and ignored",
+                        out.name
+                    ));
                 }
             }
         }
@@ -436,7 +495,9 @@ impl<'a> Loader<'a> {
         let doc = self.doc.clone();
         for ext in doc.extensions_used() {
             if !IMPLEMENTED_EXTENSIONS.contains(&ext) {
-                self.warn(format!("extension {ext} is used by the file but not implemented; ignored"));
+                self.warn(format!(
+                    "extension {ext} is used by the file but not implemented; ignored"
+                ));
             }
         }
 
@@ -466,7 +527,8 @@ impl<'a> Loader<'a> {
 
         let nodes: Vec<gltf::Node> = doc.nodes().collect();
         let mut visited = vec![false; nodes.len()];
-        let mut stack: Vec<(usize, Mat4)> = roots.iter().rev().map(|&r| (r, Mat4::IDENTITY)).collect();
+        let mut stack: Vec<(usize, Mat4)> =
+            roots.iter().rev().map(|&r| (r, Mat4::IDENTITY)).collect();
         let mut mesh_ids: HashMap<usize, u32> = HashMap::new();
         let mut meshes = Vec::new();
         let mut instances = Vec::new();
@@ -485,14 +547,23 @@ impl<'a> Loader<'a> {
             let local = Mat4::from_cols_array_2d(&node.transform().matrix());
             let world = parent * local;
             if !world.is_finite() {
-                return Err(LoadError::invalid(self.file, format!("nodes[{ni}]"), "transform is NaN or infinite"));
+                return Err(LoadError::invalid(
+                    self.file,
+                    format!("nodes[{ni}]"),
+                    "transform is NaN or infinite",
+                ));
             }
-            let name = node.name().map(str::to_string).unwrap_or_else(|| format!("node {ni}"));
+            let name = node
+                .name()
+                .map(str::to_string)
+                .unwrap_or_else(|| format!("node {ni}"));
             if node.skin().is_some() {
                 self.warn("skins are ignored (meshes render in their bind pose)");
             }
             if node.extension_value("EXT_mesh_gpu_instancing").is_some() {
-                self.warn("EXT_mesh_gpu_instancing is ignored: only the node's own instance renders");
+                self.warn(
+                    "EXT_mesh_gpu_instancing is ignored: only the node's own instance renders",
+                );
             }
             if let Some(mesh) = node.mesh() {
                 let id = match mesh_ids.get(&mesh.index()) {
@@ -523,8 +594,12 @@ impl<'a> Loader<'a> {
                     },
                 };
                 let ok = match projection {
-                    Projection::Perspective { yfov, .. } => yfov.is_finite() && yfov > 0.0 && yfov < std::f32::consts::PI,
-                    Projection::Orthographic { xmag, ymag } => xmag.is_finite() && ymag.is_finite() && xmag != 0.0 && ymag != 0.0,
+                    Projection::Perspective { yfov, .. } => {
+                        yfov.is_finite() && yfov > 0.0 && yfov < std::f32::consts::PI
+                    }
+                    Projection::Orthographic { xmag, ymag } => {
+                        xmag.is_finite() && ymag.is_finite() && xmag != 0.0 && ymag != 0.0
+                    }
                 };
                 if !ok {
                     return Err(LoadError::invalid(
@@ -534,7 +609,10 @@ impl<'a> Loader<'a> {
                     ));
                 }
                 cameras.push(CameraDesc {
-                    name: cam.name().map(str::to_string).unwrap_or_else(|| name.clone()),
+                    name: cam
+                        .name()
+                        .map(str::to_string)
+                        .unwrap_or_else(|| name.clone()),
                     projection,
                     transform: world,
                 });
@@ -560,7 +638,10 @@ impl<'a> Loader<'a> {
                     ));
                 }
                 lights.push(PunctualLight {
-                    name: light.name().map(str::to_string).unwrap_or_else(|| name.clone()),
+                    name: light
+                        .name()
+                        .map(str::to_string)
+                        .unwrap_or_else(|| name.clone()),
                     kind,
                     position: world.transform_point3(Vec3::ZERO),
                     direction: world.transform_vector3(-Vec3::Z).normalize_or(-Vec3::Z),
@@ -581,7 +662,10 @@ impl<'a> Loader<'a> {
         if geometry.triangle_count() == 0 {
             self.warn("the scene has no triangles");
         }
-        let has_emitter = geometry.triangle_material.iter().any(|&m| materials[m as usize].is_emissive())
+        let has_emitter = geometry
+            .triangle_material
+            .iter()
+            .any(|&m| materials[m as usize].is_emissive())
             || !lights.is_empty();
         if !has_emitter {
             self.warn("the scene has no emitters: it renders black");
@@ -601,9 +685,17 @@ impl<'a> Loader<'a> {
         })
     }
 
-    fn mesh(&mut self, mesh: &gltf::Mesh, materials: &[Material], default_material: u32) -> Result<Mesh, LoadError> {
+    fn mesh(
+        &mut self,
+        mesh: &gltf::Mesh,
+        materials: &[Material],
+        default_material: u32,
+    ) -> Result<Mesh, LoadError> {
         let mut out = Mesh {
-            name: mesh.name().map(str::to_string).unwrap_or_else(|| format!("mesh {}", mesh.index())),
+            name: mesh
+                .name()
+                .map(str::to_string)
+                .unwrap_or_else(|| format!("mesh {}", mesh.index())),
             ..Mesh::default()
         };
         let mut parts = Vec::new();
@@ -669,8 +761,13 @@ impl<'a> Loader<'a> {
     ) -> Result<Option<Primitive>, LoadError> {
         use gltf::mesh::Mode;
         let mode = prim.mode();
-        if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
-            self.warn(format!("primitives of mode {mode:?} are skipped (only triangles render)"));
+        if !matches!(
+            mode,
+            Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+        ) {
+            self.warn(format!(
+                "primitives of mode {mode:?} are skipped (only triangles render)"
+            ));
             self.stats.skipped_primitives += 1;
             return Ok(None);
         }
@@ -681,16 +778,26 @@ impl<'a> Loader<'a> {
             LoadError::invalid(self.file, format!("{what}.attributes.POSITION"), "missing")
         })?;
         let pwhat = format!("{what}.attributes.POSITION");
-        let positions = to_vec3(self.buffers.read_f32(&pwhat, &pos_acc, &[Dimensions::Vec3])?.0);
+        let positions = to_vec3(
+            self.buffers
+                .read_f32(&pwhat, &pos_acc, &[Dimensions::Vec3])?
+                .0,
+        );
         if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
             return Err(LoadError::invalid(
                 self.file,
                 pwhat,
-                format!("vertex {i} of accessor {} is NaN or infinite", pos_acc.index()),
+                format!(
+                    "vertex {i} of accessor {} is NaN or infinite",
+                    pos_acc.index()
+                ),
             ));
         }
         let n = positions.len();
-        let attr = |sem: gltf::Semantic, name: &str, dims: &[Dimensions]| -> Result<Option<(Vec<f32>, usize)>, LoadError> {
+        let attr = |sem: gltf::Semantic,
+                    name: &str,
+                    dims: &[Dimensions]|
+         -> Result<Option<(Vec<f32>, usize)>, LoadError> {
             match prim.get(&sem) {
                 None => Ok(None),
                 Some(acc) => {
@@ -707,14 +814,43 @@ impl<'a> Loader<'a> {
                 }
             }
         };
-        let normals = attr(gltf::Semantic::Normals, "NORMAL", &[Dimensions::Vec3])?
-            .map(|(v, _)| to_vec3(v).into_iter().map(|n| if n.is_finite() { n.normalize_or_zero() } else { Vec3::ZERO }).collect::<Vec<_>>());
-        let tangents = attr(gltf::Semantic::Tangents, "TANGENT", &[Dimensions::Vec4])?.map(|(v, _)| to_vec4(v));
-        let uv0 = attr(gltf::Semantic::TexCoords(0), "TEXCOORD_0", &[Dimensions::Vec2])?.map(|(v, _)| to_vec2(v));
-        let uv1 = attr(gltf::Semantic::TexCoords(1), "TEXCOORD_1", &[Dimensions::Vec2])?.map(|(v, _)| to_vec2(v));
-        let colors = attr(gltf::Semantic::Colors(0), "COLOR_0", &[Dimensions::Vec3, Dimensions::Vec4])?.map(|(v, k)| {
+        let normals =
+            attr(gltf::Semantic::Normals, "NORMAL", &[Dimensions::Vec3])?.map(|(v, _)| {
+                to_vec3(v)
+                    .into_iter()
+                    .map(|n| {
+                        if n.is_finite() {
+                            n.normalize_or_zero()
+                        } else {
+                            Vec3::ZERO
+                        }
+                    })
+                    .collect::<Vec<_>>()
+            });
+        let tangents = attr(gltf::Semantic::Tangents, "TANGENT", &[Dimensions::Vec4])?
+            .map(|(v, _)| to_vec4(v));
+        let uv0 = attr(
+            gltf::Semantic::TexCoords(0),
+            "TEXCOORD_0",
+            &[Dimensions::Vec2],
+        )?
+        .map(|(v, _)| to_vec2(v));
+        let uv1 = attr(
+            gltf::Semantic::TexCoords(1),
+            "TEXCOORD_1",
+            &[Dimensions::Vec2],
+        )?
+        .map(|(v, _)| to_vec2(v));
+        let colors = attr(
+            gltf::Semantic::Colors(0),
+            "COLOR_0",
+            &[Dimensions::Vec3, Dimensions::Vec4],
+        )?
+        .map(|(v, k)| {
             if k == 3 {
-                v.chunks_exact(3).map(|c| Vec4::new(c[0], c[1], c[2], 1.0)).collect()
+                v.chunks_exact(3)
+                    .map(|c| Vec4::new(c[0], c[1], c[2], 1.0))
+                    .collect()
             } else {
                 to_vec4(v)
             }
@@ -736,11 +872,18 @@ impl<'a> Loader<'a> {
             None => (0..n as u32).collect(),
         };
         let mut triangles: Vec<[u32; 3]> = match mode {
-            Mode::Triangles => index_list.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+            Mode::Triangles => index_list
+                .chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect(),
             Mode::TriangleStrip => (0..index_list.len().saturating_sub(2))
                 .map(|i| {
                     let odd = i % 2;
-                    [index_list[i], index_list[i + 1 + odd], index_list[i + 2 - odd]]
+                    [
+                        index_list[i],
+                        index_list[i + 1 + odd],
+                        index_list[i + 2 - odd],
+                    ]
                 })
                 .collect(),
             _ => (1..index_list.len().saturating_sub(1))
@@ -749,13 +892,21 @@ impl<'a> Loader<'a> {
         };
         let before = triangles.len();
         triangles.retain(|t| {
-            let [a, b, c] = [positions[t[0] as usize], positions[t[1] as usize], positions[t[2] as usize]];
+            let [a, b, c] = [
+                positions[t[0] as usize],
+                positions[t[1] as usize],
+                positions[t[2] as usize],
+            ];
             let area2 = (b - a).cross(c - a).length_squared();
             t[0] != t[1] && t[1] != t[2] && t[0] != t[2] && area2 > 0.0 && area2.is_finite()
         });
         self.stats.degenerate_triangles += before - triangles.len();
 
-        let material = prim.material().index().map(|i| i as u32).unwrap_or(default_material);
+        let material = prim
+            .material()
+            .index()
+            .map(|i| i as u32)
+            .unwrap_or(default_material);
         let mut p = Primitive {
             positions,
             normals,
@@ -772,7 +923,10 @@ impl<'a> Loader<'a> {
             if uvs.is_some() {
                 p = p.with_mikktspace_tangents(nt.texcoord);
             } else {
-                self.warn(format!("{what}: normal map without TEXCOORD_{} is ignored", nt.texcoord));
+                self.warn(format!(
+                    "{what}: normal map without TEXCOORD_{} is ignored",
+                    nt.texcoord
+                ));
             }
         }
         Ok(Some(p))
@@ -815,13 +969,19 @@ impl Primitive {
         };
         let uv0 = self.uv0.as_ref().map(pick2);
         let uv1 = self.uv1.as_ref().map(pick2);
-        let uvs = if texcoord == 0 { uv0.as_ref() } else { uv1.as_ref() };
+        let uvs = if texcoord == 0 {
+            uv0.as_ref()
+        } else {
+            uv1.as_ref()
+        };
         let tangents = uvs.and_then(|uv| super::tangents::generate(&positions, &normals, uv));
         let colors = self
             .colors
             .as_ref()
             .map(|c| corners.iter().map(|&i| c[i as usize]).collect());
-        let triangles = (0..self.triangles.len() as u32).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect();
+        let triangles = (0..self.triangles.len() as u32)
+            .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+            .collect();
         Primitive {
             positions,
             normals: Some(normals),
@@ -839,8 +999,12 @@ fn to_vec2(v: Vec<f32>) -> Vec<Vec2> {
     v.chunks_exact(2).map(|c| Vec2::new(c[0], c[1])).collect()
 }
 fn to_vec3(v: Vec<f32>) -> Vec<Vec3> {
-    v.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()
+    v.chunks_exact(3)
+        .map(|c| Vec3::new(c[0], c[1], c[2]))
+        .collect()
 }
 fn to_vec4(v: Vec<f32>) -> Vec<Vec4> {
-    v.chunks_exact(4).map(|c| Vec4::new(c[0], c[1], c[2], c[3])).collect()
+    v.chunks_exact(4)
+        .map(|c| Vec4::new(c[0], c[1], c[2], c[3]))
+        .collect()
 }

@@ -54,9 +54,17 @@ mod tests {
     #[test]
     fn planar_quad_tangent_follows_u() {
         use glam::{Vec2, Vec3};
-        let p = [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(1.0, 1.0, 0.0)];
+        let p = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+        ];
         let n = [Vec3::Z; 3];
-        let uv = [Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), Vec2::new(1.0, 1.0)];
+        let uv = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 1.0),
+        ];
         let t = super::generate(&p, &n, &uv).unwrap();
         for t in t {
             assert!((t.truncate() - Vec3::X).length() < 1e-4, "{t}");

@@ -100,17 +100,24 @@ impl Texture {
             return Err(format!("unsupported image format {format:?}"));
         }
         let reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
-        let decoder = reader.into_decoder().map_err(|e| format!("undecodable image: {e}"))?;
+        let decoder = reader
+            .into_decoder()
+            .map_err(|e| format!("undecodable image: {e}"))?;
         let (w, h) = decoder.dimensions();
         if w == 0 || h == 0 {
             return Err("image has zero size".into());
         }
         if u64::from(w) * u64::from(h) > MAX_TEXELS {
-            return Err(format!("image of {w}×{h} texels exceeds the limit of {MAX_TEXELS}"));
+            return Err(format!(
+                "image of {w}×{h} texels exceeds the limit of {MAX_TEXELS}"
+            ));
         }
         let sixteen = matches!(
             decoder.color_type(),
-            image::ColorType::L16 | image::ColorType::La16 | image::ColorType::Rgb16 | image::ColorType::Rgba16
+            image::ColorType::L16
+                | image::ColorType::La16
+                | image::ColorType::Rgb16
+                | image::ColorType::Rgba16
         );
         let img = image::DynamicImage::from_decoder(decoder)
             .map_err(|e| format!("undecodable image: {e}"))?;
@@ -154,7 +161,12 @@ impl Texture {
                 let p = t[i];
                 if self.srgb {
                     let lut = srgb8_lut();
-                    Vec4::new(lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize], p[3] as f32 / 255.0)
+                    Vec4::new(
+                        lut[p[0] as usize],
+                        lut[p[1] as usize],
+                        lut[p[2] as usize],
+                        p[3] as f32 / 255.0,
+                    )
                 } else {
                     Vec4::new(p[0] as f32, p[1] as f32, p[2] as f32, p[3] as f32) / 255.0
                 }
@@ -163,7 +175,12 @@ impl Texture {
                 let p = t[i];
                 let v = Vec4::new(p[0] as f32, p[1] as f32, p[2] as f32, p[3] as f32) / 65535.0;
                 if self.srgb {
-                    Vec4::new(srgb_to_linear(v.x), srgb_to_linear(v.y), srgb_to_linear(v.z), v.w)
+                    Vec4::new(
+                        srgb_to_linear(v.x),
+                        srgb_to_linear(v.y),
+                        srgb_to_linear(v.z),
+                        v.w,
+                    )
                 } else {
                     v
                 }
@@ -264,7 +281,11 @@ mod tests {
     fn transform_matches_spec_order() {
         // Scale then rotate by 90° then offset, as KHR_texture_transform defines.
         let m = texture_transform([0.5, 0.0], std::f32::consts::FRAC_PI_2, [2.0, 1.0]);
-        let r = TextureRef { texture: 0, texcoord: 0, transform: Some(m) };
+        let r = TextureRef {
+            texture: 0,
+            texcoord: 0,
+            transform: Some(m),
+        };
         let p = r.apply(Vec2::new(1.0, 0.0));
         assert!((p - Vec2::new(0.5, -2.0)).length() < 1e-5, "{p}");
     }

@@ -21,7 +21,13 @@ pub fn load(rel: &str) -> Scene {
 
 /// Renders with the scene's first camera (or automatic framing) and checks that no
 /// pixel is NaN or infinite and no sample was rejected.
-pub fn render_scene(scene: &Scene, width: u32, height: u32, settings: &RenderSettings, backend: Backend) -> RenderResult {
+pub fn render_scene(
+    scene: &Scene,
+    width: u32,
+    height: u32,
+    settings: &RenderSettings,
+    backend: Backend,
+) -> RenderResult {
     let desc = scene.cameras.first();
     let (w, h) = image_size(desc, Some(width), Some(height));
     let camera = match desc {
@@ -37,7 +43,10 @@ pub fn render_scene(scene: &Scene, width: u32, height: u32, settings: &RenderSet
         camera: &camera,
     };
     let r = render(&ctx, settings, &AtomicBool::new(false), &|_| {}).expect("render");
-    assert!(r.pixels.iter().flatten().all(|v| v.is_finite()), "NaN or Inf pixel");
+    assert!(
+        r.pixels.iter().flatten().all(|v| v.is_finite()),
+        "NaN or Inf pixel"
+    );
     assert_eq!(r.rejected_samples, 0, "samples rejected as NaN/Inf");
     r
 }
@@ -75,7 +84,13 @@ pub fn block_z_scores(
                 }
                 let se = var.sqrt() / n;
                 let mean_d = d / n;
-                z.push(if se > 0.0 { mean_d / se } else if mean_d == 0.0 { 0.0 } else { f64::INFINITY });
+                z.push(if se > 0.0 {
+                    mean_d / se
+                } else if mean_d == 0.0 {
+                    0.0
+                } else {
+                    f64::INFINITY
+                });
             }
         }
     }

@@ -1,0 +1,282 @@
+//! The command line as a user meets it: renders, determinism across thread counts,
+//! and the exit code and message of each kind of failure.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn halfway(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_halfway"))
+        .args(args)
+        .current_dir(common::root())
+        .output()
+        .expect("run halfway")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+const CORNELL: &str = "scenes/cornell-box/cornell-box.gltf";
+
+#[test]
+fn render_writes_exr_and_png_with_attributes() {
+    let dir = tempfile::tempdir().unwrap();
+    let exr = dir.path().join("out.exr");
+    let png = dir.path().join("out.png");
+    let o = halfway(&[
+        "render",
+        CORNELL,
+        "-o",
+        exr.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+        "--spp",
+        "2",
+        "--width",
+        "32",
+        "--height",
+        "32",
+        "--sampler",
+        "sobol",
+        "--seed",
+        "9",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("2 spp"), "summary line: {}", stderr(&o));
+    let (w, h, px) = common::read_exr(&exr);
+    assert_eq!((w, h), (32, 32));
+    assert!(px.iter().flatten().all(|v| v.is_finite()));
+    let attrs = halfway::film::read_exr_attributes(&exr).unwrap();
+    let get = |k: &str| attrs.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+    assert_eq!(get("halfway/spp").as_deref(), Some("2"));
+    assert_eq!(get("halfway/integrator").as_deref(), Some("pt"));
+    assert_eq!(get("halfway/weights").as_deref(), Some("power"));
+    assert_eq!(get("halfway/sampler").as_deref(), Some("sobol"));
+    assert_eq!(get("halfway/seed").as_deref(), Some("9"));
+    assert!(get("halfway/renderTime").is_some() && get("halfway/version").is_some());
+    let img = image::open(&png).unwrap();
+    assert_eq!((img.width(), img.height()), (32, 32));
+    // No temporary files left behind.
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+}
+
+fn pixels_and_attrs(path: &Path) -> (Vec<u32>, Vec<(String, String)>) {
+    let (_, _, px) = common::read_exr(path);
+    let bits = px.iter().flatten().map(|v| v.to_bits()).collect();
+    let mut attrs = halfway::film::read_exr_attributes(path).unwrap();
+    attrs.retain(|(k, _)| k != "halfway/renderTime");
+    attrs.sort();
+    (bits, attrs)
+}
+
+#[test]
+fn same_seed_same_image_for_any_thread_count() {
+    // Bit-identical pixels and metadata (all but the render time) with 1 and 2 threads.
+    let dir = tempfile::tempdir().unwrap();
+    for sampler in ["stratified", "sobol"] {
+        let mut results = Vec::new();
+        for threads in ["1", "2"] {
+            let out = dir.path().join(format!("{sampler}-{threads}.exr"));
+            let o = halfway(&[
+                "render",
+                CORNELL,
+                "-o",
+                out.to_str().unwrap(),
+                "--spp",
+                "5",
+                "--width",
+                "40",
+                "--height",
+                "30",
+                "--threads",
+                threads,
+                "--seed",
+                "4",
+                "--sampler",
+                sampler,
+            ]);
+            assert!(o.status.success(), "{}", stderr(&o));
+            results.push(pixels_and_attrs(&out));
+        }
+        assert!(
+            results[0] == results[1],
+            "{sampler}: images differ between 1 and 2 threads"
+        );
+    }
+}
+
+#[test]
+fn time_budget_renders_whole_passes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t.exr");
+    let o = halfway(&[
+        "render",
+        CORNELL,
+        "-o",
+        out.to_str().unwrap(),
+        "--time",
+        "0.5",
+        "--width",
+        "32",
+        "--height",
+        "32",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let attrs = halfway::film::read_exr_attributes(&out).unwrap();
+    let spp: u32 = attrs
+        .iter()
+        .find(|(k, _)| k == "halfway/spp")
+        .unwrap()
+        .1
+        .parse()
+        .unwrap();
+    assert!(spp >= 1);
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    for args in [
+        vec!["render", CORNELL, "-o", "x.exr", "--spp", "zero"],
+        vec!["render", CORNELL, "-o", "x.exr", "--integrator", "magic"],
+        vec!["render", CORNELL],
+        vec!["frobnicate"],
+        vec!["render", CORNELL, "-o", "x.exr", "--time", "-3"],
+    ] {
+        let o = halfway(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).is_empty());
+    }
+}
+
+#[test]
+fn missing_scene_exits_1_naming_it() {
+    let o = halfway(&[
+        "render",
+        "no/such/scene.gltf",
+        "-o",
+        "/tmp/halfway-never.exr",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("no/such/scene.gltf") && !e.contains("panicked"),
+        "{e}"
+    );
+    let o = halfway(&["info", "no/such/scene.gltf"]);
+    assert_eq!(o.status.code(), Some(1));
+}
+
+#[test]
+fn unwritable_output_exits_1_before_rendering() {
+    let o = halfway(&[
+        "render",
+        CORNELL,
+        "-o",
+        "/nonexistent-dir/out.exr",
+        "--spp",
+        "1",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("/nonexistent-dir/out.exr") && e.contains("cannot write"),
+        "{e}"
+    );
+    let o = halfway(&["render", CORNELL, "-o", "/tmp/out.tiff", "--spp", "1"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("unsupported output format"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn a_failed_render_keeps_the_previous_image() {
+    // A render that fails (here: a camera the scene lacks) exits 1 with the reason and
+    // leaves the file it would have replaced untouched.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("keep.exr");
+    std::fs::write(&out, b"previous").unwrap();
+    let o = halfway(&[
+        "render",
+        CORNELL,
+        "-o",
+        out.to_str().unwrap(),
+        "--camera",
+        "5",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--camera 5"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&out).unwrap(), b"previous");
+}
+
+#[test]
+fn info_describes_the_scene() {
+    let o = halfway(&["info", CORNELL]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "5168 triangles",
+        "lambertian",
+        "mirror",
+        "2 emissive triangles",
+        "camera 0",
+        "bvh",
+        "KHR_materials_emissive_strength",
+        "loading",
+    ] {
+        assert!(s.contains(needle), "info lacks '{needle}':\n{s}");
+    }
+}
+
+#[test]
+fn interrupt_saves_the_samples_taken() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("i.exr");
+    let child = Command::new(env!("CARGO_BIN_EXE_halfway"))
+        .args([
+            "render",
+            CORNELL,
+            "-o",
+            out.to_str().unwrap(),
+            "--spp",
+            "1000000",
+            "--width",
+            "64",
+            "--height",
+            "64",
+        ])
+        .current_dir(common::root())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("INTERRUPTED"), "{}", stderr(&o));
+    let attrs = halfway::film::read_exr_attributes(&out).unwrap();
+    let get = |k: &str| {
+        attrs
+            .iter()
+            .find(|(n, _)| n == k)
+            .map(|(_, v)| v.clone())
+            .unwrap()
+    };
+    assert_eq!(get("halfway/interrupted"), "true");
+    let spp: u32 = get("halfway/spp").parse().unwrap();
+    assert!(spp > 0 && spp < 1_000_000);
+    let (_, _, px) = common::read_exr(&out);
+    assert!(px.iter().flatten().all(|v| v.is_finite()) && px.iter().flatten().any(|&v| v > 0.0));
+}
