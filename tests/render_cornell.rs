@@ -1,9 +1,12 @@
 //! The public Cornell box against Mitsuba 3's converged reference: the error of a
 //! modest render must be what its estimated variance explains, block by block.
 //!
-//! Blocks are 32×32 pixels at 32 spp (32k samples each): the mirror sphere's caustic
+//! Blocks are 64×64 pixels at 64 spp (262k samples each): the mirror sphere's caustic
 //! makes the per-sample distribution heavy-tailed, and the normal approximation of a
-//! block mean needs that many samples to hold.
+//! block mean needs that many samples to hold (at 32×32 and 32 spp the spread of the
+//! z-scores across seeds was visibly wider than normal). The variance is the iid
+//! estimate, which over-states the error of stratified and Sobol samples, so the
+//! z-scores are conservative; a 3% darkening still moves them by over ten.
 
 mod common;
 
@@ -33,7 +36,7 @@ fn check(weights: Weights, sampler: SamplerKind, spp: u32) {
     };
     let r = common::render_scene(&scene, 256, 256, &settings, Backend::Bvh);
     let (reference, ref_noise) = reference();
-    let z = common::block_z_scores(&r.pixels, &r.variance, &reference, ref_noise, 256, 32);
+    let z = common::block_z_scores(&r.pixels, &r.variance, &reference, ref_noise, 256, 64);
     let limit = common::bonferroni_z(1e-3, z.len());
     let worst = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let mean_sq = z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64;
@@ -53,12 +56,12 @@ fn check(weights: Weights, sampler: SamplerKind, spp: u32) {
 
 #[test]
 fn cornell_box_matches_reference_power() {
-    check(Weights::Power, SamplerKind::Stratified, 32);
+    check(Weights::Power, SamplerKind::Stratified, 64);
 }
 
 #[test]
 fn cornell_box_matches_reference_nee_sobol() {
-    check(Weights::Nee, SamplerKind::Sobol, 32);
+    check(Weights::Nee, SamplerKind::Sobol, 64);
 }
 
 #[test]
@@ -66,14 +69,14 @@ fn the_z_test_detects_a_darker_image() {
     // The same render scaled by 0.97 must fail: the test has power against small bias.
     let scene = common::load("scenes/cornell-box/cornell-box.gltf");
     let settings = RenderSettings {
-        spp: Some(24),
+        spp: Some(64),
         seed: 4,
         ..Default::default()
     };
     let r = common::render_scene(&scene, 256, 256, &settings, Backend::Bvh);
     let (reference, ref_noise) = reference();
     let dark: Vec<[f32; 3]> = r.pixels.iter().map(|p| p.map(|v| v * 0.97)).collect();
-    let z = common::block_z_scores(&dark, &r.variance, &reference, ref_noise, 256, 32);
+    let z = common::block_z_scores(&dark, &r.variance, &reference, ref_noise, 256, 64);
     let mean_sq = z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64;
     assert!(
         mean_sq > 1.0 + 5.0 * (2.0 / z.len() as f64).sqrt(),
