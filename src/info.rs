@@ -12,7 +12,7 @@ pub fn report(
     lights: &Lights,
     backend: &str,
     build_time: Duration,
-    accel_bytes: usize,
+    accel_bytes: Option<usize>,
 ) -> String {
     let mut s = String::new();
     let g = &scene.geometry;
@@ -133,12 +133,10 @@ pub fn report(
             scene.extensions_used.join(", ")
         }
     );
-    let _ = writeln!(
-        s,
-        "backend      {backend}: built in {:.3} s, {:.1} MiB",
-        build_time.as_secs_f64(),
-        accel_bytes as f64 / (1 << 20) as f64
-    );
+    let memory = accel_bytes
+        .map(|b| format!(", {:.1} MiB", b as f64 / (1 << 20) as f64))
+        .unwrap_or_default();
+    let _ = writeln!(s, "backend      {backend}: built in {:.3} s{memory}", build_time.as_secs_f64());
     let _ = writeln!(
         s,
         "loading      {:.3} s",

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
@@ -33,7 +33,10 @@ struct Cli {
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 enum AccelArg {
+    /// The built-in BVH.
     Bvh,
+    /// Intel Embree 3 (builds with `--features embree`).
+    Embree,
 }
 
 #[derive(clap::Args)]
@@ -129,10 +132,16 @@ fn parse_seconds(s: &str) -> std::result::Result<f64, String> {
     Ok(v)
 }
 
-fn backend(a: Option<AccelArg>) -> Backend {
+fn backend(a: Option<AccelArg>) -> Result<Backend> {
     match a {
-        Some(AccelArg::Bvh) => Backend::Bvh,
-        None => Backend::default_for_build(),
+        Some(AccelArg::Bvh) => Ok(Backend::Bvh),
+        #[cfg(feature = "embree")]
+        Some(AccelArg::Embree) => Ok(Backend::Embree),
+        #[cfg(not(feature = "embree"))]
+        Some(AccelArg::Embree) => {
+            bail!("--accel embree: this build has no Embree backend (rebuild with --features embree)")
+        }
+        None => Ok(Backend::default_for_build()),
     }
 }
 
@@ -141,6 +150,15 @@ fn load(args: &SceneArgs) -> Result<scene::Scene> {
         allow_outside_uris: args.allow_outside_uris,
     };
     Ok(scene::load(&args.scene, &opts)?)
+}
+
+/// Writes to standard output; a closed pipe (`halfway info … | head`) is not an error.
+fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    match std::io::stdout().write_all(text.as_bytes()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(()),
+    }
 }
 
 fn main() -> ExitCode {
@@ -195,19 +213,17 @@ fn main() -> ExitCode {
 }
 
 fn info(args: &SceneArgs) -> Result<()> {
+    let backend = backend(args.accel)?;
     let scene = load(args)?;
     let lights = Lights::build(&scene);
-    let t = Instant::now();
-    let bvh = accel::bvh::Bvh::build(&scene.geometry);
-    let build = t.elapsed();
-    let name = match backend(args.accel) {
-        Backend::Bvh => "bvh (built-in)",
-    };
-    print!(
-        "{}",
-        halfway::info::report(&scene, &lights, name, build, bvh.memory_bytes())
-    );
-    Ok(())
+    let accel = accel::build(&scene.geometry, backend)?;
+    emit(&halfway::info::report(
+        &scene,
+        &lights,
+        backend.name(),
+        accel.build_time,
+        accel.memory_bytes,
+    ))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -226,6 +242,7 @@ fn render_cmd(
         film::output_format(o)?;
         check_writable(o)?;
     }
+    let backend = backend(args.accel)?;
     let scene = load(args)?;
     let verbose = !quiet;
     for w in &scene.warnings {
@@ -261,10 +278,10 @@ fn render_cmd(
             eprintln!("halfway: warning: {}: {w}", scene.source.display());
         }
     }
-    let accel = accel::build(&scene.geometry, backend(args.accel));
+    let accel = accel::build(&scene.geometry, backend)?;
     let ctx = RenderContext {
         scene: &scene,
-        accel: accel.as_ref(),
+        accel: accel.query.as_ref(),
         lights: &lights,
         camera: &camera,
     };
@@ -336,7 +353,7 @@ fn render_cmd(
     ));
     a.push((
         "halfway/backend".into(),
-        AttrValue::Text(accel.backend_name().into()),
+        AttrValue::Text(accel.query.backend_name().into()),
     ));
     a.push((
         "halfway/rejectedSamples".into(),
@@ -432,11 +449,14 @@ fn compare(image: &Path, reference: &Path) -> Result<()> {
     };
     let (ma, mb) = (mean(&a), mean(&b));
     let nonfinite = a.iter().flatten().filter(|v| !v.is_finite()).count();
-    println!("relMSE {:.6}", halfway::stats::rel_mse(&a, &b));
-    println!("RMSE   {:.6}", halfway::stats::rmse(&a, &b));
-    println!("mean   [{:.5}, {:.5}, {:.5}] (reference [{:.5}, {:.5}, {:.5}])", ma[0], ma[1], ma[2], mb[0], mb[1], mb[2]);
-    println!("non-finite values {nonfinite}");
-    Ok(())
+    let mut out = format!("relMSE {:.6}\n", halfway::stats::rel_mse(&a, &b));
+    out += &format!("RMSE   {:.6}\n", halfway::stats::rmse(&a, &b));
+    out += &format!(
+        "mean   [{:.5}, {:.5}, {:.5}] (reference [{:.5}, {:.5}, {:.5}])\n",
+        ma[0], ma[1], ma[2], mb[0], mb[1], mb[2]
+    );
+    out += &format!("non-finite values {nonfinite}\n");
+    emit(&out)
 }
 
 fn halfway_bench_rays(triangles: &[u32], rays: u32, threads: &[usize]) -> Result<()> {
@@ -450,6 +470,5 @@ fn halfway_bench_rays(triangles: &[u32], rays: u32, threads: &[usize]) -> Result
     } else {
         threads.to_vec()
     };
-    print!("{}", halfway::accel::bench::run(triangles, rays, &threads));
-    Ok(())
+    emit(&halfway::accel::bench::run(triangles, rays, &threads))
 }

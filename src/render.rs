@@ -82,6 +82,7 @@ pub fn render(
 ) -> Result<RenderResult, String> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.threads)
+        .start_handler(|_| crate::accel::prepare_worker_thread())
         .build()
         .map_err(|e| format!("cannot start worker threads: {e}"))?;
     pool.install(|| render_in_pool(ctx, settings, cancel, progress))

@@ -3,6 +3,8 @@
 
 pub mod bench;
 pub mod bvh;
+#[cfg(feature = "embree")]
+pub mod embree;
 pub mod triangle;
 
 use glam::Vec3;
@@ -46,18 +48,69 @@ pub trait RayQuery: Send + Sync {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Backend {
     Bvh,
+    #[cfg(feature = "embree")]
+    Embree,
 }
 
 impl Backend {
-    /// The best backend compiled into this build.
+    /// The best backend compiled into this build: Embree when present.
     pub fn default_for_build() -> Backend {
+        #[cfg(feature = "embree")]
+        return Backend::Embree;
+        #[cfg(not(feature = "embree"))]
         Backend::Bvh
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Bvh => "bvh",
+            #[cfg(feature = "embree")]
+            Backend::Embree => "embree",
+        }
     }
 }
 
+#[derive(Debug, thiserror::Error)]
+pub enum AccelError {
+    #[cfg(feature = "embree")]
+    #[error(transparent)]
+    Embree(#[from] embree::EmbreeError),
+}
+
+/// A built backend with what `halfway info` reports about it.
+pub struct Accel {
+    pub query: Box<dyn RayQuery>,
+    pub build_time: std::time::Duration,
+    /// Memory of the structure and its copies of the triangles, where known.
+    pub memory_bytes: Option<usize>,
+}
+
 /// Builds the chosen backend over the world geometry.
-pub fn build(geometry: &Geometry, backend: Backend) -> Box<dyn RayQuery> {
+pub fn build(geometry: &Geometry, backend: Backend) -> Result<Accel, AccelError> {
     match backend {
-        Backend::Bvh => Box::new(bvh::Bvh::build(geometry)),
+        Backend::Bvh => {
+            let bvh = bvh::Bvh::build(geometry);
+            Ok(Accel {
+                build_time: bvh.build_time,
+                memory_bytes: Some(bvh.memory_bytes()),
+                query: Box::new(bvh),
+            })
+        }
+        #[cfg(feature = "embree")]
+        Backend::Embree => {
+            let device = embree::Device::new()?;
+            let scene = embree::EmbreeScene::build(device, geometry, embree::EmbreeOptions::default())?;
+            Ok(Accel {
+                build_time: scene.build_time,
+                memory_bytes: None,
+                query: Box::new(scene),
+            })
+        }
     }
+}
+
+/// Per-thread setup for threads that trace rays (Embree wants denormals flushed).
+pub fn prepare_worker_thread() {
+    #[cfg(feature = "embree")]
+    embree::flush_denormals();
 }

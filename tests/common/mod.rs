@@ -35,10 +35,10 @@ pub fn render_scene(
         None => Camera::auto_frame(&scene.geometry.bounds(), w, h),
     };
     let lights = Lights::build(scene);
-    let accel = accel::build(&scene.geometry, backend);
+    let accel = accel::build(&scene.geometry, backend).expect("backend");
     let ctx = RenderContext {
         scene,
-        accel: accel.as_ref(),
+        accel: accel.query.as_ref(),
         lights: &lights,
         camera: &camera,
     };
