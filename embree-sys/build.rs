@@ -20,8 +20,14 @@ fn system_paths() -> Option<(PathBuf, PathBuf)> {
         "/usr/lib",
         "/usr/local/lib",
     ];
-    let inc = includes.iter().map(Path::new).find(|p| p.join("embree3/rtcore.h").exists())?;
-    let lib = libs.iter().map(Path::new).find(|p| p.join("libembree3.so").exists())?;
+    let inc = includes
+        .iter()
+        .map(Path::new)
+        .find(|p| p.join("embree3/rtcore.h").exists())?;
+    let lib = libs
+        .iter()
+        .map(Path::new)
+        .find(|p| p.join("libembree3.so").exists())?;
     Some((inc.to_path_buf(), lib.to_path_buf()))
 }
 
@@ -31,14 +37,24 @@ fn main() {
     println!("cargo:rerun-if-env-changed=EMBREE_DIR");
 
     let mut include_dirs: Vec<PathBuf> = Vec::new();
-    if let Ok(lib) = pkg_config::Config::new().atleast_version("3.0").probe("embree3") {
+    if let Ok(lib) = pkg_config::Config::new()
+        .atleast_version("3.0")
+        .probe("embree3")
+    {
         include_dirs = lib.include_paths;
     } else if let Ok(dir) = std::env::var("EMBREE_DIR") {
         let dir = PathBuf::from(dir);
         if !dir.join("include/embree3/rtcore.h").exists() {
-            panic!("EMBREE_DIR={} has no include/embree3/rtcore.h.\n{MISSING}", dir.display());
+            panic!(
+                "EMBREE_DIR={} has no include/embree3/rtcore.h.\n{MISSING}",
+                dir.display()
+            );
         }
-        let lib = if dir.join("lib64").exists() { dir.join("lib64") } else { dir.join("lib") };
+        let lib = if dir.join("lib64").exists() {
+            dir.join("lib64")
+        } else {
+            dir.join("lib")
+        };
         println!("cargo:rustc-link-search=native={}", lib.display());
         println!("cargo:rustc-link-lib=dylib=embree3");
         include_dirs.push(dir.join("include"));
@@ -74,5 +90,7 @@ fn main() {
         .generate()
         .unwrap_or_else(|e| panic!("bindgen could not read the Embree headers: {e}\n{MISSING}"));
     let out = PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR"));
-    bindings.write_to_file(out.join("bindings.rs")).expect("write bindings");
+    bindings
+        .write_to_file(out.join("bindings.rs"))
+        .expect("write bindings");
 }

@@ -68,11 +68,52 @@ fn main() {
         sumd / sumv.sqrt(),
         stats::rel_mse(&r.pixels, &refp)
     );
-    let mut z2 = 0.0; let mut m = 0.0;
-    for by in 0..4 { for bx in 0..4 { for c in 0..3 { let (mut d, mut v) = (0.0f64, 0.0f64); for y in by*64..by*64+64 { for x in bx*64..bx*64+64 { let i = y*256+x; let rr = refp[i][c] as f64; d += r.pixels[i][c] as f64 - rr; v += r.variance[i][c] as f64 + 9.08e-5*(rr*rr+0.01); } } z2 += d*d/v; m += 1.0; } } }
-    println!("mean z2 {:.3}", z2/m);
+    let mut z2 = 0.0;
+    let mut m = 0.0;
+    for by in 0..4 {
+        for bx in 0..4 {
+            for c in 0..3 {
+                let (mut d, mut v) = (0.0f64, 0.0f64);
+                for y in by * 64..by * 64 + 64 {
+                    for x in bx * 64..bx * 64 + 64 {
+                        let i = y * 256 + x;
+                        let rr = refp[i][c] as f64;
+                        d += r.pixels[i][c] as f64 - rr;
+                        v += r.variance[i][c] as f64 + 9.08e-5 * (rr * rr + 0.01);
+                    }
+                }
+                z2 += d * d / v;
+                m += 1.0;
+            }
+        }
+    }
+    println!("mean z2 {:.3}", z2 / m);
     let (mut sd, mut sd2, mut maxz) = (0.0f64, 0.0f64, 0.0f64);
-    for i in 0..r.pixels.len() { for c in 0..3 { let rr = refp[i][c] as f64; let w = 1.0/(rr*rr+0.01); let e = r.pixels[i][c] as f64 - rr; let d = w*(e*e - r.variance[i][c] as f64 - 9.08e-5*(rr*rr+0.01)); sd += d; sd2 += d*d; } }
-    for by in 0..4 { for bx in 0..4 { for c in 0..3 { let (mut d, mut v) = (0.0f64, 0.0f64); for y in by*64..by*64+64 { for x in bx*64..bx*64+64 { let i = y*256+x; let rr = refp[i][c] as f64; d += r.pixels[i][c] as f64 - rr; v += r.variance[i][c] as f64 + 9.08e-5*(rr*rr+0.01); } } maxz = maxz.max((d/v.sqrt()).abs()); } } }
+    for i in 0..r.pixels.len() {
+        for c in 0..3 {
+            let rr = refp[i][c] as f64;
+            let w = 1.0 / (rr * rr + 0.01);
+            let e = r.pixels[i][c] as f64 - rr;
+            let d = w * (e * e - r.variance[i][c] as f64 - 9.08e-5 * (rr * rr + 0.01));
+            sd += d;
+            sd2 += d * d;
+        }
+    }
+    for by in 0..4 {
+        for bx in 0..4 {
+            for c in 0..3 {
+                let (mut d, mut v) = (0.0f64, 0.0f64);
+                for y in by * 64..by * 64 + 64 {
+                    for x in bx * 64..bx * 64 + 64 {
+                        let i = y * 256 + x;
+                        let rr = refp[i][c] as f64;
+                        d += r.pixels[i][c] as f64 - rr;
+                        v += r.variance[i][c] as f64 + 9.08e-5 * (rr * rr + 0.01);
+                    }
+                }
+                maxz = maxz.max((d / v.sqrt()).abs());
+            }
+        }
+    }
     println!("zR {:.2} max|z| {:.2}", sd / sd2.sqrt(), maxz);
 }

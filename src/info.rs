@@ -136,7 +136,11 @@ pub fn report(
     let memory = accel_bytes
         .map(|b| format!(", {:.1} MiB", b as f64 / (1 << 20) as f64))
         .unwrap_or_default();
-    let _ = writeln!(s, "backend      {backend}: built in {:.3} s{memory}", build_time.as_secs_f64());
+    let _ = writeln!(
+        s,
+        "backend      {backend}: built in {:.3} s{memory}",
+        build_time.as_secs_f64()
+    );
     let _ = writeln!(
         s,
         "loading      {:.3} s",

@@ -139,7 +139,9 @@ fn backend(a: Option<AccelArg>) -> Result<Backend> {
         Some(AccelArg::Embree) => Ok(Backend::Embree),
         #[cfg(not(feature = "embree"))]
         Some(AccelArg::Embree) => {
-            bail!("--accel embree: this build has no Embree backend (rebuild with --features embree)")
+            bail!(
+                "--accel embree: this build has no Embree backend (rebuild with --features embree)"
+            )
         }
         None => Ok(Backend::default_for_build()),
     }

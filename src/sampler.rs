@@ -156,7 +156,11 @@ impl Sampler {
         // The Sobol tables cover 2^16 samples and 256 dimensions; beyond those, fresh
         // scrambles decorrelate the blocks (as the crate documents).
         let block = (self.index >> 16) ^ ((dim / 256) << 16);
-        let seed = if block == 0 { self.pixel_key } else { hash_combine(self.pixel_key, block) };
+        let seed = if block == 0 {
+            self.pixel_key
+        } else {
+            hash_combine(self.pixel_key, block)
+        };
         sobol_burley::sample(self.index & 0xffff, dim % 256, seed)
     }
 
@@ -180,7 +184,11 @@ impl Sampler {
             SamplerKind::Sobol => Vec2::new(self.sobol(d), self.sobol(d + 1)),
             SamplerKind::Stratified => {
                 let n = self.side * self.side;
-                let stratum = permute(self.index % n, n, hash_combine(self.group_key ^ 0x68e31da4, d));
+                let stratum = permute(
+                    self.index % n,
+                    n,
+                    hash_combine(self.group_key ^ 0x68e31da4, d),
+                );
                 let (sx, sy) = (stratum % self.side, stratum / self.side);
                 let j = Vec2::new(self.random(d), self.random(d + 1));
                 let one = 1.0 - f32::EPSILON / 2.0;

@@ -16,7 +16,10 @@ use halfway::scene::Geometry;
 struct Rng(u64);
 impl Rng {
     fn f(&mut self) -> f32 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 40) as f32) / (1u64 << 24) as f32
     }
 }
@@ -34,7 +37,8 @@ fn compare_backends(name: &str, g: &Geometry, rays: usize, seed: u64) {
     let mut r = Rng(seed);
     let (mut hits, mut edge_ties, mut any_checked) = (0usize, 0usize, 0usize);
     for i in 0..rays {
-        let o = b.min + (b.max - b.min) * Vec3::new(r.f(), r.f(), r.f()) * 1.2 - (b.max - b.min) * 0.1;
+        let o =
+            b.min + (b.max - b.min) * Vec3::new(r.f(), r.f(), r.f()) * 1.2 - (b.max - b.min) * 0.1;
         let ray = Ray::new(o, uniform_sphere(Vec2::new(r.f(), r.f())));
         let a = bvh.intersect(&ray, f32::INFINITY);
         let e = embree.intersect(&ray, f32::INFINITY);
@@ -46,7 +50,12 @@ fn compare_backends(name: &str, g: &Geometry, rays: usize, seed: u64) {
                 // the rounding in both tests (a hit close to a ray origin far from the
                 // world origin has an absolute error set by the origin's coordinates).
                 let scale = x.t.max(ray.origin.length());
-                assert!((x.t - y.t).abs() <= 1e-5 * scale, "{name}: ray {i}: distances {} vs {}", x.t, y.t);
+                assert!(
+                    (x.t - y.t).abs() <= 1e-5 * scale,
+                    "{name}: ray {i}: distances {} vs {}",
+                    x.t,
+                    y.t
+                );
                 if x.prim != y.prim {
                     // Allowed only for a tie: the ray crosses an edge the two triangles
                     // share (a barycentric near 0), or two coincident surfaces (the
@@ -56,7 +65,12 @@ fn compare_backends(name: &str, g: &Geometry, rays: usize, seed: u64) {
                     let shear = RayShear::new(ray.origin, ray.dir);
                     let coincident = triangle::intersect(&shear, p0, p1, p2, f32::INFINITY)
                         .is_some_and(|(t, _, _)| (t - x.t).abs() <= 1e-5 * scale);
-                    assert!(at_edge || coincident, "{name}: ray {i}: triangles {} vs {} without a tie: {x:?} {y:?} {ray:?}", x.prim, y.prim);
+                    assert!(
+                        at_edge || coincident,
+                        "{name}: ray {i}: triangles {} vs {} without a tie: {x:?} {y:?} {ray:?}",
+                        x.prim,
+                        y.prim
+                    );
                     edge_ties += 1;
                 }
             }
@@ -64,7 +78,11 @@ fn compare_backends(name: &str, g: &Geometry, rays: usize, seed: u64) {
         }
         if i % 4 == 0 {
             let t_max = r.f() * (b.max - b.min).length();
-            assert_eq!(bvh.occluded(&ray, t_max), embree.occluded(&ray, t_max), "{name}: ray {i}: any-hit differs");
+            assert_eq!(
+                bvh.occluded(&ray, t_max),
+                embree.occluded(&ray, t_max),
+                "{name}: ray {i}: any-hit differs"
+            );
             any_checked += 1;
         }
     }
@@ -96,13 +114,21 @@ fn same_render_with_both_backends_agrees_within_noise() {
     };
     let a = run(Backend::Bvh, 21);
     let b = run(Backend::Embree, 22);
-    let var: Vec<[f32; 3]> = a.variance.iter().zip(&b.variance).map(|(x, y)| [x[0] + y[0], x[1] + y[1], x[2] + y[2]]).collect();
+    let var: Vec<[f32; 3]> = a
+        .variance
+        .iter()
+        .zip(&b.variance)
+        .map(|(x, y)| [x[0] + y[0], x[1] + y[1], x[2] + y[2]])
+        .collect();
     let z = common::block_z_scores(&a.pixels, &var, &b.pixels, 0.0, 256, 64);
     let limit = common::bonferroni_z(1e-3, z.len());
     let worst = z.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let mean_sq = z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64;
     eprintln!("max |z| {worst:.2} (limit {limit:.2}), mean z² {mean_sq:.3}");
-    assert!(worst < limit, "backends differ by {worst:.2} standard errors");
+    assert!(
+        worst < limit,
+        "backends differ by {worst:.2} standard errors"
+    );
     assert!(mean_sq < 1.0 + 5.0 * (2.0 / z.len() as f64).sqrt());
 }
 
@@ -110,17 +136,31 @@ fn same_render_with_both_backends_agrees_within_noise() {
 fn malformed_geometry_is_an_error_not_a_crash() {
     let tri = [[0u32, 1, 2]];
     let nan = [Vec3::ZERO, Vec3::new(f32::NAN, 0.0, 0.0), Vec3::Y];
-    assert!(matches!(EmbreeScene::from_triangles(&nan, &tri), Err(EmbreeError::NonFiniteVertex { index: 1 })));
+    assert!(matches!(
+        EmbreeScene::from_triangles(&nan, &tri),
+        Err(EmbreeError::NonFiniteVertex { index: 1 })
+    ));
     let inf = [Vec3::ZERO, Vec3::X, Vec3::new(0.0, f32::INFINITY, 0.0)];
-    assert!(matches!(EmbreeScene::from_triangles(&inf, &tri), Err(EmbreeError::NonFiniteVertex { index: 2 })));
-    assert!(matches!(EmbreeScene::from_triangles(&[Vec3::ZERO; 3], &[]), Err(EmbreeError::NoTriangles)));
+    assert!(matches!(
+        EmbreeScene::from_triangles(&inf, &tri),
+        Err(EmbreeError::NonFiniteVertex { index: 2 })
+    ));
+    assert!(matches!(
+        EmbreeScene::from_triangles(&[Vec3::ZERO; 3], &[]),
+        Err(EmbreeError::NoTriangles)
+    ));
     let bad = [[0u32, 1, 7]];
     assert!(matches!(
         EmbreeScene::from_triangles(&[Vec3::ZERO, Vec3::X, Vec3::Y], &bad),
         Err(EmbreeError::IndexOutOfRange { vertex: 7, .. })
     ));
     // A scene with no triangles at all is legal: every ray misses.
-    let empty = EmbreeScene::build(Device::new().unwrap(), &Geometry::default(), EmbreeOptions::default()).unwrap();
+    let empty = EmbreeScene::build(
+        Device::new().unwrap(),
+        &Geometry::default(),
+        EmbreeOptions::default(),
+    )
+    .unwrap();
     let ray = Ray::new(Vec3::ZERO, Vec3::X);
     assert!(empty.intersect(&ray, f32::INFINITY).is_none() && !empty.occluded(&ray, 1.0));
 }
@@ -141,16 +181,27 @@ fn robust_mode_is_watertight_on_edges() {
             2 => b + (c - b) * r.f(),
             _ => c + (a - c) * r.f(),
         };
-        if embree.intersect(&Ray::new(center, target - center), f32::INFINITY).is_none() {
+        if embree
+            .intersect(&Ray::new(center, target - center), f32::INFINITY)
+            .is_none()
+        {
             leaks[i % 4] += 1;
         }
     }
     // Measured: Embree 3.13's robust mode is watertight on edges but lets about 0.7%
     // of rays aimed exactly at a vertex through (the built-in BVH lets none through,
     // see tests/bvh.rs). Edges must be exact; vertex leaks are bounded and reported.
-    eprintln!("Embree robust mode: leaks at vertices {}, on edges {:?} (of 50000 each)", leaks[0], &leaks[1..]);
+    eprintln!(
+        "Embree robust mode: leaks at vertices {}, on edges {:?} (of 50000 each)",
+        leaks[0],
+        &leaks[1..]
+    );
     assert_eq!(leaks[1..], [0; 3], "leaks on edges");
-    assert!(leaks[0] < 50_000 / 100, "vertex leaks {} above 1%", leaks[0]);
+    assert!(
+        leaks[0] < 50_000 / 100,
+        "vertex leaks {} above 1%",
+        leaks[0]
+    );
 }
 
 #[test]

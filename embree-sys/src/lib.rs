@@ -26,11 +26,17 @@ mod tests {
         // the scene that reads it, and all handles are released at the end.
         unsafe {
             let device = rtcNewDevice(ptr::null());
-            assert!(!device.is_null(), "rtcNewDevice failed: {}", rtcGetDeviceError(ptr::null_mut()));
+            assert!(
+                !device.is_null(),
+                "rtcNewDevice failed: {}",
+                rtcGetDeviceError(ptr::null_mut())
+            );
             let scene = rtcNewScene(device);
             let geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
             // Four floats of padding: Embree may read 16 bytes at the last vertex.
-            let vertices: [f32; 13] = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+            let vertices: [f32; 13] = [
+                0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            ];
             let indices: [u32; 3] = [0, 1, 2];
             rtcSetSharedGeometryBuffer(
                 geom,

@@ -26,8 +26,14 @@ pub fn bumpy_sphere(triangles: u32) -> Geometry {
         let theta = std::f32::consts::PI * r as f32 / rings as f32;
         for s in 0..segs {
             let phi = 2.0 * std::f32::consts::PI * s as f32 / segs as f32;
-            let d = Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
-            let bump = 1.0 + 0.08 * (7.0 * phi).sin() * (5.0 * theta).sin() + 0.03 * (23.0 * phi + 11.0 * theta).sin();
+            let d = Vec3::new(
+                theta.sin() * phi.cos(),
+                theta.cos(),
+                theta.sin() * phi.sin(),
+            );
+            let bump = 1.0
+                + 0.08 * (7.0 * phi).sin() * (5.0 * theta).sin()
+                + 0.03 * (23.0 * phi + 11.0 * theta).sin();
             mesh.positions.push(d * bump);
         }
     }
@@ -36,11 +42,17 @@ pub fn bumpy_sphere(triangles: u32) -> Geometry {
     let ring = |r: u32, s: u32| 1 + (r - 1) * segs + s % segs;
     for s in 0..segs {
         mesh.indices.push([0, ring(1, s + 1), ring(1, s)]);
-        mesh.indices.push([south, ring(rings - 1, s), ring(rings - 1, s + 1)]);
+        mesh.indices
+            .push([south, ring(rings - 1, s), ring(rings - 1, s + 1)]);
     }
     for r in 1..rings - 1 {
         for s in 0..segs {
-            let (a, b, c, d) = (ring(r, s), ring(r, s + 1), ring(r + 1, s), ring(r + 1, s + 1));
+            let (a, b, c, d) = (
+                ring(r, s),
+                ring(r, s + 1),
+                ring(r + 1, s),
+                ring(r + 1, s + 1),
+            );
             mesh.indices.push([a, b, c]);
             mesh.indices.push([b, d, c]);
         }
@@ -64,16 +76,22 @@ fn hash_rng(i: u32, k: u32) -> f32 {
 pub fn random_rays(bounds_half: f32, count: u32) -> Vec<(Ray, f32)> {
     (0..count)
         .map(|i| {
-            let o = (Vec3::new(hash_rng(i, 1), hash_rng(i, 2), hash_rng(i, 3)) * 2.0 - Vec3::ONE) * bounds_half;
+            let o = (Vec3::new(hash_rng(i, 1), hash_rng(i, 2), hash_rng(i, 3)) * 2.0 - Vec3::ONE)
+                * bounds_half;
             let d = uniform_sphere(Vec2::new(hash_rng(i, 4), hash_rng(i, 5)));
-            let q = (Vec3::new(hash_rng(i, 6), hash_rng(i, 7), hash_rng(i, 8)) * 2.0 - Vec3::ONE) * bounds_half;
+            let q = (Vec3::new(hash_rng(i, 6), hash_rng(i, 7), hash_rng(i, 8)) * 2.0 - Vec3::ONE)
+                * bounds_half;
             (Ray::new(o, d), (q - o).length())
         })
         .collect()
 }
 
 /// Rays per second of `trace` over `rays` on `threads` threads (one warm-up pass).
-fn measure(rays: &[(Ray, f32)], threads: usize, trace: &(dyn Fn(&[(Ray, f32)]) -> u32 + Sync)) -> f64 {
+fn measure(
+    rays: &[(Ray, f32)],
+    threads: usize,
+    trace: &(dyn Fn(&[(Ray, f32)]) -> u32 + Sync),
+) -> f64 {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .start_handler(|_| super::prepare_worker_thread())
@@ -92,7 +110,11 @@ fn through_interface(accel: &dyn RayQuery, any: bool) -> impl Fn(&[(Ray, f32)]) 
     move |chunk| {
         let mut hits = 0;
         for (r, len) in chunk {
-            let h = if any { accel.occluded(r, *len) } else { accel.intersect(r, f32::INFINITY).is_some() };
+            let h = if any {
+                accel.occluded(r, *len)
+            } else {
+                accel.intersect(r, f32::INFINITY).is_some()
+            };
             hits += h as u32;
         }
         hits
@@ -103,7 +125,10 @@ fn through_interface(accel: &dyn RayQuery, any: bool) -> impl Fn(&[(Ray, f32)]) 
 /// per second of each backend, and (with Embree) ratios to raw Embree.
 pub fn run(triangles: &[u32], rays: u32, threads: &[usize]) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "| mesh | threads | query | backend | build (s) | Mrays/s | ratio to raw Embree |");
+    let _ = writeln!(
+        out,
+        "| mesh | threads | query | backend | build (s) | Mrays/s | ratio to raw Embree |"
+    );
     let _ = writeln!(out, "|---|---|---|---|---|---|---|");
     for &n in triangles {
         let g = bumpy_sphere(n);
@@ -115,12 +140,16 @@ pub fn run(triangles: &[u32], rays: u32, threads: &[usize]) -> String {
         let (embree, embree_fast) = {
             use super::embree::{Device, EmbreeOptions, EmbreeScene};
             let device = Device::new().expect("Embree device");
-            let robust = EmbreeScene::build(device.clone(), &g, EmbreeOptions::default()).expect("Embree scene");
+            let robust = EmbreeScene::build(device.clone(), &g, EmbreeOptions::default())
+                .expect("Embree scene");
             let fast = EmbreeOptions {
                 robust: false,
                 ..EmbreeOptions::default()
             };
-            (robust, EmbreeScene::build(device, &g, fast).expect("Embree scene"))
+            (
+                robust,
+                EmbreeScene::build(device, &g, fast).expect("Embree scene"),
+            )
         };
         for &th in threads {
             for any in [false, true] {
@@ -132,7 +161,11 @@ pub fn run(triangles: &[u32], rays: u32, threads: &[usize]) -> String {
                     let wrapped = measure(&rays, th, &through_interface(&embree, any));
                     let eb = embree.build_time.as_secs_f64();
                     let tri = g.triangle_count();
-                    let _ = writeln!(out, "| {tri} | {th} | {query} | raw Embree (rtc*1) | {eb:.3} | {:.2} | 1.00 |", raw / 1e6);
+                    let _ = writeln!(
+                        out,
+                        "| {tri} | {th} | {query} | raw Embree (rtc*1) | {eb:.3} | {:.2} | 1.00 |",
+                        raw / 1e6
+                    );
                     let fast = measure(&rays, th, &|c| embree_fast.raw_loop(c, any));
                     let fb = embree_fast.build_time.as_secs_f64();
                     let _ = writeln!(out, "| {tri} | {th} | {query} | raw Embree, robust flag off | {fb:.3} | {:.2} | {:.2} |", fast / 1e6, fast / raw);

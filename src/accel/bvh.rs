@@ -7,7 +7,7 @@
 //! memory it costs (one copy of each instanced mesh) is small for the scenes a path
 //! tracer is given; `halfway info` reports it.
 
-use glam::{Vec3, Vec3A};
+use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 use super::triangle::{self, RayShear};
@@ -36,12 +36,111 @@ struct Node {
 }
 
 pub struct Bvh {
-    nodes: Vec<Node>,
+    /// The binary tree collapsed into 4-wide nodes, root first.
+    wide: Vec<Node4>,
     /// Triangle vertices in leaf order.
     tris: Vec<[Vec3; 3]>,
     /// Leaf order → scene triangle id.
     prim_ids: Vec<u32>,
     pub build_time: std::time::Duration,
+}
+
+/// Four children's boxes in structure-of-arrays form, so one SIMD operation tests all
+/// four. A child is an inner node (`count == 0`, `child` its index), a leaf (`count`
+/// triangles from `child`), or empty (`child == EMPTY`, a box no ray enters).
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Node4 {
+    min_x: [f32; 4],
+    min_y: [f32; 4],
+    min_z: [f32; 4],
+    max_x: [f32; 4],
+    max_y: [f32; 4],
+    max_z: [f32; 4],
+    child: [u32; 4],
+    count: [u32; 4],
+}
+
+const EMPTY: u32 = u32::MAX;
+
+/// Collapses binary node `b` (an inner node) into wide node slot `out[at]`: it pulls
+/// up grandchildren, largest box first, until four children or only leaves remain.
+fn collapse(bin: &[Node], b: usize, out: &mut Vec<Node4>, at: usize) {
+    let area = |i: usize| {
+        let n = &bin[i];
+        Bounds {
+            min: Vec3::from_array(n.min),
+            max: Vec3::from_array(n.max),
+        }
+        .surface_area()
+    };
+    let mut kids: Vec<usize> = vec![b + 1, bin[b].offset as usize];
+    while kids.len() < 4 {
+        let best = kids
+            .iter()
+            .enumerate()
+            .filter(|(_, &k)| bin[k].count == 0)
+            .max_by(|a, c| area(*a.1).total_cmp(&area(*c.1)));
+        let Some((slot, &k)) = best else { break };
+        kids.swap_remove(slot);
+        kids.push(k + 1);
+        kids.push(bin[k].offset as usize);
+    }
+    let mut node = Node4 {
+        min_x: [f32::INFINITY; 4],
+        min_y: [f32::INFINITY; 4],
+        min_z: [f32::INFINITY; 4],
+        max_x: [f32::NEG_INFINITY; 4],
+        max_y: [f32::NEG_INFINITY; 4],
+        max_z: [f32::NEG_INFINITY; 4],
+        child: [EMPTY; 4],
+        count: [0; 4],
+    };
+    let mut inner = Vec::new();
+    for (i, &k) in kids.iter().enumerate() {
+        let n = &bin[k];
+        node.min_x[i] = n.min[0];
+        node.min_y[i] = n.min[1];
+        node.min_z[i] = n.min[2];
+        node.max_x[i] = n.max[0];
+        node.max_y[i] = n.max[1];
+        node.max_z[i] = n.max[2];
+        if n.count > 0 {
+            node.child[i] = n.offset;
+            node.count[i] = n.count;
+        } else {
+            inner.push((i, k));
+        }
+    }
+    out[at] = node;
+    for (i, k) in inner {
+        let idx = out.len();
+        out.push(node);
+        out[at].child[i] = idx as u32;
+        collapse(bin, k, out, idx);
+    }
+}
+
+/// Entry distances of the four children's boxes, +∞ where the ray misses.
+#[inline(always)]
+fn box4_entry(n: &Node4, o: [Vec4; 3], inv: [Vec4; 3], t_max: f32) -> Vec4 {
+    let inf = Vec4::splat(f32::INFINITY);
+    let mut near = Vec4::ZERO;
+    let mut far = Vec4::splat(t_max);
+    let mins = [n.min_x, n.min_y, n.min_z];
+    let maxs = [n.max_x, n.max_y, n.max_z];
+    for a in 0..3 {
+        let t0 = (Vec4::from_array(mins[a]) - o[a]) * inv[a];
+        let t1 = (Vec4::from_array(maxs[a]) - o[a]) * inv[a];
+        // 0·∞ = NaN: the ray lies in the slab's boundary plane, inside the slab.
+        let lo0 = Vec4::select(t0.is_nan_mask(), -inf, t0);
+        let lo1 = Vec4::select(t1.is_nan_mask(), -inf, t1);
+        let hi0 = Vec4::select(t0.is_nan_mask(), inf, t0);
+        let hi1 = Vec4::select(t1.is_nan_mask(), inf, t1);
+        near = near.max(lo0.min(lo1));
+        far = far.min(hi0.max(hi1));
+    }
+    Vec4::select((far * BOX_EPS).cmpge(near), near, inf)
 }
 
 #[derive(Clone, Copy)]
@@ -261,35 +360,6 @@ fn partition(refs: &mut [u32], left: impl Fn(u32) -> bool) -> usize {
     i
 }
 
-#[inline(always)]
-fn box_entry(node: &Node, origin: Vec3A, inv_dir: Vec3A, t_max: f32) -> Option<f32> {
-    // Both corners as full 16-byte loads; the fourth lanes (offset, count) are ignored.
-    let lo = glam::Vec4::from_array([
-        node.min[0],
-        node.min[1],
-        node.min[2],
-        f32::from_bits(node.offset),
-    ]);
-    let hi = glam::Vec4::from_array([
-        node.max[0],
-        node.max[1],
-        node.max[2],
-        f32::from_bits(node.count),
-    ]);
-    let t0 = (Vec3A::from_vec4(lo) - origin) * inv_dir;
-    let t1 = (Vec3A::from_vec4(hi) - origin) * inv_dir;
-    // 0·∞ = NaN: the ray lies in a slab's boundary plane, parallel to it, so it is
-    // inside that slab for every t; make the slab's interval unbounded.
-    let inf = Vec3A::splat(f32::INFINITY);
-    let lo0 = Vec3A::select(t0.is_nan_mask(), -inf, t0);
-    let lo1 = Vec3A::select(t1.is_nan_mask(), -inf, t1);
-    let hi0 = Vec3A::select(t0.is_nan_mask(), inf, t0);
-    let hi1 = Vec3A::select(t1.is_nan_mask(), inf, t1);
-    let near = lo0.min(lo1).max_element().max(0.0);
-    let far = hi0.max(hi1).min_element().min(t_max) * BOX_EPS;
-    (near <= far).then_some(near)
-}
-
 impl Bvh {
     pub fn build(geometry: &Geometry) -> Bvh {
         let start = std::time::Instant::now();
@@ -314,9 +384,32 @@ impl Bvh {
         } else {
             Builder { info: &info }.build(&mut refs, 0)
         };
+        let mut wide = Vec::new();
+        if let Some(root) = nodes.first() {
+            // The root always becomes a wide node; a single-leaf tree is its only child.
+            wide.push(Node4 {
+                min_x: [f32::INFINITY; 4],
+                min_y: [f32::INFINITY; 4],
+                min_z: [f32::INFINITY; 4],
+                max_x: [f32::NEG_INFINITY; 4],
+                max_y: [f32::NEG_INFINITY; 4],
+                max_z: [f32::NEG_INFINITY; 4],
+                child: [EMPTY; 4],
+                count: [0; 4],
+            });
+            if root.count > 0 {
+                let w = &mut wide[0];
+                (w.min_x[0], w.min_y[0], w.min_z[0]) = (root.min[0], root.min[1], root.min[2]);
+                (w.max_x[0], w.max_y[0], w.max_z[0]) = (root.max[0], root.max[1], root.max[2]);
+                w.child[0] = root.offset;
+                w.count[0] = root.count;
+            } else {
+                collapse(&nodes, 0, &mut wide, 0);
+            }
+        }
         let tris = refs.par_iter().map(|&r| geometry.triangle(r)).collect();
         Bvh {
-            nodes,
+            wide,
             tris,
             prim_ids: refs,
             build_time: start.elapsed(),
@@ -324,81 +417,83 @@ impl Bvh {
     }
 
     pub fn node_count(&self) -> usize {
-        self.nodes.len()
+        self.wide.len()
     }
 
     pub fn memory_bytes(&self) -> usize {
-        self.nodes.len() * std::mem::size_of::<Node>()
+        self.wide.len() * std::mem::size_of::<Node4>()
             + self.tris.len() * 36
             + self.prim_ids.len() * 4
     }
 
-    /// Walks the tree; `on_leaf_hit` returns true to stop (any-hit).
+    /// Walks the wide tree nearest child first; `any` stops at the first hit.
     #[inline(always)]
     fn traverse(&self, ray: &Ray, t_max: f32, any: bool) -> Option<Hit> {
-        if self.nodes.is_empty() || t_max.is_nan() || t_max <= 0.0 {
+        if self.wide.is_empty() || t_max.is_nan() || t_max <= 0.0 {
             return None;
         }
-        let inv_dir = Vec3A::from(ray.dir).recip();
-        let origin = Vec3A::from(ray.origin);
+        let inv_dir = ray.dir.recip();
+        let o = [
+            Vec4::splat(ray.origin.x),
+            Vec4::splat(ray.origin.y),
+            Vec4::splat(ray.origin.z),
+        ];
+        let inv = [
+            Vec4::splat(inv_dir.x),
+            Vec4::splat(inv_dir.y),
+            Vec4::splat(inv_dir.z),
+        ];
         let shear = RayShear::new(ray.origin, ray.dir);
         let mut closest = t_max;
         let mut best: Option<(u32, f32, f32)> = None;
-        box_entry(&self.nodes[0], origin, inv_dir, closest)?;
-        let mut stack = [0u32; MAX_DEPTH + 4];
-        let mut sp = 0usize;
-        let mut idx = 0usize;
-        loop {
-            let node = &self.nodes[idx];
-            if node.count > 0 {
-                let first = node.offset as usize;
-                for i in first..first + node.count as usize {
+        // Entries: (child, count, entry distance); count 0 is a wide node.
+        let mut stack = [(0u32, 0u32, 0f32); 3 * MAX_DEPTH + 8];
+        stack[0] = (0, 0, 0.0);
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let (child, count, t_near) = stack[sp];
+            if t_near > closest * BOX_EPS {
+                continue;
+            }
+            if count > 0 {
+                let first = child as usize;
+                for i in first..first + count as usize {
                     let [a, b, c] = self.tris[i];
                     if let Some((t, u, v)) = triangle::intersect(&shear, a, b, c, closest) {
                         closest = t;
-                        best = Some((i as u32, u, v));
+                        best = Some((self.prim_ids[i], u, v));
                         if any {
-                            return best.map(|(i, u, v)| Hit {
-                                t,
-                                prim: self.prim_ids[i as usize],
-                                u,
-                                v,
-                            });
+                            return best.map(|(prim, u, v)| Hit { t, prim, u, v });
                         }
                     }
                 }
-            } else {
-                let (l, r) = (idx + 1, node.offset as usize);
-                let hl = box_entry(&self.nodes[l], origin, inv_dir, closest);
-                let hr = box_entry(&self.nodes[r], origin, inv_dir, closest);
-                match (hl, hr) {
-                    (Some(tl), Some(tr)) => {
-                        let (near, far) = if tl <= tr { (l, r) } else { (r, l) };
-                        stack[sp] = far as u32;
-                        sp += 1;
-                        idx = near;
-                        continue;
+                continue;
+            }
+            let node = &self.wide[child as usize];
+            let near = box4_entry(node, o, inv, closest).to_array();
+            // Push the entered children farthest first, so the nearest is popped next.
+            let mut order = [(0usize, 0f32); 4];
+            let mut k = 0;
+            for (i, &t) in near.iter().enumerate() {
+                if t != f32::INFINITY && node.child[i] != EMPTY {
+                    let mut j = k;
+                    while j > 0 && order[j - 1].1 < t {
+                        order[j] = order[j - 1];
+                        j -= 1;
                     }
-                    (Some(_), None) => {
-                        idx = l;
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        idx = r;
-                        continue;
-                    }
-                    (None, None) => {}
+                    order[j] = (i, t);
+                    k += 1;
                 }
             }
-            if sp == 0 {
-                break;
+            for &(i, t) in &order[..k] {
+                stack[sp] = (node.child[i], node.count[i], t);
+                sp += 1;
             }
-            sp -= 1;
-            idx = stack[sp] as usize;
         }
-        best.map(|(i, u, v)| Hit {
+        best.map(|(prim, u, v)| Hit {
             t: closest,
-            prim: self.prim_ids[i as usize],
+            prim,
             u,
             v,
         })

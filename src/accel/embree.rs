@@ -15,8 +15,14 @@ pub enum EmbreeError {
     Device(String),
     #[error("Embree backend: vertex {index} is NaN or infinite")]
     NonFiniteVertex { index: usize },
-    #[error("Embree backend: triangle {triangle} refers to vertex {vertex}, but there are only {count}")]
-    IndexOutOfRange { triangle: usize, vertex: u32, count: usize },
+    #[error(
+        "Embree backend: triangle {triangle} refers to vertex {vertex}, but there are only {count}"
+    )]
+    IndexOutOfRange {
+        triangle: usize,
+        vertex: u32,
+        count: usize,
+    },
     #[error("Embree backend: a triangle geometry needs at least one triangle")]
     NoTriangles,
 }
@@ -65,7 +71,9 @@ impl Device {
         if raw.is_null() {
             // SAFETY: a null device asks for the error of the last failed creation.
             let code = unsafe { sys::rtcGetDeviceError(std::ptr::null_mut()) };
-            return Err(EmbreeError::Device(format!("cannot create a device (error {code})")));
+            return Err(EmbreeError::Device(format!(
+                "cannot create a device (error {code})"
+            )));
         }
         let log = Arc::new(ErrorLog(Mutex::new(Vec::new())));
         // SAFETY: the callback and its user pointer stay valid while the device lives
@@ -78,7 +86,11 @@ impl Device {
 
     /// Turns errors reported since the last check into a Rust error.
     fn check(&self) -> Result<(), EmbreeError> {
-        let mut v = self.log.0.lock().map_err(|_| EmbreeError::Device("error log poisoned".into()))?;
+        let mut v = self
+            .log
+            .0
+            .lock()
+            .map_err(|_| EmbreeError::Device("error log poisoned".into()))?;
         if v.is_empty() {
             Ok(())
         } else {
@@ -131,7 +143,11 @@ unsafe impl Send for EmbreeScene {}
 unsafe impl Sync for EmbreeScene {}
 
 impl EmbreeScene {
-    pub fn build(device: Arc<Device>, geometry: &Geometry, options: EmbreeOptions) -> Result<EmbreeScene, EmbreeError> {
+    pub fn build(
+        device: Arc<Device>,
+        geometry: &Geometry,
+        options: EmbreeOptions,
+    ) -> Result<EmbreeScene, EmbreeError> {
         let start = std::time::Instant::now();
         let n = geometry.positions.len();
         let mut vertices = Vec::with_capacity(3 * n + 4);
@@ -147,7 +163,11 @@ impl EmbreeScene {
         for (triangle, t) in geometry.indices.iter().enumerate() {
             for &vertex in t {
                 if vertex as usize >= n {
-                    return Err(EmbreeError::IndexOutOfRange { triangle, vertex, count: n });
+                    return Err(EmbreeError::IndexOutOfRange {
+                        triangle,
+                        vertex,
+                        count: n,
+                    });
                 }
             }
             indices.extend_from_slice(t);
@@ -164,8 +184,16 @@ impl EmbreeScene {
             _indices: indices,
             build_time: std::time::Duration::ZERO,
         };
-        let flags = if options.robust { sys::RTC_SCENE_FLAG_ROBUST } else { sys::RTC_SCENE_FLAG_NONE };
-        let quality = if options.high_quality { sys::RTC_BUILD_QUALITY_HIGH } else { sys::RTC_BUILD_QUALITY_MEDIUM };
+        let flags = if options.robust {
+            sys::RTC_SCENE_FLAG_ROBUST
+        } else {
+            sys::RTC_SCENE_FLAG_NONE
+        };
+        let quality = if options.high_quality {
+            sys::RTC_BUILD_QUALITY_HIGH
+        } else {
+            sys::RTC_BUILD_QUALITY_MEDIUM
+        };
         // SAFETY: `scene` is valid. The shared buffers point into `out`'s vectors, whose
         // heap storage does not move when `out` is moved and lives until Drop releases
         // the scene. Counts match the vectors' lengths (the vertex vector has 4 extra
@@ -208,7 +236,10 @@ impl EmbreeScene {
     }
 
     /// A single triangle geometry from raw arrays, refusing what Embree cannot take.
-    pub fn from_triangles(positions: &[glam::Vec3], indices: &[[u32; 3]]) -> Result<EmbreeScene, EmbreeError> {
+    pub fn from_triangles(
+        positions: &[glam::Vec3],
+        indices: &[[u32; 3]],
+    ) -> Result<EmbreeScene, EmbreeError> {
         if indices.is_empty() {
             return Err(EmbreeError::NoTriangles);
         }
@@ -298,7 +329,12 @@ impl EmbreeScene {
                 let v = Aligned32(valid);
                 sys::rtcOccluded8(v.0.as_ptr(), self.scene, &mut ctx, &mut p);
             }
-            hits += p.tfar.iter().take(chunk.len()).filter(|&&t| t == f32::NEG_INFINITY).count() as u32;
+            hits += p
+                .tfar
+                .iter()
+                .take(chunk.len())
+                .filter(|&&t| t == f32::NEG_INFINITY)
+                .count() as u32;
         }
         hits
     }

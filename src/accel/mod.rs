@@ -99,7 +99,8 @@ pub fn build(geometry: &Geometry, backend: Backend) -> Result<Accel, AccelError>
         #[cfg(feature = "embree")]
         Backend::Embree => {
             let device = embree::Device::new()?;
-            let scene = embree::EmbreeScene::build(device, geometry, embree::EmbreeOptions::default())?;
+            let scene =
+                embree::EmbreeScene::build(device, geometry, embree::EmbreeOptions::default())?;
             Ok(Accel {
                 build_time: scene.build_time,
                 memory_bytes: None,

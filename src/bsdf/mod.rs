@@ -139,8 +139,15 @@ impl Bsdf {
 
     fn probs(&self, cos_o: f32, eta: f32) -> LobeProbs {
         if self.lambertian {
-            let d = if self.base.max_element() > 0.0 { 1.0 } else { 0.0 };
-            return LobeProbs { d, ..Default::default() };
+            let d = if self.base.max_element() > 0.0 {
+                1.0
+            } else {
+                0.0
+            };
+            return LobeProbs {
+                d,
+                ..Default::default()
+            };
         }
         let m = self.metallic;
         let t = self.transmission;
