@@ -23,7 +23,14 @@ use halfway::scene::{self, LoadOptions};
 #[derive(Parser)]
 #[command(
     name = "halfway",
-    version,
+    version = concat!(
+        env!("CARGO_PKG_VERSION"),
+        " (commit ",
+        env!("HALFWAY_COMMIT"),
+        "; backends: ",
+        env!("HALFWAY_BACKENDS"),
+        ")"
+    ),
     about = "Bidirectional path tracing of glTF 2.0 scenes"
 )]
 struct Cli {
@@ -351,7 +358,7 @@ fn render_cmd(
     ));
     a.push((
         "halfway/version".into(),
-        AttrValue::Text(env!("CARGO_PKG_VERSION").into()),
+        AttrValue::Text(concat!(env!("CARGO_PKG_VERSION"), " ", env!("HALFWAY_COMMIT")).into()),
     ));
     a.push((
         "halfway/backend".into(),
