@@ -134,10 +134,10 @@ impl Lights {
         Some(match self.emitters[k] {
             Emitter::Triangle { prim, area } => {
                 let (b1, b2) = uniform_triangle(u);
-                let s = surface_point(scene, prim, b1, b2);
+                let [p0, p1, p2] = scene.geometry.triangle(prim);
                 LightSample {
-                    p: s.p,
-                    n: s.ng,
+                    p: (1.0 - b1 - b2) * p0 + b1 * p1 + b2 * p2,
+                    n: (p1 - p0).cross(p2 - p0).normalize(),
                     prim,
                     b: Vec2::new(b1, b2),
                     pdf_pos: pmf / area,
@@ -178,6 +178,11 @@ impl Lights {
     pub fn radiance(&self, scene: &Scene, s: &LightSample, w: Vec3) -> Vec3 {
         if s.delta_pos {
             return Vec3::ZERO;
+        }
+        let m = &scene.materials[scene.geometry.triangle_material[s.prim as usize] as usize];
+        if m.emissive_tex.is_none() {
+            // Untextured: no need to interpolate the surface point's attributes.
+            return if m.double_sided || w.dot(s.n) > 0.0 { m.emissive } else { Vec3::ZERO };
         }
         let hit = surface_point(scene, s.prim, s.b.x, s.b.y);
         emission(scene, &hit, w)

@@ -55,6 +55,12 @@ fn permute(mut i: u32, n: u32, p: u32) -> u32 {
     if n <= 1 {
         return 0;
     }
+    if n.is_power_of_two() {
+        // xor, multiply by an odd number, xor: each a bijection of 0..2^k, and the last
+        // xor alone makes every element's image uniform over the strata.
+        let mask = n - 1;
+        return (((i ^ p) & mask).wrapping_mul(p >> 8 | 1) ^ (p >> 20)) & mask;
+    }
     let mut w = n - 1;
     w |= w >> 1;
     w |= w >> 2;

@@ -121,9 +121,10 @@ fn collapse(bin: &[Node], b: usize, out: &mut Vec<Node4>, at: usize) {
     }
 }
 
-/// Entry distances of the four children's boxes, +∞ where the ray misses.
+/// Entry distances of the four children's boxes, +∞ where the ray misses. `exact_zero`
+/// says the direction has a zero component, where 0·∞ = NaN must be handled.
 #[inline(always)]
-fn box4_entry(n: &Node4, o: [Vec4; 3], inv: [Vec4; 3], t_max: f32) -> Vec4 {
+fn box4_entry(n: &Node4, o: [Vec4; 3], inv: [Vec4; 3], t_max: f32, exact_zero: bool) -> Vec4 {
     let inf = Vec4::splat(f32::INFINITY);
     let mut near = Vec4::ZERO;
     let mut far = Vec4::splat(t_max);
@@ -132,13 +133,18 @@ fn box4_entry(n: &Node4, o: [Vec4; 3], inv: [Vec4; 3], t_max: f32) -> Vec4 {
     for a in 0..3 {
         let t0 = (Vec4::from_array(mins[a]) - o[a]) * inv[a];
         let t1 = (Vec4::from_array(maxs[a]) - o[a]) * inv[a];
-        // 0·∞ = NaN: the ray lies in the slab's boundary plane, inside the slab.
-        let lo0 = Vec4::select(t0.is_nan_mask(), -inf, t0);
-        let lo1 = Vec4::select(t1.is_nan_mask(), -inf, t1);
-        let hi0 = Vec4::select(t0.is_nan_mask(), inf, t0);
-        let hi1 = Vec4::select(t1.is_nan_mask(), inf, t1);
-        near = near.max(lo0.min(lo1));
-        far = far.min(hi0.max(hi1));
+        if exact_zero {
+            // 0·∞ = NaN: the ray lies in the slab's boundary plane, inside the slab.
+            let lo0 = Vec4::select(t0.is_nan_mask(), -inf, t0);
+            let lo1 = Vec4::select(t1.is_nan_mask(), -inf, t1);
+            let hi0 = Vec4::select(t0.is_nan_mask(), inf, t0);
+            let hi1 = Vec4::select(t1.is_nan_mask(), inf, t1);
+            near = near.max(lo0.min(lo1));
+            far = far.min(hi0.max(hi1));
+        } else {
+            near = near.max(t0.min(t1));
+            far = far.min(t0.max(t1));
+        }
     }
     Vec4::select((far * BOX_EPS).cmpge(near), near, inf)
 }
@@ -433,6 +439,7 @@ impl Bvh {
             return None;
         }
         let inv_dir = ray.dir.recip();
+        let exact_zero = ray.dir.cmpeq(Vec3::ZERO).any();
         let o = [
             Vec4::splat(ray.origin.x),
             Vec4::splat(ray.origin.y),
@@ -471,7 +478,7 @@ impl Bvh {
                 continue;
             }
             let node = &self.wide[child as usize];
-            let near = box4_entry(node, o, inv, closest).to_array();
+            let near = box4_entry(node, o, inv, closest, exact_zero).to_array();
             // Push the entered children farthest first, so the nearest is popped next.
             let mut order = [(0usize, 0f32); 4];
             let mut k = 0;

@@ -215,12 +215,37 @@ impl Bsdf {
 
     /// Value of the non-delta lobes.
     pub fn eval(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Vec3 {
+        self.eval_pdfs(wo, wi, mode).0
+    }
+
+    /// Solid-angle pdf with which `sample` produces `wi` from `wo` (non-delta lobes).
+    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         let (o, i) = self.oriented(wo, wi);
         if !self.consistent_reflection(wo, wi, o, i) {
-            return Vec3::ZERO;
+            return 0.0;
+        }
+        self.pdf_local(o, i, self.eta_for(wo))
+    }
+
+    fn pdf_local(&self, o: Vec3, i: Vec3, eta: f32) -> f32 {
+        let p = self.probs(o.z, eta);
+        let mut pdf = p.d * i.z * FRAC_1_PI;
+        if p.s > 0.0 {
+            pdf += p.s * self.ggx.pdf_reflect(o, i);
+        }
+        pdf
+    }
+
+    /// The value and both pdfs (`wo`→`wi` and `wi`→`wo`) in one pass.
+    pub fn eval_pdfs(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Vec3, f32, f32) {
+        let (o, i) = self.oriented(wo, wi);
+        if !self.consistent_reflection(wo, wi, o, i) {
+            return (Vec3::ZERO, 0.0, 0.0);
         }
         if self.lambertian {
-            return self.base * (FRAC_1_PI * self.adjoint_factor(wo, wi, mode));
+            let f = self.base * (FRAC_1_PI * self.adjoint_factor(wo, wi, mode));
+            let on = if self.base.max_element() > 0.0 { FRAC_1_PI } else { 0.0 };
+            return (f, i.z * on, o.z * on);
         }
         let m = self.metallic;
         let opaque = (1.0 - m) * (1.0 - self.transmission);
@@ -239,21 +264,9 @@ impl Bsdf {
             let dg = self.ggx.d(h) * self.ggx.g2(o, i) / (4.0 * o.z * i.z);
             f += dg * (opaque * self.specular * fs + m * fm);
         }
-        f * self.adjoint_factor(wo, wi, mode)
-    }
-
-    /// Solid-angle pdf with which `sample` produces `wi` from `wo` (non-delta lobes).
-    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
-        let (o, i) = self.oriented(wo, wi);
-        if !self.consistent_reflection(wo, wi, o, i) {
-            return 0.0;
-        }
-        let p = self.probs(o.z, self.eta_for(wo));
-        let mut pdf = p.d * i.z * FRAC_1_PI;
-        if p.s > 0.0 {
-            pdf += p.s * self.ggx.pdf_reflect(o, i);
-        }
-        pdf
+        let pdf = self.pdf_local(o, i, self.eta_for(wo));
+        let pdf_rev = self.pdf_local(i, o, self.eta_for(wi));
+        (f * self.adjoint_factor(wo, wi, mode), pdf, pdf_rev)
     }
 
     pub fn sample(
@@ -290,8 +303,7 @@ impl Bsdf {
                 return None;
             }
             let wi = unorient(i);
-            let pdf = self.pdf(wo, wi);
-            let f = self.eval(wo, wi, mode);
+            let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
             if pdf <= 0.0 || f == Vec3::ZERO {
                 return None;
             }
@@ -299,7 +311,7 @@ impl Bsdf {
                 wi,
                 f,
                 pdf,
-                pdf_rev: self.pdf(wi, wo),
+                pdf_rev,
                 delta: false,
                 transmitted: false,
             });
