@@ -16,6 +16,10 @@ fn main() {
     println!("cargo:rustc-env=HALFWAY_COMMIT={commit}");
     println!(
         "cargo:rustc-env=HALFWAY_BACKENDS={}",
-        if embree { "embree, bvh" } else { "bvh (build with --features embree for Embree)" }
+        if embree {
+            "embree, bvh"
+        } else {
+            "bvh (build with --features embree for Embree)"
+        }
     );
 }

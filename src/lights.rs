@@ -182,7 +182,11 @@ impl Lights {
         let m = &scene.materials[scene.geometry.triangle_material[s.prim as usize] as usize];
         if m.emissive_tex.is_none() {
             // Untextured: no need to interpolate the surface point's attributes.
-            return if m.double_sided || w.dot(s.n) > 0.0 { m.emissive } else { Vec3::ZERO };
+            return if m.double_sided || w.dot(s.n) > 0.0 {
+                m.emissive
+            } else {
+                Vec3::ZERO
+            };
         }
         let hit = surface_point(scene, s.prim, s.b.x, s.b.y);
         emission(scene, &hit, w)

@@ -222,7 +222,10 @@ fn info_describes_the_scene() {
     let o = halfway(&["info", CORNELL]);
     assert!(o.status.success(), "{}", stderr(&o));
     let s = String::from_utf8_lossy(&o.stdout);
-    let backend = format!("backend      {}", halfway::accel::Backend::default_for_build().name());
+    let backend = format!(
+        "backend      {}",
+        halfway::accel::Backend::default_for_build().name()
+    );
     for needle in [
         "5168 triangles",
         "lambertian",

@@ -244,7 +244,11 @@ impl Bsdf {
         }
         if self.lambertian {
             let f = self.base * (FRAC_1_PI * self.adjoint_factor(wo, wi, mode));
-            let on = if self.base.max_element() > 0.0 { FRAC_1_PI } else { 0.0 };
+            let on = if self.base.max_element() > 0.0 {
+                FRAC_1_PI
+            } else {
+                0.0
+            };
             return (f, i.z * on, o.z * on);
         }
         let m = self.metallic;
