@@ -86,12 +86,11 @@ pub fn random_rays(bounds_half: f32, count: u32) -> Vec<(Ray, f32)> {
         .collect()
 }
 
+/// Traces a chunk of (ray, segment length) pairs and counts the hits.
+type TraceFn<'a> = dyn Fn(&[(Ray, f32)]) -> u32 + Sync + 'a;
+
 /// Rays per second of `trace` over `rays` on `threads` threads (one warm-up pass).
-fn measure(
-    rays: &[(Ray, f32)],
-    threads: usize,
-    trace: &(dyn Fn(&[(Ray, f32)]) -> u32 + Sync),
-) -> f64 {
+fn measure(rays: &[(Ray, f32)], threads: usize, trace: &TraceFn) -> f64 {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .start_handler(|_| super::prepare_worker_thread())
