@@ -16,6 +16,8 @@ pub struct Film {
     pub sum: Vec<[f64; 3]>,
     /// Sums of squared sample values, for the variance of each pixel's estimate.
     pub sum_sq: Vec<[f64; 3]>,
+    /// Contributions splatted from light paths (any pixel's samples may add here).
+    pub splat: Vec<[f64; 3]>,
 }
 
 impl Film {
@@ -25,21 +27,20 @@ impl Film {
             height,
             sum: vec![[0.0; 3]; (width * height) as usize],
             sum_sq: vec![[0.0; 3]; (width * height) as usize],
+            splat: vec![[0.0; 3]; (width * height) as usize],
         }
     }
 
-    /// The mean radiance per pixel after `spp` samples per pixel.
+    /// The mean radiance per pixel after `spp` samples per pixel. Splats are divided
+    /// by the number of light paths per pixel too, and by the pixel count, which the
+    /// camera's importance carries (see `Camera::importance`).
     pub fn image(&self, spp: u32) -> Vec<[f32; 3]> {
         let inv = if spp == 0 { 0.0 } else { 1.0 / spp as f64 };
+        let inv_splat = inv / (self.width as f64 * self.height as f64);
         self.sum
             .iter()
-            .map(|s| {
-                [
-                    (s[0] * inv) as f32,
-                    (s[1] * inv) as f32,
-                    (s[2] * inv) as f32,
-                ]
-            })
+            .zip(&self.splat)
+            .map(|(s, p)| std::array::from_fn(|c| (s[c] * inv + p[c] * inv_splat) as f32))
             .collect()
     }
 }

@@ -6,10 +6,11 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use glam::Vec2;
+use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
 use crate::film::Film;
+use crate::integrator::lt::{self, LtScratch, Splat};
 use crate::integrator::pt::{self, PtScratch};
 use crate::integrator::{dims, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::sampler::{Sampler, SamplerKind};
@@ -131,7 +132,9 @@ fn render_in_pool(
             None => pass_spp,
         };
         let (s0, s1) = (done, done + n);
-        let (pass_rays, pass_rejected) = film
+        // Rows in parallel; each returns its splats, merged below in row order so the
+        // sums do not depend on the schedule.
+        let rows: Vec<(RayStats, u64, Vec<Splat>)> = film
             .sum
             .par_chunks_mut(w as usize)
             .zip(film.sum_sq.par_chunks_mut(w as usize))
@@ -139,6 +142,8 @@ fn render_in_pool(
             .map(|(y, (row, row_sq))| {
                 let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
                 let mut scratch = PtScratch::new();
+                let mut lt_scratch = LtScratch::new();
+                let mut splats = Vec::new();
                 let mut stats = RayStats::default();
                 let mut rejected = 0u64;
                 for (x, (acc, acc_sq)) in row.iter_mut().zip(row_sq.iter_mut()).enumerate() {
@@ -157,6 +162,17 @@ fn render_in_pool(
                                 &mut scratch,
                                 &mut stats,
                             ),
+                            IntegratorKind::Lt => {
+                                rejected += lt::trace(
+                                    ctx,
+                                    &mut sampler,
+                                    max_bounces,
+                                    &mut lt_scratch,
+                                    &mut splats,
+                                    &mut stats,
+                                );
+                                Vec3::ZERO
+                            }
                         };
                         if l.is_finite() {
                             for (c, v) in l.to_array().into_iter().enumerate() {
@@ -168,15 +184,21 @@ fn render_in_pool(
                         }
                     }
                 }
-                (stats, rejected)
+                (stats, rejected, splats)
             })
-            .reduce(
-                || (RayStats::default(), 0),
-                |(mut a, ra), (b, rb)| {
-                    a.add(&b);
-                    (a, ra + rb)
-                },
-            );
+            .collect();
+        let mut pass_rays = RayStats::default();
+        let mut pass_rejected = 0;
+        for (stats, rej, splats) in rows {
+            pass_rays.add(&stats);
+            pass_rejected += rej;
+            for sp in splats {
+                let acc = &mut film.splat[sp.pixel as usize];
+                for (c, v) in sp.value.to_array().into_iter().enumerate() {
+                    acc[c] += v as f64;
+                }
+            }
+        }
         rays.add(&pass_rays);
         rejected += pass_rejected;
         done = s1;

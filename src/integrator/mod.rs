@@ -2,6 +2,7 @@
 //! [`Vertex`] records (`vertex.rs`); the strategies that join them are evaluated on top
 //! (`pt.rs`: emitter hits and next-event estimation).
 
+pub mod lt;
 pub mod pt;
 pub mod vertex;
 pub mod walk;
@@ -16,12 +17,15 @@ use crate::scene::Scene;
 pub enum IntegratorKind {
     /// Eye walk with next-event estimation and emitter hits (s ∈ {0, 1}).
     Pt,
+    /// Light walk splatted onto the film through the camera (t = 1).
+    Lt,
 }
 
 impl IntegratorKind {
     pub fn name(self) -> &'static str {
         match self {
             IntegratorKind::Pt => "pt",
+            IntegratorKind::Lt => "lt",
         }
     }
 }
@@ -89,5 +93,14 @@ pub mod dims {
     #[inline]
     pub fn bounce(k: u32) -> u32 {
         FIRST_BOUNCE + PER_BOUNCE * k
+    }
+
+    /// The light walk's dimensions start far above the eye walk's: emitter choice (1),
+    /// point (2), direction (2), then a block per bounce as for the eye walk.
+    pub const LIGHT_START: u32 = 4096;
+
+    #[inline]
+    pub fn light_bounce(k: u32) -> u32 {
+        LIGHT_START + 8 + PER_BOUNCE * k
     }
 }

@@ -49,6 +49,7 @@ pub fn radiance(
     let start = WalkStart {
         ray,
         pdf_dir,
+        beta: Vec3::ONE,
         mode: TransportMode::Radiance,
         max_bounces,
     };

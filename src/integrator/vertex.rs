@@ -52,6 +52,32 @@ impl Vertex {
         }
     }
 
+    /// The start of a light subpath. `beta` is Le / pdf_pos (W·sr⁻¹·m⁻² per area
+    /// density, or W/sr per probability for point lights); `n` is zero for point lights.
+    /// `hit` is the emitter's surface point (None for point lights).
+    pub fn light(
+        hit: Option<SurfaceHit>,
+        p: Vec3,
+        n: Vec3,
+        beta: Vec3,
+        pdf_pos: f32,
+        delta_pos: bool,
+    ) -> Vertex {
+        Vertex {
+            kind: VertexKind::Light,
+            p,
+            ng: n,
+            ns: n,
+            hit,
+            bsdf: None,
+            wo: Vec3::ZERO,
+            beta,
+            pdf_fwd: pdf_pos,
+            pdf_rev: 0.0,
+            delta: delta_pos,
+        }
+    }
+
     pub fn is_on_surface(&self) -> bool {
         self.kind == VertexKind::Surface
     }

@@ -10,7 +10,7 @@ use super::{RayStats, RenderContext};
 use crate::accel::Ray;
 use crate::bsdf::TransportMode;
 use crate::sampler::Sampler;
-use crate::shading::{bsdf_at, spawn_ray, surface_hit};
+use crate::shading::{bsdf_at, spawn_ray, surface_hit, surface_point};
 
 /// Bounces after which Russian roulette starts.
 const ROULETTE_DEPTH: u32 = 3;
@@ -22,6 +22,9 @@ pub struct WalkStart {
     pub ray: Ray,
     /// Solid-angle pdf of the ray's direction at the start vertex.
     pub pdf_dir: f32,
+    /// Throughput carried by the first ray (1 for camera rays; Le·cos/pdfs for light
+    /// rays).
+    pub beta: Vec3,
     pub mode: TransportMode,
     pub max_bounces: u32,
 }
@@ -40,11 +43,11 @@ pub fn random_walk(
     let WalkStart {
         mut ray,
         mut pdf_dir,
+        mut beta,
         mode,
         max_bounces,
     } = start;
-    let beta0 = path.last().expect("start vertex").beta.max_element();
-    let mut beta = path.last().expect("start vertex").beta;
+    let beta0 = beta.max_element();
     let mut bounces = 0u32;
     loop {
         let hit = ctx.accel.intersect(&ray, f32::INFINITY);
@@ -77,7 +80,10 @@ pub fn random_walk(
         if bounces >= max_bounces {
             break;
         }
-        sampler.set_dimension(dims::bounce(bounces));
+        sampler.set_dimension(match mode {
+            TransportMode::Radiance => dims::bounce(bounces),
+            TransportMode::Importance => dims::light_bounce(bounces),
+        });
         let u_lobe = sampler.next_1d();
         let u_dir = sampler.next_2d();
         let u_rr = sampler.next_1d();
@@ -110,4 +116,72 @@ pub fn random_walk(
         }
         ray = spawn_ray(sh.p, sh.ng, s.wi);
     }
+}
+
+/// Starts a light subpath (ALGORITHM.md §1, paper Eq. 1): an emitter chosen by power, a
+/// point on it uniformly by area, a direction ∝ Le·cos (cosine-weighted; uniform for
+/// point lights). Pushes the light vertex and walks on in importance mode.
+pub fn light_walk(
+    ctx: &RenderContext,
+    sampler: &mut Sampler,
+    max_bounces: u32,
+    path: &mut Vec<Vertex>,
+    stats: &mut RayStats,
+) {
+    path.clear();
+    sampler.set_dimension(dims::LIGHT_START);
+    let u_sel = sampler.next_1d();
+    let u_pos = sampler.next_2d();
+    let u_dir = sampler.next_2d();
+    let u_side = sampler.next_1d();
+    let Some(ls) = ctx.lights.sample(ctx.scene, u_sel, u_pos) else {
+        return;
+    };
+    let (dir, pdf_dir, le, cos) = if ls.delta_pos {
+        let d = crate::sampling::uniform_sphere(u_dir);
+        (d, crate::sampling::UNIFORM_SPHERE_PDF, ls.intensity, 1.0)
+    } else {
+        let local = crate::sampling::cosine_hemisphere(u_dir);
+        let m = ctx.scene.materials
+            [ctx.scene.geometry.triangle_material[ls.prim as usize] as usize]
+            .double_sided;
+        // Two-sided emitters emit from both faces: pick one with equal probability.
+        let side = if m && u_side < 0.5 { -1.0 } else { 1.0 };
+        let n = ls.n * side;
+        let frame = crate::sampling::Frame::from_normal(n);
+        let d = frame.to_world(local);
+        let sides = if m { 0.5 } else { 1.0 };
+        let cos = local.z;
+        let le = ctx.lights.radiance(ctx.scene, &ls, d);
+        (
+            d,
+            sides * crate::sampling::cosine_hemisphere_pdf(cos),
+            le,
+            cos,
+        )
+    };
+    if le == Vec3::ZERO || pdf_dir <= 0.0 {
+        return;
+    }
+    let hit = (!ls.delta_pos).then(|| surface_point(ctx.scene, ls.prim, ls.b.x, ls.b.y));
+    path.push(Vertex::light(
+        hit,
+        ls.p,
+        ls.n,
+        le / ls.pdf_pos,
+        ls.pdf_pos,
+        ls.delta_pos,
+    ));
+    let start = WalkStart {
+        ray: if ls.delta_pos {
+            Ray::new(ls.p, dir)
+        } else {
+            spawn_ray(ls.p, ls.n, dir)
+        },
+        pdf_dir,
+        beta: le * (cos / (ls.pdf_pos * pdf_dir)),
+        mode: TransportMode::Importance,
+        max_bounces,
+    };
+    random_walk(ctx, sampler, start, path, stats);
 }
