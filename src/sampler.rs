@@ -33,14 +33,16 @@ pub fn hash32(mut x: u32) -> u32 {
     x
 }
 
+/// Hashes a pair: SplitMix64's finaliser over the 64-bit concatenation, which is a
+/// bijection, so distinct pairs never share a stream. (A Boost-style `a ^ (b + …)`
+/// combine lets (seed + 1, pixel) alias (seed, pixel + 64), which made different seeds
+/// render permutations of the same sample streams.)
 #[inline]
 pub fn hash_combine(a: u32, b: u32) -> u32 {
-    hash32(
-        a ^ b
-            .wrapping_add(0x9e3779b9)
-            .wrapping_add(a << 6)
-            .wrapping_add(a >> 2),
-    )
+    let mut z = ((a as u64) << 32 | b as u64).wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    ((z ^ (z >> 31)) >> 32) as u32
 }
 
 #[inline]
@@ -252,6 +254,38 @@ mod tests {
             let p = chi_square_test(&hist, &vec![n as f64 / 64.0; 64], 5.0);
             assert!(p > 1e-3, "{kind:?}: p = {p}");
         }
+    }
+
+    #[test]
+    fn different_seeds_give_independent_streams() {
+        // The same dimension of the same sample under two seeds, over many pixels:
+        // the correlation must be what independence allows (|r| < 4/√n).
+        let n = 20_000;
+        let mut a = Sampler::new(SamplerKind::Stratified, 1, 1);
+        let mut b = Sampler::new(SamplerKind::Stratified, 2, 1);
+        let (mut sa, mut sb, mut sab, mut saa, mut sbb) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+        for p in 0..n {
+            a.start(p, 0);
+            b.start(p, 0);
+            let (x, y) = (a.next_1d() as f64, b.next_1d() as f64);
+            sa += x;
+            sb += y;
+            sab += x * y;
+            saa += x * x;
+            sbb += y * y;
+        }
+        let nf = n as f64;
+        let cov = sab / nf - sa * sb / (nf * nf);
+        let r = cov / ((saa / nf - (sa / nf).powi(2)) * (sbb / nf - (sb / nf).powi(2))).sqrt();
+        assert!(r.abs() < 4.0 / nf.sqrt(), "correlation {r} between seeds");
+        // Nor is one seed's stream another seed's at a shifted pixel.
+        let mut hits = 0;
+        for p in 0..n - 64 {
+            a.start(p + 64, 0);
+            b.start(p, 0);
+            hits += (a.next_1d() == b.next_1d()) as u32;
+        }
+        assert!(hits < 10, "{hits} streams shared between seed 1 and seed 2");
     }
 
     #[test]

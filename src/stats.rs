@@ -41,7 +41,7 @@ pub fn chi_square_sf(x: f64, k: f64) -> f64 {
     gamma_q(k / 2.0, x / 2.0)
 }
 
-fn ln_gamma(x: f64) -> f64 {
+pub fn ln_gamma(x: f64) -> f64 {
     // Lanczos approximation (g = 7, n = 9), accurate to ~1e-15 for x > 0.
     const C: [f64; 9] = [
         0.999_999_999_999_809_9,
@@ -114,6 +114,43 @@ pub fn gamma_q(a: f64, x: f64) -> f64 {
     }
 }
 
+/// Two-sided quantile of Student's t distribution with `dof` degrees of freedom: the
+/// x with P(|T| > x) = `p`. By bisection on the tail, which is integrated with
+/// Simpson's rule in the variable u = 1/(1 + t²/ν) where the density is smooth.
+pub fn student_t_quantile(p: f64, dof: f64) -> f64 {
+    // P(|T| > x) = I_{ν/(ν+x²)}(ν/2, 1/2), the regularised incomplete beta function.
+    let tail = |x: f64| -> f64 {
+        let z = dof / (dof + x * x);
+        let (a, b) = (dof / 2.0, 0.5);
+        let ln_beta = ln_gamma(a) + ln_gamma(b) - ln_gamma(a + b);
+        // ∫_0^z u^(a−1)(1−u)^(b−1) du with u = z·v^(1/a) removes the u^(a−1) singularity.
+        let n = 2000;
+        let f = |v: f64| -> f64 {
+            if v <= 0.0 {
+                return 0.0;
+            }
+            let u = z * v.powf(1.0 / a);
+            (1.0 - u).powf(b - 1.0) * z.powf(a) / a
+        };
+        let h = 1.0 / n as f64;
+        let mut sum = f(0.0) + f(1.0);
+        for i in 1..n {
+            sum += f(i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
+        }
+        (sum * h / 3.0 / ln_beta.exp()).min(1.0)
+    };
+    let (mut lo, mut hi) = (0.0f64, 1e4f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if tail(mid) > p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
 /// relMSE of the references: mean over pixels and channels of (x − ref)² / (ref² + 0.01).
 pub fn rel_mse(image: &[[f32; 3]], reference: &[[f32; 3]]) -> f64 {
     assert_eq!(image.len(), reference.len());
@@ -158,6 +195,14 @@ mod tests {
         assert!(chi_square_test(&obs, &exp, 5.0) < 1e-6);
         let obs = [1010.0, 990.0, 1003.0, 997.0];
         assert!(chi_square_test(&obs, &exp, 5.0) > 0.5);
+    }
+
+    #[test]
+    fn student_t_matches_tables() {
+        assert!((student_t_quantile(0.05, 1.0) - 12.706).abs() < 0.01);
+        assert!((student_t_quantile(0.05, 7.0) - 2.365).abs() < 0.005);
+        assert!((student_t_quantile(0.001, 15.0) - 4.073).abs() < 0.01);
+        assert!((student_t_quantile(0.05, 1000.0) - 1.962).abs() < 0.005);
     }
 
     #[test]

@@ -79,10 +79,12 @@ fn pixels_and_attrs(path: &Path) -> (Vec<u32>, Vec<(String, String)>) {
 fn same_seed_same_image_for_any_thread_count() {
     // Bit-identical pixels and metadata (all but the render time) with 1 and 2 threads.
     let dir = tempfile::tempdir().unwrap();
-    for sampler in ["stratified", "sobol"] {
+    for (sampler, integrator) in [("stratified", "pt"), ("sobol", "pt"), ("stratified", "lt")] {
         let mut results = Vec::new();
         for threads in ["1", "2"] {
-            let out = dir.path().join(format!("{sampler}-{threads}.exr"));
+            let out = dir
+                .path()
+                .join(format!("{sampler}-{integrator}-{threads}.exr"));
             let o = halfway(&[
                 "render",
                 CORNELL,
@@ -100,6 +102,8 @@ fn same_seed_same_image_for_any_thread_count() {
                 "4",
                 "--sampler",
                 sampler,
+                "--integrator",
+                integrator,
             ]);
             assert!(o.status.success(), "{}", stderr(&o));
             results.push(pixels_and_attrs(&out));
