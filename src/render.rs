@@ -6,12 +6,11 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use glam::{Vec2, Vec3};
+use glam::Vec2;
 use rayon::prelude::*;
 
 use crate::film::Film;
-use crate::integrator::lt::{self, LtScratch, Splat};
-use crate::integrator::pt::{self, PtScratch};
+use crate::integrator::bdpt::{self, BdptScratch, Splat, Strategies};
 use crate::integrator::{dims, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::sampler::{Sampler, SamplerKind};
 
@@ -141,39 +140,30 @@ fn render_in_pool(
             .enumerate()
             .map(|(y, (row, row_sq))| {
                 let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
-                let mut scratch = PtScratch::new();
-                let mut lt_scratch = LtScratch::new();
+                let mut scratch = BdptScratch::default();
                 let mut splats = Vec::new();
                 let mut stats = RayStats::default();
                 let mut rejected = 0u64;
+                let strategies = Strategies {
+                    integrator: settings.integrator,
+                    weights: settings.weights,
+                    max_depth: max_bounces,
+                };
                 for (x, (acc, acc_sq)) in row.iter_mut().zip(row_sq.iter_mut()).enumerate() {
                     let pixel = y as u32 * w + x as u32;
                     for i in s0..s1 {
                         sampler.start(pixel, i);
                         sampler.set_dimension(dims::PIXEL);
                         let raster = Vec2::new(x as f32, y as f32) + sampler.next_2d();
-                        let l = match settings.integrator {
-                            IntegratorKind::Pt => pt::radiance(
-                                ctx,
-                                &mut sampler,
-                                raster,
-                                settings.weights,
-                                max_bounces,
-                                &mut scratch,
-                                &mut stats,
-                            ),
-                            IntegratorKind::Lt => {
-                                rejected += lt::trace(
-                                    ctx,
-                                    &mut sampler,
-                                    max_bounces,
-                                    &mut lt_scratch,
-                                    &mut splats,
-                                    &mut stats,
-                                );
-                                Vec3::ZERO
-                            }
-                        };
+                        let l = bdpt::sample(
+                            ctx,
+                            &mut sampler,
+                            raster,
+                            strategies,
+                            &mut scratch,
+                            &mut splats,
+                            &mut stats,
+                        );
                         if l.is_finite() {
                             for (c, v) in l.to_array().into_iter().enumerate() {
                                 acc[c] += v as f64;

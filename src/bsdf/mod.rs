@@ -119,6 +119,16 @@ impl Bsdf {
         }
     }
 
+    /// The paper's specularity W ∈ [0, 1] (ALGORITHM.md §3) at this point. It depends
+    /// on the material only, not on directions, so every strategy that builds a path
+    /// sees the same value: the lobe probabilities at normal incidence, delta lobes
+    /// counting 1, the GGX lobe (1 − α)⁴ (rising to 1 as it narrows), the diffuse lobe 0.
+    pub fn specularity(&self) -> f32 {
+        let p = self.probs(1.0, self.ior);
+        let glossy = (1.0 - self.ggx.alpha).clamp(0.0, 1.0).powi(4);
+        (p.r + p.t + p.s * glossy).clamp(0.0, 1.0)
+    }
+
     /// True when every lobe is a delta: no connection can end here.
     pub fn is_delta(&self) -> bool {
         let opaque = (1.0 - self.metallic) * (1.0 - self.transmission);

@@ -1,9 +1,10 @@
 //! The integrators of ALGORITHM.md: one random walk (`walk.rs`) builds subpaths of
-//! [`Vertex`] records (`vertex.rs`); the strategies that join them are evaluated on top
-//! (`pt.rs`: emitter hits and next-event estimation).
+//! [`vertex::Vertex`] records (`vertex.rs`); the strategies that join them (`bdpt.rs`)
+//! are weighted by `mis.rs`. `pt`, `lt` and `bdpt` differ only in which strategies
+//! exist, and so in which walks are traced.
 
-pub mod lt;
-pub mod pt;
+pub mod bdpt;
+pub mod mis;
 pub mod vertex;
 pub mod walk;
 
@@ -19,6 +20,8 @@ pub enum IntegratorKind {
     Pt,
     /// Light walk splatted onto the film through the camera (t = 1).
     Lt,
+    /// Every strategy (s, t): both walks, every vertex joined to every vertex.
+    Bdpt,
 }
 
 impl IntegratorKind {
@@ -26,6 +29,7 @@ impl IntegratorKind {
         match self {
             IntegratorKind::Pt => "pt",
             IntegratorKind::Lt => "lt",
+            IntegratorKind::Bdpt => "bdpt",
         }
     }
 }
@@ -38,6 +42,10 @@ pub enum Weights {
     /// The paper's classical path tracer: next-event estimation wherever it can join,
     /// emitter hits only for the camera ray and after delta events.
     Nee,
+    /// Lafortune–Willems: the eye path's specularity decides where light is gathered.
+    Paper,
+    /// Veach's balance heuristic over the feasible strategies.
+    Balance,
 }
 
 impl Weights {
@@ -45,6 +53,8 @@ impl Weights {
         match self {
             Weights::Power => "power",
             Weights::Nee => "nee",
+            Weights::Paper => "paper",
+            Weights::Balance => "balance",
         }
     }
 }

@@ -78,8 +78,10 @@ impl Vertex {
         }
     }
 
+    /// Surface vertices and points on area emitters (densities there convert with a
+    /// cosine); the camera and point lights are not.
     pub fn is_on_surface(&self) -> bool {
-        self.kind == VertexKind::Surface
+        self.kind == VertexKind::Surface || (self.kind == VertexKind::Light && self.hit.is_some())
     }
 
     /// Converts a solid-angle pdf of leaving this vertex towards `next` into an area

@@ -121,10 +121,12 @@ pub fn random_walk(
 /// Starts a light subpath (ALGORITHM.md §1, paper Eq. 1): an emitter chosen by power, a
 /// point on it uniformly by area, a direction ∝ Le·cos (cosine-weighted; uniform for
 /// point lights). Pushes the light vertex and walks on in importance mode.
+/// `max_depth` bounds the scattering events of the full paths the light vertices can
+/// end: at most `max_depth` surface vertices follow the light vertex.
 pub fn light_walk(
     ctx: &RenderContext,
     sampler: &mut Sampler,
-    max_bounces: u32,
+    max_depth: u32,
     path: &mut Vec<Vertex>,
     stats: &mut RayStats,
 ) {
@@ -150,15 +152,8 @@ pub fn light_walk(
         let n = ls.n * side;
         let frame = crate::sampling::Frame::from_normal(n);
         let d = frame.to_world(local);
-        let sides = if m { 0.5 } else { 1.0 };
-        let cos = local.z;
         let le = ctx.lights.radiance(ctx.scene, &ls, d);
-        (
-            d,
-            sides * crate::sampling::cosine_hemisphere_pdf(cos),
-            le,
-            cos,
-        )
+        (d, emission_pdf_dir(m, ls.n, d), le, local.z)
     };
     if le == Vec3::ZERO || pdf_dir <= 0.0 {
         return;
@@ -181,7 +176,21 @@ pub fn light_walk(
         pdf_dir,
         beta: le * (cos / (ls.pdf_pos * pdf_dir)),
         mode: TransportMode::Importance,
-        max_bounces,
+        max_bounces: max_depth.saturating_sub(1),
     };
-    random_walk(ctx, sampler, start, path, stats);
+    if max_depth > 0 {
+        random_walk(ctx, sampler, start, path, stats);
+    }
+}
+
+/// Solid-angle pdf with which `light_walk` emits direction `w` from an area emitter of
+/// front normal `n`: cosine-weighted on the front (on both faces, each with probability
+/// ½, for double-sided emitters).
+pub fn emission_pdf_dir(double_sided: bool, n: Vec3, w: Vec3) -> f32 {
+    let c = n.dot(w);
+    if double_sided {
+        0.5 * c.abs() * std::f32::consts::FRAC_1_PI
+    } else {
+        c.max(0.0) * std::f32::consts::FRAC_1_PI
+    }
 }

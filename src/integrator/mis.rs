@@ -1,0 +1,266 @@
+//! Strategy weights (ALGORITHM.md §3) for a full path of n = s + t vertices, computed
+//! from per-vertex densities in area measure: `pdf_cam[k]` is the density with which
+//! the eye walk generates vertex k, `pdf_light[k]` the density with which the light
+//! walk does. Both are the same numbers whichever strategy built the path (the
+//! connection only supplies the four densities that depend on it), so every weighting
+//! gives a path the same weights whichever (s, t) produced it.
+
+use super::{IntegratorKind, Weights};
+
+/// One vertex of the full path, camera first (index 0), light origin last.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PathVertex {
+    pub pdf_cam: f32,
+    pub pdf_light: f32,
+    /// The path scatters at this vertex through a delta lobe.
+    pub delta: bool,
+    /// The paper's specularity W (eye-side vertices).
+    pub specularity: f32,
+}
+
+/// What the path's two ends allow.
+#[derive(Clone, Copy, Debug)]
+pub struct PathEnds {
+    /// The light origin is a point light: no eye walk can hit it (s = 0 infeasible).
+    pub delta_light: bool,
+    /// The camera is a pinhole: light vertices can be joined to it (t = 1 feasible).
+    pub pinhole: bool,
+}
+
+/// Whether strategy (s, t) exists for the integrator.
+pub fn exists(integrator: IntegratorKind, s: usize, t: usize) -> bool {
+    match integrator {
+        IntegratorKind::Pt => s <= 1 && t >= 2,
+        IntegratorKind::Lt => t == 1,
+        IntegratorKind::Bdpt => t >= 1,
+    }
+}
+
+/// Whether strategy (s, t) can produce this path: it may not join at a delta vertex,
+/// nor ask the eye walk to hit a point light, nor join to an orthographic camera.
+pub fn feasible(path: &[PathVertex], ends: PathEnds, s: usize, t: usize) -> bool {
+    let n = path.len();
+    debug_assert_eq!(s + t, n);
+    if t == 0 {
+        return false;
+    }
+    if s == 0 {
+        return !ends.delta_light;
+    }
+    if t == 1 && !ends.pinhole {
+        return false;
+    }
+    // The join is between vertex t−1 (eye end) and vertex t (light end); the light
+    // origin itself can always be joined (point lights included).
+    !path[t - 1].delta && (t == n - 1 || !path[t].delta)
+}
+
+#[inline]
+fn remap0(p: f32) -> f32 {
+    if p != 0.0 {
+        p
+    } else {
+        1.0
+    }
+}
+
+/// Ratios p(s′, t′) / p(s, t) for every strategy of the path, by the running products of
+/// pbrt-v4 and Veach (O(n)); `f` receives (s′, t′, ratio).
+fn for_each_ratio(path: &[PathVertex], t: usize, mut f: impl FnMut(usize, usize, f64)) {
+    let n = path.len();
+    // Moving the join towards the camera: vertex i passes from the eye to the light side.
+    let mut ri = 1.0f64;
+    for i in (1..t).rev() {
+        ri *= remap0(path[i].pdf_light) as f64 / remap0(path[i].pdf_cam) as f64;
+        f(n - i, i, ri);
+    }
+    // Moving it towards the light: vertex k passes from the light to the eye side.
+    let mut ri = 1.0f64;
+    for (k, v) in path.iter().enumerate().skip(t) {
+        ri *= remap0(v.pdf_cam) as f64 / remap0(v.pdf_light) as f64;
+        f(n - k - 1, k + 1, ri);
+    }
+}
+
+/// The paper's raw weight of (s, t): P(t−2)·(1 − W(z_{t−1})) when joining, P(n−2) for
+/// the eye walk hitting the emitter, 0 for light tracing; P(k) = Π W(z_1 … z_k).
+fn paper_raw(path: &[PathVertex], s: usize, t: usize) -> f64 {
+    let n = path.len();
+    let p = |k: usize| -> f64 { path[1..=k].iter().map(|v| v.specularity as f64).product() };
+    if t == 1 {
+        0.0
+    } else if s == 0 {
+        p(n - 2)
+    } else {
+        p(t - 2) * (1.0 - path[t - 1].specularity as f64)
+    }
+}
+
+fn nee_raw(s: usize, t: usize) -> f64 {
+    if (s == 0 && t == 2) || (s == 1 && t >= 2) {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// The weight of strategy (s, t) for the path. Raw weights are normalised over the
+/// feasible strategies that exist; where they sum to zero, the balance heuristic over
+/// those strategies is used instead (ALGORITHM.md §3).
+pub fn weight(
+    path: &[PathVertex],
+    ends: PathEnds,
+    s: usize,
+    t: usize,
+    weights: Weights,
+    integrator: IntegratorKind,
+) -> f32 {
+    if !exists(integrator, s, t) || !feasible(path, ends, s, t) {
+        return 0.0;
+    }
+    let ok = |s2: usize, t2: usize| exists(integrator, s2, t2) && feasible(path, ends, s2, t2);
+    let heuristic = |beta: i32| -> f32 {
+        let mut sum = 1.0f64;
+        for_each_ratio(path, t, |s2, t2, r| {
+            if ok(s2, t2) {
+                sum += r.powi(beta);
+            }
+        });
+        (1.0 / sum) as f32
+    };
+    let raw_weights = |raw: &dyn Fn(usize, usize) -> f64| -> f32 {
+        let own = raw(s, t);
+        let mut sum = own;
+        for t2 in 1..=path.len() {
+            let s2 = path.len() - t2;
+            if t2 != t && ok(s2, t2) {
+                sum += raw(s2, t2);
+            }
+        }
+        if sum > 0.0 {
+            (own / sum) as f32
+        } else {
+            heuristic(1)
+        }
+    };
+    match weights {
+        Weights::Power => heuristic(2),
+        Weights::Balance => heuristic(1),
+        Weights::Nee => raw_weights(&|s2, t2| nee_raw(s2, t2)),
+        Weights::Paper => raw_weights(&|s2, t2| paper_raw(path, s2, t2)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Lcg(u64);
+    impl Lcg {
+        fn f(&mut self) -> f32 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((self.0 >> 40) as f32) / (1u64 << 24) as f32
+        }
+    }
+
+    /// Random full paths (lengths 2–12, random densities over six decades, delta
+    /// vertices, point or area lights, pinhole or not): for every integrator and
+    /// weighting, the weights of the feasible strategies sum to one and the
+    /// infeasible ones are exactly zero.
+    #[test]
+    fn weights_sum_to_one_over_feasible_strategies() {
+        let mut r = Lcg(42);
+        let mut checked = 0;
+        for _ in 0..100_000 {
+            let n = 2 + (r.f() * 11.0) as usize;
+            let path: Vec<PathVertex> = (0..n)
+                .map(|k| {
+                    let delta = k > 0 && k < n - 1 && r.f() < 0.2;
+                    let mut pdf = || {
+                        if delta {
+                            0.0
+                        } else {
+                            10f32.powf(r.f() * 6.0 - 3.0)
+                        }
+                    };
+                    PathVertex {
+                        pdf_cam: pdf(),
+                        pdf_light: pdf(),
+                        delta,
+                        specularity: if delta {
+                            1.0
+                        } else if r.f() < 0.5 {
+                            0.0
+                        } else {
+                            r.f()
+                        },
+                    }
+                })
+                .collect();
+            let ends = PathEnds {
+                delta_light: r.f() < 0.2,
+                pinhole: r.f() < 0.9,
+            };
+            for integrator in [IntegratorKind::Pt, IntegratorKind::Lt, IntegratorKind::Bdpt] {
+                for weights in [
+                    Weights::Power,
+                    Weights::Balance,
+                    Weights::Nee,
+                    Weights::Paper,
+                ] {
+                    let mut sum = 0.0f64;
+                    let mut any = false;
+                    for t in 1..=n {
+                        let s = n - t;
+                        let w = weight(&path, ends, s, t, weights, integrator);
+                        assert!((0.0..=1.0 + 1e-6).contains(&w), "weight {w}");
+                        if exists(integrator, s, t) && feasible(&path, ends, s, t) {
+                            any = true;
+                        } else {
+                            assert_eq!(w, 0.0, "infeasible ({s},{t}) weighted {w}");
+                        }
+                        sum += w as f64;
+                    }
+                    if any {
+                        assert!(
+                            (sum - 1.0).abs() < 1e-6,
+                            "{integrator:?}/{weights:?}: Σw = {sum}"
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 500_000);
+    }
+
+    #[test]
+    fn paper_weights_telescope_without_deltas() {
+        // No delta vertices, area light: P(t−2)(1 − W) over t plus P(n−2) sums to 1, so
+        // no normalisation is needed and light tracing gets nothing.
+        let w = [0.0, 0.3, 0.9, 0.5, 0.0];
+        let path: Vec<PathVertex> = w
+            .iter()
+            .map(|&s| PathVertex {
+                pdf_cam: 1.0,
+                pdf_light: 1.0,
+                delta: false,
+                specularity: s,
+            })
+            .collect();
+        let ends = PathEnds {
+            delta_light: false,
+            pinhole: true,
+        };
+        let n = path.len();
+        let raw: f64 = (1..=n).map(|t| paper_raw(&path, n - t, t)).sum();
+        assert!((raw - 1.0).abs() < 1e-12);
+        assert_eq!(
+            weight(&path, ends, n - 1, 1, Weights::Paper, IntegratorKind::Bdpt),
+            0.0
+        );
+    }
+}
