@@ -84,6 +84,10 @@ fn for_each_ratio(path: &[PathVertex], t: usize, mut f: impl FnMut(usize, usize,
 
 /// The paper's raw weight of (s, t): P(t−2)·(1 − W(z_{t−1})) when joining, P(n−2) for
 /// the eye walk hitting the emitter, 0 for light tracing; P(k) = Π W(z_1 … z_k).
+/// The paper gives the remainder P(t−2) to next-event estimation at the last eye
+/// vertex and lets the eye path score an emitter only at t = 2; that agrees with this
+/// where next-event estimation joins at W = 0, and moving the remainder to s = 0 keeps
+/// lights seen in mirrors and sharp glossy reflections (ALGORITHM.md §3).
 fn paper_raw(path: &[PathVertex], s: usize, t: usize) -> f64 {
     let n = path.len();
     let p = |k: usize| -> f64 { path[1..=k].iter().map(|v| v.specularity as f64).product() };
