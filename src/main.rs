@@ -102,6 +102,13 @@ enum Command {
         /// No progress bar or summary line.
         #[arg(long, short)]
         quiet: bool,
+        /// Also write one EXR per strategy (s, t), weighted (`s{s}_t{t}.exr`) and
+        /// unweighted (`s{s}_t{t}_unweighted.exr`), into this folder.
+        #[arg(long, value_name = "DIR")]
+        write_strategies: Option<PathBuf>,
+        /// The longest paths --write-strategies keeps, in scattering events.
+        #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(0..=16))]
+        strategy_depth: u32,
     },
     /// Describe a scene: geometry, materials, lights, cameras, timings, warnings.
     Info {
@@ -190,6 +197,8 @@ fn main() -> ExitCode {
             time,
             exposure,
             quiet,
+            write_strategies,
+            strategy_depth,
         } => {
             let settings = RenderSettings {
                 spp: spp.or(if time.is_some() { None } else { Some(16) }),
@@ -200,10 +209,14 @@ fn main() -> ExitCode {
                 max_depth,
                 seed,
                 threads: threads.unwrap_or(0) as usize,
+                record_strategies: write_strategies.as_ref().map(|_| strategy_depth),
             };
-            render_cmd(
-                &scene, &output, width, height, camera, &settings, exposure, quiet,
-            )
+            let outputs = Outputs {
+                images: output,
+                strategies: write_strategies,
+                exposure,
+            };
+            render_cmd(&scene, &outputs, width, height, camera, &settings, quiet)
         }
         Command::Compare { image, reference } => compare(&image, &reference),
         Command::BenchRays {
@@ -235,21 +248,32 @@ fn info(args: &SceneArgs) -> Result<()> {
     ))
 }
 
-#[allow(clippy::too_many_arguments)]
+/// Where a render goes.
+struct Outputs {
+    images: Vec<PathBuf>,
+    /// The folder for --write-strategies.
+    strategies: Option<PathBuf>,
+    exposure: f32,
+}
+
 fn render_cmd(
     args: &SceneArgs,
-    outputs: &[PathBuf],
+    outputs: &Outputs,
     width: Option<u32>,
     height: Option<u32>,
     camera_index: Option<usize>,
     settings: &RenderSettings,
-    exposure: f32,
     quiet: bool,
 ) -> Result<()> {
     // Check outputs before the render, so a typo does not cost the render.
-    for o in outputs {
+    for o in &outputs.images {
         film::output_format(o)?;
         check_writable(o)?;
+    }
+    if let Some(dir) = &outputs.strategies {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("--write-strategies {}: cannot create it", dir.display()))?;
+        check_writable(&dir.join("s0_t2.exr"))?;
     }
     let backend = backend(args.accel)?;
     let scene = load(args)?;
@@ -372,19 +396,26 @@ fn render_cmd(
         "halfway/interrupted".into(),
         AttrValue::Text(result.interrupted.to_string()),
     ));
-    for o in outputs {
+    for o in &outputs.images {
         film::write_image(
             o,
             result.width,
             result.height,
             &result.pixels,
             &info,
-            exposure,
+            outputs.exposure,
         )?;
+    }
+    if let (Some(dir), Some(sf)) = (&outputs.strategies, &result.strategies) {
+        write_strategy_images(dir, sf, result.spp, &info)?;
     }
     if verbose {
         let secs = result.elapsed.as_secs_f64().max(1e-9);
-        let names: Vec<String> = outputs.iter().map(|o| o.display().to_string()).collect();
+        let names: Vec<String> = outputs
+            .images
+            .iter()
+            .map(|o| o.display().to_string())
+            .collect();
         eprintln!(
             "halfway: {}{}×{}, {} spp in {:.2} s, {:.2} Mrays/s ({} camera, {} extension, {} shadow), {} rejected samples → {}",
             if result.interrupted { "INTERRUPTED: " } else { "" },
@@ -402,6 +433,46 @@ fn render_cmd(
     }
     if result.spp == 0 {
         bail!("no samples were taken; nothing written");
+    }
+    Ok(())
+}
+
+/// One EXR per strategy (s, t), weighted and unweighted.
+fn write_strategy_images(
+    dir: &Path,
+    sf: &halfway::film::StrategyFilm,
+    spp: u32,
+    info: &ImageInfo,
+) -> Result<()> {
+    for n in 2..=sf.depth as usize + 2 {
+        for t in 1..=n {
+            let s = n - t;
+            let k = halfway::integrator::bdpt::strategy_index(s, t);
+            for weighted in [true, false] {
+                let name = if weighted {
+                    format!("s{s}_t{t}.exr")
+                } else {
+                    format!("s{s}_t{t}_unweighted.exr")
+                };
+                let mut info = info.clone();
+                info.attributes.push((
+                    "halfway/strategy".into(),
+                    AttrValue::Text(format!("{s},{t}")),
+                ));
+                info.attributes.push((
+                    "halfway/weighted".into(),
+                    AttrValue::Text(weighted.to_string()),
+                ));
+                film::write_image(
+                    &dir.join(name),
+                    sf.width,
+                    sf.height,
+                    &sf.image(k, weighted, spp),
+                    &info,
+                    0.0,
+                )?;
+            }
+        }
     }
     Ok(())
 }

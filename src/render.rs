@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 use glam::Vec2;
 use rayon::prelude::*;
 
-use crate::film::Film;
-use crate::integrator::bdpt::{self, BdptScratch, Splat, Strategies};
+use crate::film::{Film, StrategyFilm};
+use crate::integrator::bdpt::{self, BdptScratch, Splat, Strategies, StrategyRecord};
 use crate::integrator::{dims, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::sampler::{Sampler, SamplerKind};
 
@@ -28,6 +28,8 @@ pub struct RenderSettings {
     pub seed: u32,
     /// Worker threads; 0 uses every core.
     pub threads: usize,
+    /// Keep an image per strategy (s, t) of at most this many scattering events.
+    pub record_strategies: Option<u32>,
 }
 
 impl Default for RenderSettings {
@@ -41,6 +43,7 @@ impl Default for RenderSettings {
             max_depth: None,
             seed: 0,
             threads: 0,
+            record_strategies: None,
         }
     }
 }
@@ -56,8 +59,11 @@ pub struct RenderResult {
     pub interrupted: bool,
     pub elapsed: Duration,
     pub rays: RayStats,
-    /// Samples whose estimate was NaN or infinite, discarded and counted.
+    /// Samples with a NaN or infinite estimate (of any strategy), discarded at the
+    /// source and counted.
     pub rejected_samples: u64,
+    /// The per-strategy images, when asked for.
+    pub strategies: Option<StrategyFilm>,
 }
 
 /// What the progress callback is told after each pass.
@@ -107,6 +113,9 @@ fn render_in_pool(
     let spp_hint = target.unwrap_or(16);
     let max_bounces = settings.max_depth.unwrap_or(UNLIMITED_BOUNCES);
     let mut film = Film::new(w, h);
+    let mut strategy_film = settings
+        .record_strategies
+        .map(|d| StrategyFilm::new(w, h, d));
     let mut rays = RayStats::default();
     let mut rejected = 0u64;
     let mut done = 0u32;
@@ -133,21 +142,29 @@ fn render_in_pool(
         let (s0, s1) = (done, done + n);
         // Rows in parallel; each returns its splats, merged below in row order so the
         // sums do not depend on the schedule.
-        let rows: Vec<(RayStats, u64, Vec<Splat>)> = film
+        let strategy_count = strategy_film.as_ref().map_or(0, |f| f.count);
+        let strategy_rows: Vec<&mut [[f64; 6]]> = match &mut strategy_film {
+            Some(f) => f.sum.chunks_mut(w as usize * f.count).collect(),
+            None => (0..h).map(|_| &mut [][..]).collect(),
+        };
+        let rows: Vec<RowResult> = film
             .sum
             .par_chunks_mut(w as usize)
             .zip(film.sum_sq.par_chunks_mut(w as usize))
+            .zip(strategy_rows)
             .enumerate()
-            .map(|(y, (row, row_sq))| {
+            .map(|(y, ((row, row_sq), strategy_row))| {
                 let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
                 let mut scratch = BdptScratch::default();
                 let mut splats = Vec::new();
+                let mut strategy_splats = Vec::new();
                 let mut stats = RayStats::default();
                 let mut rejected = 0u64;
                 let strategies = Strategies {
                     integrator: settings.integrator,
                     weights: settings.weights,
                     max_depth: max_bounces,
+                    record_depth: settings.record_strategies,
                 };
                 for (x, (acc, acc_sq)) in row.iter_mut().zip(row_sq.iter_mut()).enumerate() {
                     let pixel = y as u32 * w + x as u32;
@@ -169,20 +186,38 @@ fn render_in_pool(
                                 acc[c] += v as f64;
                                 acc_sq[c] += v as f64 * v as f64;
                             }
-                        } else {
+                        }
+                        if !l.is_finite() || scratch.nonfinite {
                             rejected += 1;
+                        }
+                        for r in &scratch.records {
+                            let k = bdpt::strategy_index(r.s as usize, r.t as usize);
+                            match r.pixel {
+                                None => add6(&mut strategy_row[x * strategy_count + k], r),
+                                Some(p) => strategy_splats.push((p, k, *r)),
+                            }
                         }
                     }
                 }
-                (stats, rejected, splats)
+                RowResult {
+                    stats,
+                    rejected,
+                    splats,
+                    strategy_splats,
+                }
             })
             .collect();
         let mut pass_rays = RayStats::default();
         let mut pass_rejected = 0;
-        for (stats, rej, splats) in rows {
-            pass_rays.add(&stats);
-            pass_rejected += rej;
-            for sp in splats {
+        for row in rows {
+            pass_rays.add(&row.stats);
+            pass_rejected += row.rejected;
+            if let Some(f) = &mut strategy_film {
+                for (p, k, r) in &row.strategy_splats {
+                    add6(&mut f.splat[*p as usize * f.count + k], r);
+                }
+            }
+            for sp in row.splats {
                 let acc = &mut film.splat[sp.pixel as usize];
                 for (c, v) in sp.value.to_array().into_iter().enumerate() {
                     acc[c] += v as f64;
@@ -211,5 +246,21 @@ fn render_in_pool(
         elapsed: start.elapsed(),
         rays,
         rejected_samples: rejected,
+        strategies: strategy_film,
     })
+}
+
+/// What a row of a pass returns, merged in row order.
+struct RowResult {
+    stats: RayStats,
+    rejected: u64,
+    splats: Vec<Splat>,
+    strategy_splats: Vec<(u32, usize, StrategyRecord)>,
+}
+
+fn add6(acc: &mut [f64; 6], r: &StrategyRecord) {
+    for c in 0..3 {
+        acc[c] += r.weighted[c] as f64;
+        acc[3 + c] += r.unweighted[c] as f64;
+    }
 }

@@ -288,3 +288,66 @@ fn interrupt_saves_the_samples_taken() {
     let (_, _, px) = common::read_exr(&out);
     assert!(px.iter().flatten().all(|v| v.is_finite()) && px.iter().flatten().any(|&v| v > 0.0));
 }
+
+#[test]
+fn write_strategies_writes_every_strategy_weighted_and_unweighted() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("img.exr");
+    let st = dir.path().join("strategies");
+    let o = halfway(&[
+        "render",
+        CORNELL,
+        "-o",
+        out.to_str().unwrap(),
+        "--integrator",
+        "bdpt",
+        "--spp",
+        "1",
+        "--width",
+        "16",
+        "--write-strategies",
+        st.to_str().unwrap(),
+        "--strategy-depth",
+        "2",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Path lengths n = 2..4: 2 + 3 + 4 strategies, two images each.
+    let mut names: Vec<String> = std::fs::read_dir(&st)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    names.sort();
+    assert_eq!(names.len(), 18, "{names:?}");
+    for n in 2..=4 {
+        for t in 1..=n {
+            let s = n - t;
+            for name in [
+                format!("s{s}_t{t}.exr"),
+                format!("s{s}_t{t}_unweighted.exr"),
+            ] {
+                assert!(names.contains(&name), "{name} missing: {names:?}");
+            }
+        }
+    }
+    let (_, attrs) = pixels_and_attrs(&st.join("s1_t2.exr"));
+    assert!(
+        attrs
+            .iter()
+            .any(|(k, v)| k == "halfway/strategy" && v.contains("1,2")),
+        "{attrs:?}"
+    );
+
+    // A folder that cannot be created fails before rendering.
+    let o = halfway(&[
+        "render",
+        CORNELL,
+        "-o",
+        out.to_str().unwrap(),
+        "--write-strategies",
+        "/proc/no/such/dir",
+        "-q",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--write-strategies"), "{}", stderr(&o));
+}

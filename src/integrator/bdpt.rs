@@ -7,8 +7,9 @@ use glam::{Vec2, Vec3};
 
 use super::mis::{self, PathEnds, PathVertex};
 use super::vertex::{Vertex, VertexKind};
-use super::walk::{emission_pdf_dir, light_walk, random_walk, WalkStart};
+use super::walk::{light_walk, pdf_towards, random_walk, WalkStart};
 use super::{dims, IntegratorKind, RayStats, RenderContext, Weights};
+use crate::accel::Ray;
 use crate::bsdf::TransportMode;
 use crate::sampler::Sampler;
 use crate::shading::{emission, shadow_ray, SHADOW_T_MAX};
@@ -27,6 +28,10 @@ pub struct BdptScratch {
     pub eye: Vec<Vertex>,
     pub light: Vec<Vertex>,
     path: Vec<PathVertex>,
+    /// The strategies' estimates of the last sample, when recording.
+    pub records: Vec<StrategyRecord>,
+    /// The last sample produced a NaN or infinite estimate, which was dropped.
+    pub nonfinite: bool,
 }
 
 /// Which strategies run and how they are weighted.
@@ -36,40 +41,9 @@ pub struct Strategies {
     pub weights: Weights,
     /// Maximum scattering events per path.
     pub max_depth: u32,
-}
-
-/// Area density at `next` of the walk at `cur` continuing towards it, having arrived
-/// from `prev` (pbrt's Vertex::Pdf). Light vertices emit; the camera is handled by
-/// the caller.
-fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, next: &Vertex) -> f32 {
-    let d = next.p - cur.p;
-    let d2 = d.length_squared();
-    if d2 == 0.0 {
-        return 0.0;
-    }
-    let w = d / d2.sqrt();
-    let pdf_dir = match cur.kind {
-        VertexKind::Surface => {
-            let Some(prev) = prev else { return 0.0 };
-            let wo = (prev.p - cur.p).normalize_or_zero();
-            cur.bsdf.expect("surface vertex").pdf(wo, w)
-        }
-        VertexKind::Light => light_pdf_dir(ctx, cur, w),
-        VertexKind::Camera => ctx.camera.pdf_direction(w),
-    };
-    cur.solid_angle_to_area(pdf_dir, next.p, next.ng, next.is_on_surface())
-}
-
-/// The emission direction pdf of a light vertex (area emitter or point light).
-fn light_pdf_dir(ctx: &RenderContext, light: &Vertex, w: Vec3) -> f32 {
-    match light.hit {
-        None => crate::sampling::UNIFORM_SPHERE_PDF,
-        Some(h) => emission_pdf_dir(
-            ctx.scene.materials[h.material as usize].double_sided,
-            light.ng,
-            w,
-        ),
-    }
+    /// Record every strategy of at most this many scattering events
+    /// (`--write-strategies`).
+    pub record_depth: Option<u32>,
 }
 
 /// The full path of strategy (s, t) as weights need it. `light_end` replaces
@@ -153,8 +127,42 @@ fn build_path(
     }
 }
 
+/// What `--write-strategies` keeps of one strategy's estimate for one sample.
+#[derive(Clone, Copy, Debug)]
+pub struct StrategyRecord {
+    pub s: u16,
+    pub t: u16,
+    /// The pixel it lands on for t = 1; None: the sample's own pixel.
+    pub pixel: Option<u32>,
+    pub weighted: Vec3,
+    pub unweighted: Vec3,
+}
+
+/// Index of strategy (s, t) among those of at most `depth` scattering events, ordered
+/// by path length n = s + t, then by t: n = 2 holds (2, 0)…, n = 3 the next three, …
+pub fn strategy_index(s: usize, t: usize) -> usize {
+    let n = s + t;
+    (n - 1) * n / 2 - 1 + (t - 1)
+}
+
+/// How many strategies have at most `depth` scattering events (s + t ≤ depth + 2).
+pub fn strategy_count(depth: u32) -> usize {
+    let n = depth as usize + 2;
+    n * (n + 1) / 2 - 1
+}
+
+/// A strategy's estimate before its shadow ray: the unweighted contribution, its
+/// weight, and the segment that must be unoccluded.
+struct Candidate {
+    value: Vec3,
+    weight: f32,
+    shadow: Option<Ray>,
+}
+
 /// One pixel sample: the radiance for the sample's own pixel, plus splats (t = 1) for
-/// whichever pixels the light subpath's vertices project to.
+/// whichever pixels the light subpath's vertices project to. With `record_depth` set,
+/// every strategy of at most that many bounces is also recorded in
+/// `scratch.records`, and traced even where its weight is zero.
 #[allow(clippy::too_many_arguments)]
 pub fn sample(
     ctx: &RenderContext,
@@ -168,12 +176,21 @@ pub fn sample(
     let Strategies {
         integrator,
         max_depth,
+        record_depth,
         ..
     } = strategies;
     let cam = ctx.camera;
-    let BdptScratch { eye, light, path } = scratch;
+    let BdptScratch {
+        eye,
+        light,
+        path,
+        records,
+        nonfinite,
+    } = scratch;
     eye.clear();
     light.clear();
+    records.clear();
+    *nonfinite = false;
     // The eye walk, unless only light tracing exists.
     if integrator != IntegratorKind::Lt {
         let ray = cam.generate_ray(raster);
@@ -202,18 +219,58 @@ pub fn sample(
             if n < 2 || n - 2 > max_depth as usize || !mis::exists(integrator, s, t) {
                 continue;
             }
-            if s == 0 {
+            let record = record_depth.is_some_and(|d| n - 2 <= d as usize);
+            let mut pixel = None;
+            let candidate = if s == 0 {
                 if t >= 2 {
-                    l += emitter_hit(ctx, eye, t, strategies, path);
+                    emitter_hit(ctx, eye, t, strategies, path)
+                } else {
+                    None
                 }
             } else if s == 1 && t >= 2 {
-                l += next_event(ctx, sampler, eye, t, strategies, path, stats);
+                next_event(ctx, sampler, eye, t, strategies, path)
+            } else if s > light.len() {
+                None
             } else if t == 1 {
-                if s <= light.len() {
-                    camera_join(ctx, eye, light, s, strategies, path, splats, stats);
+                camera_join(ctx, eye, light, s, strategies, path).map(|(c, p)| {
+                    pixel = Some(p);
+                    c
+                })
+            } else {
+                join(ctx, eye, light, s, t, strategies, path)
+            };
+            let Some(c) = candidate else { continue };
+            if !c.value.is_finite() || !c.weight.is_finite() {
+                // Caught at the source: the sample is counted as rejected by the caller.
+                *nonfinite = true;
+                continue;
+            }
+            if c.value == Vec3::ZERO || (c.weight == 0.0 && !record) {
+                continue;
+            }
+            if let Some(ray) = c.shadow {
+                stats.shadow += 1;
+                if ctx.accel.occluded(&ray, SHADOW_T_MAX) {
+                    continue;
                 }
-            } else if s <= light.len() {
-                l += join(ctx, eye, light, s, t, strategies, path, stats);
+            }
+            let weighted = c.value * c.weight;
+            if record {
+                records.push(StrategyRecord {
+                    s: s as u16,
+                    t: t as u16,
+                    pixel,
+                    weighted,
+                    unweighted: c.value,
+                });
+            }
+            match pixel {
+                Some(pixel) if weighted != Vec3::ZERO => splats.push(Splat {
+                    pixel,
+                    value: weighted,
+                }),
+                Some(_) => {}
+                None => l += weighted,
             }
         }
     }
@@ -227,16 +284,19 @@ fn emitter_hit(
     t: usize,
     st: Strategies,
     path: &mut Vec<PathVertex>,
-) -> Vec3 {
+) -> Option<Candidate> {
     let v = &eye[t - 1];
-    let Some(hit) = v.hit else { return Vec3::ZERO };
+    let hit = v.hit?;
     let le = emission(ctx.scene, &hit, v.wo);
     if le == Vec3::ZERO {
-        return Vec3::ZERO;
+        return None;
     }
     let ends = build_path(ctx, eye, &[], 0, t, path);
-    let w = mis::weight(path, ends, 0, t, st.weights, st.integrator);
-    w * v.beta * le
+    Some(Candidate {
+        value: v.beta * le,
+        weight: mis::weight(path, ends, 0, t, st.weights, st.integrator),
+        shadow: None,
+    })
 }
 
 /// s = 1: a fresh point on an emitter joined to z_{t−1} (next-event estimation).
@@ -247,25 +307,20 @@ fn next_event(
     t: usize,
     st: Strategies,
     path: &mut Vec<PathVertex>,
-    stats: &mut RayStats,
-) -> Vec3 {
+) -> Option<Candidate> {
     let v = &eye[t - 1];
-    let Some(bsdf) = v.bsdf else {
-        return Vec3::ZERO;
-    };
+    let bsdf = v.bsdf?;
     if bsdf.is_delta() || ctx.lights.is_empty() {
-        return Vec3::ZERO;
+        return None;
     }
     sampler.set_dimension(dims::bounce(t as u32 - 2) + dims::LIGHT_SELECT);
     let u_sel = sampler.next_1d();
     let u_pos = sampler.next_2d();
-    let Some(ls) = ctx.lights.sample(ctx.scene, u_sel, u_pos) else {
-        return Vec3::ZERO;
-    };
+    let ls = ctx.lights.sample(ctx.scene, u_sel, u_pos)?;
     let d = ls.p - v.p;
     let d2 = d.length_squared();
     if d2 == 0.0 || !d2.is_finite() {
-        return Vec3::ZERO;
+        return None;
     }
     let wi = d / d2.sqrt();
     let (le, cos_l, hit) = if ls.delta_pos {
@@ -279,33 +334,25 @@ fn next_event(
         )
     };
     if le == Vec3::ZERO || cos_l == 0.0 {
-        return Vec3::ZERO;
+        return None;
     }
     let f = bsdf.eval(v.wo, wi, TransportMode::Radiance);
     if f == Vec3::ZERO {
-        return Vec3::ZERO;
+        return None;
     }
     let mut light_vertex =
         Vertex::light(hit, ls.p, ls.n, le / ls.pdf_pos, ls.pdf_pos, ls.delta_pos);
     light_vertex.pdf_rev = 0.0;
     let ends = build_path(ctx, eye, std::slice::from_ref(&light_vertex), 1, t, path);
-    let w = mis::weight(path, ends, 1, t, st.weights, st.integrator);
-    if w == 0.0 {
-        return Vec3::ZERO;
-    }
-    stats.shadow += 1;
-    if ctx
-        .accel
-        .occluded(&shadow_ray(v.p, v.ng, ls.p, ls.n), SHADOW_T_MAX)
-    {
-        return Vec3::ZERO;
-    }
     let g = wi.dot(v.ns).abs() * cos_l / d2;
-    w * v.beta * f * le * (g / ls.pdf_pos)
+    Some(Candidate {
+        value: v.beta * f * le * (g / ls.pdf_pos),
+        weight: mis::weight(path, ends, 1, t, st.weights, st.integrator),
+        shadow: Some(shadow_ray(v.p, v.ng, ls.p, ls.n)),
+    })
 }
 
 /// s ≥ 2, t ≥ 2: light vertex x_{s−1} joined to eye vertex z_{t−1}.
-#[allow(clippy::too_many_arguments)]
 fn join(
     ctx: &RenderContext,
     eye: &[Vertex],
@@ -314,48 +361,37 @@ fn join(
     t: usize,
     st: Strategies,
     path: &mut Vec<PathVertex>,
-    stats: &mut RayStats,
-) -> Vec3 {
+) -> Option<Candidate> {
     let (le, ee) = (&light[s - 1], &eye[t - 1]);
-    let (Some(bl), Some(be)) = (le.bsdf, ee.bsdf) else {
-        return Vec3::ZERO;
-    };
+    let (bl, be) = (le.bsdf?, ee.bsdf?);
     if bl.is_delta() || be.is_delta() {
-        return Vec3::ZERO;
+        return None;
     }
     let d = le.p - ee.p;
     let d2 = d.length_squared();
     if d2 == 0.0 || !d2.is_finite() {
-        return Vec3::ZERO;
+        return None;
     }
     let w_el = d / d2.sqrt();
     let fe = be.eval(ee.wo, w_el, TransportMode::Radiance);
     let fl = bl.eval(le.wo, -w_el, TransportMode::Importance);
     if fe == Vec3::ZERO || fl == Vec3::ZERO {
-        return Vec3::ZERO;
+        return None;
     }
     let g = w_el.dot(ee.ns).abs() * w_el.dot(le.ns).abs() / d2;
-    let c = ee.beta * fe * fl * le.beta * g;
-    if c == Vec3::ZERO {
-        return Vec3::ZERO;
+    let value = ee.beta * fe * fl * le.beta * g;
+    if value == Vec3::ZERO {
+        return None;
     }
     let ends = build_path(ctx, eye, light, s, t, path);
-    let w = mis::weight(path, ends, s, t, st.weights, st.integrator);
-    if w == 0.0 {
-        return Vec3::ZERO;
-    }
-    stats.shadow += 1;
-    if ctx
-        .accel
-        .occluded(&shadow_ray(ee.p, ee.ng, le.p, le.ng), SHADOW_T_MAX)
-    {
-        return Vec3::ZERO;
-    }
-    w * c
+    Some(Candidate {
+        value,
+        weight: mis::weight(path, ends, s, t, st.weights, st.integrator),
+        shadow: Some(shadow_ray(ee.p, ee.ng, le.p, le.ng)),
+    })
 }
 
-/// t = 1: light vertex x_{s−1} joined to the camera and splatted where it projects.
-#[allow(clippy::too_many_arguments)]
+/// t = 1: light vertex x_{s−1} joined to the camera; returns the pixel it projects to.
 fn camera_join(
     ctx: &RenderContext,
     eye: &[Vertex],
@@ -363,58 +399,267 @@ fn camera_join(
     s: usize,
     st: Strategies,
     path: &mut Vec<PathVertex>,
-    splats: &mut Vec<Splat>,
-    stats: &mut RayStats,
-) {
+) -> Option<(Candidate, u32)> {
     let cam = ctx.camera;
     if !cam.is_pinhole() {
-        return;
+        return None;
     }
     let v = &light[s - 1];
     let to_cam = cam.origin - v.p;
     let d2 = to_cam.length_squared();
     if d2 == 0.0 || !d2.is_finite() {
-        return;
+        return None;
     }
     let w = to_cam / d2.sqrt();
-    let Some(raster) = cam.raster_of(v.p) else {
-        return;
-    };
+    let raster = cam.raster_of(v.p)?;
     let we = cam.importance(-w);
     let cos_cam = (-w).dot(cam.forward);
     if we == 0.0 || cos_cam <= 0.0 {
-        return;
+        return None;
     }
     let throughput = match v.kind {
         VertexKind::Light => {
-            let Some(hit) = v.hit else { return }; // a pinhole never sees a point light
+            let hit = v.hit?; // a pinhole never sees a point light
             emission(ctx.scene, &hit, w) / v.pdf_fwd * w.dot(v.ng).abs()
         }
         VertexKind::Surface => {
             let bsdf = v.bsdf.expect("surface vertex");
             if bsdf.is_delta() {
-                return;
+                return None;
             }
             v.beta * bsdf.eval(v.wo, w, TransportMode::Importance) * w.dot(v.ns).abs()
         }
-        VertexKind::Camera => return,
+        VertexKind::Camera => return None,
     };
     if throughput == Vec3::ZERO {
-        return;
+        return None;
     }
     let ends = build_path(ctx, &eye[..1], light, s, 1, path);
-    let weight = mis::weight(path, ends, s, 1, st.weights, st.integrator);
-    let value = throughput * (weight * we * cos_cam / d2);
-    if weight == 0.0 || !value.is_finite() {
-        return;
-    }
-    stats.shadow += 1;
-    if ctx
-        .accel
-        .occluded(&shadow_ray(v.p, v.ng, cam.origin, Vec3::ZERO), SHADOW_T_MAX)
-    {
-        return;
-    }
     let pixel = raster.y as u32 * cam.width + raster.x as u32;
-    splats.push(Splat { pixel, value });
+    Some((
+        Candidate {
+            value: throughput * (we * cos_cam / d2),
+            weight: mis::weight(path, ends, s, 1, st.weights, st.integrator),
+            shadow: Some(shadow_ray(v.p, v.ng, cam.origin, Vec3::ZERO)),
+        },
+        pixel,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    //! The path record of every strategy, checked against densities recomputed from
+    //! the path's vertices alone, on real walks through the shipped scenes: this is
+    //! what makes a path's weights the same whichever strategy built it. The weights
+    //! of all strategies of each of these paths then sum to one.
+    use super::*;
+    use crate::camera::{image_size, Camera};
+    use crate::lights::Lights;
+    use crate::sampler::SamplerKind;
+
+    /// The full path's densities from its vertices (camera first), as ALGORITHM.md §2
+    /// defines them: the eye walk's density for each vertex, the light walk's, with
+    /// zero next to a delta scattering event (both constructions store zero there).
+    fn reference_path(ctx: &RenderContext, z: &[Vertex], delta: &[bool]) -> Vec<PathVertex> {
+        let n = z.len();
+        let light_end = &z[n - 1];
+        (0..n)
+            .map(|k| {
+                let pdf_cam = match k {
+                    0 => 1.0,
+                    1 => pdf_towards(ctx, None, &z[0], &z[1]),
+                    _ if delta[k - 1] => 0.0,
+                    _ => pdf_towards(ctx, Some(&z[k - 2]), &z[k - 1], &z[k]),
+                };
+                let pdf_light = if k == n - 1 {
+                    // The light walk's start: its position density (an emitter hit by
+                    // the eye walk: the density of choosing that point).
+                    match (light_end.kind, light_end.hit) {
+                        (VertexKind::Light, _) => light_end.pdf_fwd,
+                        (_, Some(h)) => ctx.lights.pdf_pos(h.prim),
+                        _ => 0.0,
+                    }
+                } else if k == n - 2 {
+                    let as_light = match light_end.kind {
+                        VertexKind::Light => *light_end,
+                        _ => Vertex::light(
+                            light_end.hit,
+                            light_end.p,
+                            light_end.ng,
+                            Vec3::ZERO,
+                            0.0,
+                            false,
+                        ),
+                    };
+                    pdf_towards(ctx, None, &as_light, &z[k])
+                } else if delta[k + 1] {
+                    0.0
+                } else {
+                    pdf_towards(ctx, Some(&z[k + 2]), &z[k + 1], &z[k])
+                };
+                PathVertex {
+                    pdf_cam,
+                    pdf_light,
+                    delta: delta[k],
+                    specularity: z[k].bsdf.map(|b| b.specularity()).unwrap_or(0.0),
+                }
+            })
+            .collect()
+    }
+
+    /// Equal within float error.
+    fn close(a: f32, b: f32) -> bool {
+        (a - b).abs() <= 1e-4 * a.abs().max(b.abs()) + 1e-30
+    }
+
+    /// Walks `samples` paths through the scene and checks every strategy's record.
+    /// Returns how many full paths were checked.
+    fn check_scene(rel: &str, samples: u32) -> usize {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
+        let scene = crate::scene::load(&path, &Default::default()).unwrap();
+        let desc = scene.cameras.first();
+        let (w, h) = image_size(desc, Some(32), Some(32));
+        let camera = Camera::from_desc(desc.unwrap(), w, h);
+        let lights = Lights::build(&scene);
+        let accel = crate::accel::build(&scene.geometry, crate::accel::Backend::Bvh).unwrap();
+        let ctx = RenderContext {
+            scene: &scene,
+            accel: accel.query.as_ref(),
+            lights: &lights,
+            camera: &camera,
+        };
+        let strategies = Strategies {
+            integrator: IntegratorKind::Bdpt,
+            weights: Weights::Power,
+            max_depth: 8,
+            record_depth: None,
+        };
+        let mut sampler = Sampler::new(SamplerKind::Stratified, 7, 1);
+        let mut scratch = BdptScratch::default();
+        let (mut splats, mut stats) = (Vec::new(), RayStats::default());
+        let mut built = Vec::new();
+        let mut checked = 0;
+        for i in 0..samples {
+            let pixel = i % (w * h);
+            sampler.start(pixel, i / (w * h));
+            sampler.set_dimension(dims::PIXEL);
+            let raster = Vec2::new((pixel % w) as f32, (pixel / w) as f32) + sampler.next_2d();
+            sample(
+                &ctx,
+                &mut sampler,
+                raster,
+                strategies,
+                &mut scratch,
+                &mut splats,
+                &mut stats,
+            );
+            let (eye, light) = (scratch.eye.clone(), scratch.light.clone());
+            // A fresh light point, as next-event estimation samples it.
+            let ls = lights.sample(&scene, sampler.next_1d(), sampler.next_2d());
+            for t in 1..=eye.len() {
+                for s in 0..=light.len() {
+                    let n = s + t;
+                    if n < 2 {
+                        continue;
+                    }
+                    let fresh;
+                    let light_side: &[Vertex] = if s == 1 && t >= 2 {
+                        let Some(ls) = ls else { continue };
+                        let hit = (!ls.delta_pos).then(|| {
+                            crate::shading::surface_point(&scene, ls.prim, ls.b.x, ls.b.y)
+                        });
+                        let mut v =
+                            Vertex::light(hit, ls.p, ls.n, Vec3::ONE, ls.pdf_pos, ls.delta_pos);
+                        v.pdf_rev = 0.0;
+                        fresh = [v];
+                        &fresh
+                    } else {
+                        &light
+                    };
+                    // Only constructions the integrator makes: no join at a delta
+                    // vertex, emitter hits only on emitters.
+                    let ee = &eye[t - 1];
+                    if s == 0 {
+                        let on_emitter = ee.hit.is_some_and(|h| lights.is_emitter(h.prim));
+                        if t < 2 || !on_emitter {
+                            continue;
+                        }
+                    } else {
+                        let le = &light_side[s - 1];
+                        if ee.bsdf.is_some_and(|b| b.is_delta())
+                            || le.bsdf.is_some_and(|b| b.is_delta())
+                        {
+                            continue;
+                        }
+                        if t >= 2 && ee.kind != VertexKind::Surface {
+                            continue;
+                        }
+                    }
+                    let ends = build_path(&ctx, &eye, light_side, s, t, &mut built);
+                    let mut z: Vec<Vertex> = eye[..t].to_vec();
+                    z.extend(light_side[..s].iter().rev());
+                    let mut delta: Vec<bool> = z.iter().map(|v| v.delta).collect();
+                    delta[t - 1] = false;
+                    delta[n - 1] = false;
+                    if s > 0 {
+                        delta[t] = false;
+                    }
+                    let reference = reference_path(&ctx, &z, &delta);
+                    for k in 0..n {
+                        let (a, b) = (built[k], reference[k]);
+                        assert_eq!(a.delta, b.delta, "{rel} ({s},{t}) vertex {k}: delta");
+                        assert!(
+                            close(a.pdf_cam, b.pdf_cam),
+                            "{rel} ({s},{t}) vertex {k}: pdf_cam {} vs {}",
+                            a.pdf_cam,
+                            b.pdf_cam
+                        );
+                        // The camera's light density is never used (no t = 0).
+                        assert!(
+                            k == 0 || close(a.pdf_light, b.pdf_light),
+                            "{rel} ({s},{t}) vertex {k}: pdf_light {} vs {}",
+                            a.pdf_light,
+                            b.pdf_light
+                        );
+                    }
+                    for weights in [
+                        Weights::Power,
+                        Weights::Balance,
+                        Weights::Nee,
+                        Weights::Paper,
+                    ] {
+                        let sum: f64 = (1..=n)
+                            .map(|t2| {
+                                mis::weight(&built, ends, n - t2, t2, weights, IntegratorKind::Bdpt)
+                                    as f64
+                            })
+                            .sum();
+                        assert!(
+                            (sum - 1.0).abs() < 1e-6,
+                            "{rel} ({s},{t}) {weights:?}: Σw = {sum}"
+                        );
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        checked
+    }
+
+    #[test]
+    fn path_records_are_the_same_for_every_strategy() {
+        let mut total = 0;
+        for (scene, samples) in [
+            ("scenes/cornell-box/cornell-box.gltf", 6000),
+            ("scenes/glossy/glossy.gltf", 6000),
+            ("scenes/caustic/caustic.gltf", 6000),
+            ("scenes/furnace/furnace.gltf", 2000),
+        ] {
+            let n = check_scene(scene, samples);
+            eprintln!("{scene}: {n} paths");
+            assert!(n > 10_000, "{scene}: only {n} paths");
+            total += n;
+        }
+        assert!(total >= 100_000, "{total} paths");
+    }
 }

@@ -60,7 +60,6 @@ pub fn random_walk(
         let sh = surface_hit(ctx.scene, &hit);
         let bsdf = bsdf_at(ctx.scene, &sh);
         let prev = path.last().expect("start vertex");
-        let (prev_p, prev_ng, prev_on_surface) = (prev.p, prev.ng, prev.is_on_surface());
         let mut v = Vertex {
             kind: VertexKind::Surface,
             p: sh.p,
@@ -74,7 +73,19 @@ pub fn random_walk(
             pdf_rev: 0.0,
             delta: false,
         };
-        v.pdf_fwd = prev.solid_angle_to_area(pdf_dir, v.p, v.ng, true);
+        // Densities from the stored points, not the sampled direction (which left an
+        // offset origin): every strategy then computes a path's densities from the
+        // same numbers, so its weights sum to one to float precision.
+        let n = path.len();
+        let pp = (n >= 2).then(|| path[n - 2]);
+        v.pdf_fwd = if pdf_dir > 0.0 {
+            pdf_towards(ctx, pp.as_ref(), prev, &v)
+        } else {
+            0.0
+        };
+        if let (Some(pp), true) = (pp, pdf_dir > 0.0 && prev.kind == VertexKind::Surface) {
+            path[n - 2].pdf_rev = pdf_towards(ctx, Some(&v), &path[n - 1], &pp);
+        }
         let wo = v.wo;
         path.push(v);
         if bounces >= max_bounces {
@@ -96,16 +107,11 @@ pub fn random_walk(
             break;
         }
         let n = path.len();
-        let (pdf_fwd, pdf_rev) = if s.delta {
-            (0.0, 0.0)
-        } else {
-            (s.pdf, s.pdf_rev)
-        };
         path[n - 1].delta = s.delta;
-        // The reverse pdf belongs to the previous vertex, as sampled from this one.
-        let rev = path[n - 1].solid_angle_to_area(pdf_rev, prev_p, prev_ng, prev_on_surface);
-        path[n - 2].pdf_rev = rev;
-        pdf_dir = pdf_fwd;
+        // The previous vertex's reverse density waits for the next hit (above); after
+        // a delta event both stay zero.
+        path[n - 2].pdf_rev = 0.0;
+        pdf_dir = if s.delta { 0.0 } else { s.pdf };
         bounces += 1;
         if bounces >= ROULETTE_DEPTH {
             let q = (beta.max_element() / beta0).min(1.0);
@@ -192,5 +198,39 @@ pub fn emission_pdf_dir(double_sided: bool, n: Vec3, w: Vec3) -> f32 {
         0.5 * c.abs() * std::f32::consts::FRAC_1_PI
     } else {
         c.max(0.0) * std::f32::consts::FRAC_1_PI
+    }
+}
+
+/// Area density at `next` of the walk at `cur` continuing towards it, having arrived
+/// from `prev` (pbrt's Vertex::Pdf). Light vertices emit; the camera is handled by
+/// the caller.
+pub fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, next: &Vertex) -> f32 {
+    let d = next.p - cur.p;
+    let d2 = d.length_squared();
+    if d2 == 0.0 {
+        return 0.0;
+    }
+    let w = d / d2.sqrt();
+    let pdf_dir = match cur.kind {
+        VertexKind::Surface => {
+            let Some(prev) = prev else { return 0.0 };
+            let wo = (prev.p - cur.p).normalize_or_zero();
+            cur.bsdf.expect("surface vertex").pdf(wo, w)
+        }
+        VertexKind::Light => light_pdf_dir(ctx, cur, w),
+        VertexKind::Camera => ctx.camera.pdf_direction(w),
+    };
+    cur.solid_angle_to_area(pdf_dir, next.p, next.ng, next.is_on_surface())
+}
+
+/// The emission direction pdf of a light vertex (area emitter or point light).
+fn light_pdf_dir(ctx: &RenderContext, light: &Vertex, w: Vec3) -> f32 {
+    match light.hit {
+        None => crate::sampling::UNIFORM_SPHERE_PDF,
+        Some(h) => emission_pdf_dir(
+            ctx.scene.materials[h.material as usize].double_sided,
+            light.ng,
+            w,
+        ),
     }
 }

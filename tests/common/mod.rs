@@ -117,3 +117,67 @@ fn erfc(x: f64) -> f64 {
     // Q(1/2, x²) = erfc(x) for x ≥ 0.
     halfway::stats::gamma_q(0.5, x * x)
 }
+
+/// For each pixel of a `width`×`height` render with the scene's first camera: whether
+/// any of a few camera rays through it first hits a surface whose BSDF is purely delta
+/// (mirror, smooth glass). Light tracing (t = 1) cannot sample those pixels' paths.
+pub fn sees_delta_surface(scene: &Scene, width: u32, height: u32) -> Vec<bool> {
+    use glam::Vec2;
+    let desc = scene.cameras.first();
+    let camera = match desc {
+        Some(d) => Camera::from_desc(d, width, height),
+        None => Camera::auto_frame(&scene.geometry.bounds(), width, height),
+    };
+    let accel = accel::build(&scene.geometry, Backend::Bvh).expect("backend");
+    let mut out = Vec::with_capacity((width * height) as usize);
+    for y in 0..height {
+        for x in 0..width {
+            let offsets = [
+                (0.5, 0.5),
+                (0.01, 0.01),
+                (0.99, 0.01),
+                (0.01, 0.99),
+                (0.99, 0.99),
+            ];
+            out.push(offsets.iter().any(|&(dx, dy)| {
+                let ray = camera.generate_ray(Vec2::new(x as f32 + dx, y as f32 + dy));
+                accel
+                    .query
+                    .intersect(&ray, f32::INFINITY)
+                    .is_some_and(|hit| {
+                        let sh = halfway::shading::surface_hit(scene, &hit);
+                        halfway::shading::bsdf_at(scene, &sh).is_delta()
+                    })
+            }));
+        }
+    }
+    out
+}
+
+/// Mean and standard error of the mean of independent estimates.
+pub fn mean_se(v: &[f64]) -> (f64, f64) {
+    let k = v.len() as f64;
+    let m = v.iter().sum::<f64>() / k;
+    let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (k - 1.0);
+    (m, (var / k).sqrt())
+}
+
+/// Welch's t statistic and its Welch–Satterthwaite degrees of freedom for two
+/// independent means with standard errors `se_a` and `se_b` from `ka` and `kb` samples.
+pub fn welch(m_a: f64, se_a: f64, ka: usize, m_b: f64, se_b: f64, kb: usize) -> (f64, f64) {
+    let (va, vb) = (se_a * se_a, se_b * se_b);
+    let se = (va + vb).sqrt();
+    let t = if se > 0.0 {
+        (m_a - m_b) / se
+    } else if m_a == m_b {
+        0.0
+    } else {
+        f64::INFINITY
+    };
+    let dof = if va + vb > 0.0 {
+        (va + vb).powi(2) / (va * va / (ka as f64 - 1.0) + vb * vb / (kb as f64 - 1.0))
+    } else {
+        (ka + kb - 2) as f64
+    };
+    (t, dof)
+}

@@ -1,0 +1,229 @@
+//! Unbiasedness across estimators: on the public scene, a caustic scene and a glossy
+//! scene, `pt` and `bdpt` under every weighting and `lt` converge to the same image.
+//!
+//! Each configuration renders K independent images (distinct seeds); per block and
+//! channel, its mean is compared with `bdpt --weights power`'s by Welch's t (standard
+//! errors as `mean_se` explains), judged
+//! against Student's t with K − 1 degrees of freedom (never more than Welch's) and a
+//! Bonferroni correction over every block, channel and configuration of the scene.
+//! Light tracing cannot sample paths whose first vertex is a mirror or smooth glass, so
+//! for `lt` the blocks where the camera sees such a surface are left out.
+//!
+//! Checked by hand once: with the s ≥ 2, t ≥ 2 joins dropped in `bdpt.rs`, the caustic
+//! and glossy tests fail for every configuration (max |t| from 12 to 290 against a
+//! limit of 7.3), the baseline itself having lost those paths' share.
+
+mod common;
+
+use halfway::accel::Backend;
+use halfway::integrator::{IntegratorKind, Weights};
+use halfway::render::{RenderResult, RenderSettings};
+use halfway::stats::student_t_quantile;
+
+const WEIGHTS: [Weights; 4] = [
+    Weights::Power,
+    Weights::Balance,
+    Weights::Nee,
+    Weights::Paper,
+];
+
+struct Setup {
+    size: u32,
+    spp: u32,
+    k: u32,
+    block: usize,
+}
+
+/// Per block and channel: the block's mean and the variance of that mean estimated
+/// from the render's own samples (the film's per-pixel variance; it leaves out the
+/// splats' share, so it is a lower bound for `lt` and `bdpt`).
+fn block_means(r: &RenderResult, size: usize, block: usize) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let npix = (block * block) as f64;
+    for by in (0..size).step_by(block) {
+        for bx in (0..size).step_by(block) {
+            for c in 0..3 {
+                let (mut s, mut var) = (0.0f64, 0.0f64);
+                for y in by..by + block {
+                    for x in bx..bx + block {
+                        s += r.pixels[y * size + x][c] as f64;
+                        var += r.variance[y * size + x][c] as f64;
+                    }
+                }
+                out.push((s / npix, var / (npix * npix)));
+            }
+        }
+    }
+    out
+}
+
+/// Mean and standard error over the K renders. The standard error is the larger of
+/// the spread between renders and the renders' own sample variance: with rare bright
+/// paths (path tracing a caustic) K renders often all miss them and the spread alone
+/// underestimates the error, while the sample variance over every sample does not.
+fn mean_se(v: &[(f64, f64)]) -> (f64, f64) {
+    let means: Vec<f64> = v.iter().map(|x| x.0).collect();
+    let (m, se_between) = common::mean_se(&means);
+    let k = v.len() as f64;
+    let se_within = (v.iter().map(|x| x.1).sum::<f64>() / (k * k)).sqrt();
+    (m, se_between.max(se_within))
+}
+
+/// The seeds' offset: HALFWAY_TEST_SEED reruns the test on other seeds (to see how
+/// often it fails by chance).
+fn seed_base() -> u32 {
+    std::env::var("HALFWAY_TEST_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0)
+}
+
+fn check_scene(path: &str, setup: Setup) {
+    let scene = common::load(path);
+    let Setup {
+        size,
+        spp,
+        k,
+        block,
+    } = setup;
+    let n = size as usize;
+    let mut configs = vec![(IntegratorKind::Bdpt, Weights::Power)];
+    for w in WEIGHTS {
+        configs.push((IntegratorKind::Pt, w));
+    }
+    for w in &WEIGHTS[1..] {
+        configs.push((IntegratorKind::Bdpt, *w));
+    }
+    configs.push((IntegratorKind::Lt, Weights::Power));
+    // Per configuration, per block·channel: the K estimates.
+    let estimates: Vec<Vec<Vec<(f64, f64)>>> = configs
+        .iter()
+        .enumerate()
+        .map(|(ci, &(integrator, weights))| {
+            let runs: Vec<Vec<(f64, f64)>> = (0..k)
+                .map(|i| {
+                    let s = RenderSettings {
+                        spp: Some(spp),
+                        integrator,
+                        weights,
+                        seed: seed_base() + 1000 * ci as u32 + i,
+                        ..Default::default()
+                    };
+                    let r = common::render_scene(&scene, size, size, &s, Backend::Bvh);
+                    block_means(&r, n, block)
+                })
+                .collect();
+            (0..runs[0].len())
+                .map(|b| runs.iter().map(|r| r[b]).collect())
+                .collect()
+        })
+        .collect();
+
+    let delta = common::sees_delta_surface(&scene, size, size);
+    let blocks_per_row = n / block;
+    let lt_usable = |b: usize| {
+        let (bx, by) = ((b / 3) % blocks_per_row, (b / 3) / blocks_per_row);
+        (by * block..(by + 1) * block)
+            .all(|y| (bx * block..(bx + 1) * block).all(|x| !delta[y * n + x]))
+    };
+    let tests: Vec<(usize, usize)> = (1..configs.len())
+        .flat_map(|ci| (0..estimates[0].len()).map(move |b| (ci, b)))
+        .filter(|&(ci, b)| configs[ci].0 != IntegratorKind::Lt || lt_usable(b))
+        .collect();
+    let limit = student_t_quantile(1e-3 / tests.len() as f64, (k - 1) as f64);
+    let mut worst = vec![0.0f64; configs.len()];
+    for &(ci, b) in &tests {
+        let (m0, se0) = mean_se(&estimates[0][b]);
+        let (m, se) = mean_se(&estimates[ci][b]);
+        let (t, _) = common::welch(m, se, k as usize, m0, se0, k as usize);
+        if t.abs() > worst[ci] {
+            worst[ci] = t.abs();
+            if std::env::var_os("HALFWAY_TEST_VERBOSE").is_some() {
+                eprintln!("  config {ci} block {b}: {m:.5} ± {se:.5} vs {m0:.5} ± {se0:.5}");
+            }
+        }
+    }
+    let lt_blocks = (0..estimates[0].len()).filter(|&b| lt_usable(b)).count();
+    for (ci, &(integrator, weights)) in configs.iter().enumerate().skip(1) {
+        eprintln!(
+            "{path}: {}/{} vs bdpt/power: max |t| {:.2} (limit {limit:.2})",
+            integrator.name(),
+            weights.name(),
+            worst[ci]
+        );
+    }
+    eprintln!(
+        "{path}: lt judged on {lt_blocks} of {} block·channels",
+        estimates[0].len()
+    );
+    assert!(lt_blocks > 0, "no block is free of delta surfaces");
+    for (ci, &(integrator, weights)) in configs.iter().enumerate().skip(1) {
+        assert!(
+            worst[ci] < limit,
+            "{path}: {}/{} differs from bdpt/power by {:.2} standard errors (limit {limit:.2})",
+            integrator.name(),
+            weights.name(),
+            worst[ci]
+        );
+    }
+}
+
+#[test]
+fn estimators_agree_on_the_cornell_box() {
+    check_scene(
+        "scenes/cornell-box/cornell-box.gltf",
+        Setup {
+            size: 64,
+            spp: 16,
+            k: 16,
+            block: 16,
+        },
+    );
+}
+
+#[test]
+fn estimators_agree_on_the_caustic_scene() {
+    check_scene(
+        "scenes/caustic/caustic.gltf",
+        Setup {
+            size: 64,
+            spp: 16,
+            k: 16,
+            block: 16,
+        },
+    );
+}
+
+#[test]
+fn estimators_agree_on_the_glossy_scene() {
+    check_scene(
+        "scenes/glossy/glossy.gltf",
+        Setup {
+            size: 64,
+            spp: 16,
+            k: 16,
+            block: 16,
+        },
+    );
+}
+
+/// Light tracing gives every path weight one whatever the weighting: the images are
+/// identical, sample for sample.
+#[test]
+fn light_tracing_ignores_the_weighting() {
+    let scene = common::load("scenes/glossy/glossy.gltf");
+    let render = |weights| {
+        let s = RenderSettings {
+            spp: Some(2),
+            integrator: IntegratorKind::Lt,
+            weights,
+            seed: 5,
+            ..Default::default()
+        };
+        common::render_scene(&scene, 32, 32, &s, Backend::Bvh).pixels
+    };
+    let base = render(Weights::Power);
+    for w in &WEIGHTS[1..] {
+        assert_eq!(render(*w), base, "{w:?}");
+    }
+}
