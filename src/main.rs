@@ -109,6 +109,10 @@ enum Command {
         /// The longest paths --write-strategies keeps, in scattering events.
         #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(0..=16))]
         strategy_depth: u32,
+        /// Time every ray query and report the share of worker time in closest-hit
+        /// and in shadow (any-hit) queries (costs a clock read per query).
+        #[arg(long)]
+        time_rays: bool,
     },
     /// Describe a scene: geometry, materials, lights, cameras, timings, warnings.
     Info {
@@ -199,6 +203,7 @@ fn main() -> ExitCode {
             quiet,
             write_strategies,
             strategy_depth,
+            time_rays,
         } => {
             let settings = RenderSettings {
                 spp: spp.or(if time.is_some() { None } else { Some(16) }),
@@ -215,6 +220,7 @@ fn main() -> ExitCode {
                 images: output,
                 strategies: write_strategies,
                 exposure,
+                time_rays,
             };
             render_cmd(&scene, &outputs, width, height, camera, &settings, quiet)
         }
@@ -254,6 +260,8 @@ struct Outputs {
     /// The folder for --write-strategies.
     strategies: Option<PathBuf>,
     exposure: f32,
+    /// Report where the time goes (--time-rays).
+    time_rays: bool,
 }
 
 fn render_cmd(
@@ -312,9 +320,14 @@ fn render_cmd(
         }
     }
     let accel = accel::build(&scene.geometry, backend)?;
+    let timed = accel::timed::TimedQuery(accel.query.as_ref());
     let ctx = RenderContext {
         scene: &scene,
-        accel: accel.query.as_ref(),
+        accel: if outputs.time_rays {
+            &timed
+        } else {
+            accel.query.as_ref()
+        },
         lights: &lights,
         camera: &camera,
     };
@@ -392,6 +405,14 @@ fn render_cmd(
         "halfway/rejectedSamples".into(),
         AttrValue::Int(result.rejected_samples.min(i32::MAX as u64) as i32),
     ));
+    for (name, n) in [
+        ("halfway/raysCamera", result.rays.camera),
+        ("halfway/raysExtension", result.rays.extension),
+        ("halfway/raysShadow", result.rays.shadow),
+    ] {
+        // EXR has no 64-bit integer attribute; a float keeps the magnitude.
+        a.push((name.into(), AttrValue::Float(n as f32)));
+    }
     a.push((
         "halfway/interrupted".into(),
         AttrValue::Text(result.interrupted.to_string()),
@@ -429,6 +450,33 @@ fn render_cmd(
             result.rays.shadow,
             result.rejected_samples,
             names.join(", ")
+        );
+    }
+    if verbose {
+        let samples = result.spp as f64 * result.width as f64 * result.height as f64;
+        eprintln!(
+            "halfway: {:.2} rays per sample ({:.2} camera, {:.2} extension, {:.2} shadow)",
+            result.rays.total() as f64 / samples.max(1.0),
+            result.rays.camera as f64 / samples.max(1.0),
+            result.rays.extension as f64 / samples.max(1.0),
+            result.rays.shadow as f64 / samples.max(1.0),
+        );
+    }
+    if outputs.time_rays {
+        let r = &result.rays;
+        let overhead = accel::timed::timer_overhead_ns();
+        let closest = (r.closest_ns as f64 - overhead * (r.camera + r.extension) as f64).max(0.0);
+        let any = (r.any_ns as f64 - overhead * r.shadow as f64).max(0.0);
+        // The clock reads themselves are not the renderer's work.
+        let busy = (r.busy_ns as f64 - overhead * r.total() as f64).max(1.0);
+        eprintln!(
+            "halfway: worker time {:.2} s: closest-hit queries {:.1}% ({:.0} ns each), shadow queries {:.1}% ({:.0} ns each), the rest {:.1}% (timer overhead {overhead:.0} ns per query subtracted)",
+            busy / 1e9,
+            100.0 * closest / busy,
+            closest / ((r.camera + r.extension) as f64).max(1.0),
+            100.0 * any / busy,
+            any / (r.shadow as f64).max(1.0),
+            100.0 * (busy - closest - any) / busy,
         );
     }
     if result.spp == 0 {

@@ -154,6 +154,8 @@ fn render_in_pool(
             .zip(strategy_rows)
             .enumerate()
             .map(|(y, ((row, row_sq), strategy_row))| {
+                let row_start = Instant::now();
+                crate::accel::timed::take_thread_time();
                 let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
                 let mut scratch = BdptScratch::default();
                 let mut splats = Vec::new();
@@ -199,6 +201,10 @@ fn render_in_pool(
                         }
                     }
                 }
+                let [closest_ns, any_ns] = crate::accel::timed::take_thread_time();
+                stats.closest_ns += closest_ns;
+                stats.any_ns += any_ns;
+                stats.busy_ns += row_start.elapsed().as_nanos() as u64;
                 RowResult {
                     stats,
                     rejected,

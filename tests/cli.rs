@@ -79,7 +79,12 @@ fn pixels_and_attrs(path: &Path) -> (Vec<u32>, Vec<(String, String)>) {
 fn same_seed_same_image_for_any_thread_count() {
     // Bit-identical pixels and metadata (all but the render time) with 1 and 2 threads.
     let dir = tempfile::tempdir().unwrap();
-    for (sampler, integrator) in [("stratified", "pt"), ("sobol", "pt"), ("stratified", "lt")] {
+    for (sampler, integrator) in [
+        ("stratified", "pt"),
+        ("sobol", "pt"),
+        ("stratified", "lt"),
+        ("stratified", "bdpt"),
+    ] {
         let mut results = Vec::new();
         for threads in ["1", "2"] {
             let out = dir

@@ -151,12 +151,13 @@ pub fn strategy_count(depth: u32) -> usize {
     n * (n + 1) / 2 - 1
 }
 
-/// A strategy's estimate before its shadow ray: the unweighted contribution, its
-/// weight, and the segment that must be unoccluded.
+/// A strategy's estimate before its shadow ray and its weight: the unweighted
+/// contribution, the segment that must be unoccluded, and for s = 1 the light point
+/// sampled for it.
 struct Candidate {
     value: Vec3,
-    weight: f32,
     shadow: Option<Ray>,
+    fresh_light: Option<Vertex>,
 }
 
 /// One pixel sample: the radiance for the sample's own pixel, plus splats (t = 1) for
@@ -212,6 +213,7 @@ pub fn sample(
         light_walk(ctx, sampler, max_depth, light, stats);
     }
 
+    let heuristic = matches!(strategies.weights, Weights::Power | Weights::Balance);
     let mut l = Vec3::ZERO;
     for t in 1..=eye.len() {
         for s in 0..=light.len().max(1) {
@@ -223,30 +225,49 @@ pub fn sample(
             let mut pixel = None;
             let candidate = if s == 0 {
                 if t >= 2 {
-                    emitter_hit(ctx, eye, t, strategies, path)
+                    emitter_hit(ctx, eye, t)
                 } else {
                     None
                 }
             } else if s == 1 && t >= 2 {
-                next_event(ctx, sampler, eye, t, strategies, path)
+                next_event(ctx, sampler, eye, t)
             } else if s > light.len() {
                 None
             } else if t == 1 {
-                camera_join(ctx, eye, light, s, strategies, path).map(|(c, p)| {
+                camera_join(ctx, light, s).map(|(c, p)| {
                     pixel = Some(p);
                     c
                 })
             } else {
-                join(ctx, eye, light, s, t, strategies, path)
+                join(eye, light, s, t)
             };
             let Some(c) = candidate else { continue };
-            if !c.value.is_finite() || !c.weight.is_finite() {
+            if !c.value.is_finite() {
                 // Caught at the source: the sample is counted as rejected by the caller.
                 *nonfinite = true;
                 continue;
             }
-            if c.value == Vec3::ZERO || (c.weight == 0.0 && !record) {
+            if c.value == Vec3::ZERO {
                 continue;
+            }
+            let mut weigh = || {
+                let light_side = match &c.fresh_light {
+                    Some(v) => std::slice::from_ref(v),
+                    None => &light[..],
+                };
+                let ends = build_path(ctx, eye, light_side, s, t, path);
+                mis::weight(path, ends, s, t, strategies.weights, integrator)
+            };
+            // The heuristics never give a feasible strategy zero weight: trace first and
+            // weigh only what arrives. The raw-weight schemes often give zero: weigh
+            // first and trace only what counts.
+            let mut weight = None;
+            if !heuristic || record {
+                let w = weigh();
+                if w == 0.0 && !record {
+                    continue;
+                }
+                weight = Some(w);
             }
             if let Some(ray) = c.shadow {
                 stats.shadow += 1;
@@ -254,7 +275,12 @@ pub fn sample(
                     continue;
                 }
             }
-            let weighted = c.value * c.weight;
+            let w = weight.unwrap_or_else(weigh);
+            if !w.is_finite() {
+                *nonfinite = true;
+                continue;
+            }
+            let weighted = c.value * w;
             if record {
                 records.push(StrategyRecord {
                     s: s as u16,
@@ -278,24 +304,17 @@ pub fn sample(
 }
 
 /// s = 0: the eye walk reached an emitter at z_{t−1}.
-fn emitter_hit(
-    ctx: &RenderContext,
-    eye: &[Vertex],
-    t: usize,
-    st: Strategies,
-    path: &mut Vec<PathVertex>,
-) -> Option<Candidate> {
+fn emitter_hit(ctx: &RenderContext, eye: &[Vertex], t: usize) -> Option<Candidate> {
     let v = &eye[t - 1];
     let hit = v.hit?;
     let le = emission(ctx.scene, &hit, v.wo);
     if le == Vec3::ZERO {
         return None;
     }
-    let ends = build_path(ctx, eye, &[], 0, t, path);
     Some(Candidate {
         value: v.beta * le,
-        weight: mis::weight(path, ends, 0, t, st.weights, st.integrator),
         shadow: None,
+        fresh_light: None,
     })
 }
 
@@ -305,8 +324,6 @@ fn next_event(
     sampler: &mut Sampler,
     eye: &[Vertex],
     t: usize,
-    st: Strategies,
-    path: &mut Vec<PathVertex>,
 ) -> Option<Candidate> {
     let v = &eye[t - 1];
     let bsdf = v.bsdf?;
@@ -343,25 +360,16 @@ fn next_event(
     let mut light_vertex =
         Vertex::light(hit, ls.p, ls.n, le / ls.pdf_pos, ls.pdf_pos, ls.delta_pos);
     light_vertex.pdf_rev = 0.0;
-    let ends = build_path(ctx, eye, std::slice::from_ref(&light_vertex), 1, t, path);
     let g = wi.dot(v.ns).abs() * cos_l / d2;
     Some(Candidate {
         value: v.beta * f * le * (g / ls.pdf_pos),
-        weight: mis::weight(path, ends, 1, t, st.weights, st.integrator),
         shadow: Some(shadow_ray(v.p, v.ng, ls.p, ls.n)),
+        fresh_light: Some(light_vertex),
     })
 }
 
 /// s ≥ 2, t ≥ 2: light vertex x_{s−1} joined to eye vertex z_{t−1}.
-fn join(
-    ctx: &RenderContext,
-    eye: &[Vertex],
-    light: &[Vertex],
-    s: usize,
-    t: usize,
-    st: Strategies,
-    path: &mut Vec<PathVertex>,
-) -> Option<Candidate> {
+fn join(eye: &[Vertex], light: &[Vertex], s: usize, t: usize) -> Option<Candidate> {
     let (le, ee) = (&light[s - 1], &eye[t - 1]);
     let (bl, be) = (le.bsdf?, ee.bsdf?);
     if bl.is_delta() || be.is_delta() {
@@ -383,23 +391,15 @@ fn join(
     if value == Vec3::ZERO {
         return None;
     }
-    let ends = build_path(ctx, eye, light, s, t, path);
     Some(Candidate {
         value,
-        weight: mis::weight(path, ends, s, t, st.weights, st.integrator),
         shadow: Some(shadow_ray(ee.p, ee.ng, le.p, le.ng)),
+        fresh_light: None,
     })
 }
 
 /// t = 1: light vertex x_{s−1} joined to the camera; returns the pixel it projects to.
-fn camera_join(
-    ctx: &RenderContext,
-    eye: &[Vertex],
-    light: &[Vertex],
-    s: usize,
-    st: Strategies,
-    path: &mut Vec<PathVertex>,
-) -> Option<(Candidate, u32)> {
+fn camera_join(ctx: &RenderContext, light: &[Vertex], s: usize) -> Option<(Candidate, u32)> {
     let cam = ctx.camera;
     if !cam.is_pinhole() {
         return None;
@@ -434,13 +434,12 @@ fn camera_join(
     if throughput == Vec3::ZERO {
         return None;
     }
-    let ends = build_path(ctx, &eye[..1], light, s, 1, path);
     let pixel = raster.y as u32 * cam.width + raster.x as u32;
     Some((
         Candidate {
             value: throughput * (we * cos_cam / d2),
-            weight: mis::weight(path, ends, s, 1, st.weights, st.integrator),
             shadow: Some(shadow_ray(v.p, v.ng, cam.origin, Vec3::ZERO)),
+            fresh_light: None,
         },
         pixel,
     ))

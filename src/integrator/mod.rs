@@ -73,6 +73,12 @@ pub struct RayStats {
     pub camera: u64,
     pub extension: u64,
     pub shadow: u64,
+    /// Worker-thread nanoseconds in closest-hit (camera and extension) and any-hit
+    /// (shadow) queries; measured only with `accel::timed::TimedQuery` installed.
+    pub closest_ns: u64,
+    pub any_ns: u64,
+    /// Worker-thread nanoseconds spent on samples, queries included.
+    pub busy_ns: u64,
 }
 
 impl RayStats {
@@ -83,6 +89,9 @@ impl RayStats {
         self.camera += o.camera;
         self.extension += o.extension;
         self.shadow += o.shadow;
+        self.closest_ns += o.closest_ns;
+        self.any_ns += o.any_ns;
+        self.busy_ns += o.busy_ns;
     }
 }
 
