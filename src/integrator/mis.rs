@@ -88,15 +88,26 @@ fn for_each_ratio(path: &[PathVertex], t: usize, mut f: impl FnMut(usize, usize,
 /// vertex and lets the eye path score an emitter only at t = 2; that agrees with this
 /// where next-event estimation joins at W = 0, and moving the remainder to s = 0 keeps
 /// lights seen in mirrors and sharp glossy reflections (ALGORITHM.md §3).
-fn paper_raw(path: &[PathVertex], s: usize, t: usize) -> f64 {
+/// `prefix[k]` = P(k), precomputed once per path so each raw weight is O(1).
+fn paper_raw(path: &[PathVertex], prefix: &[f64], s: usize, t: usize) -> f64 {
     let n = path.len();
-    let p = |k: usize| -> f64 { path[1..=k].iter().map(|v| v.specularity as f64).product() };
     if t == 1 {
         0.0
     } else if s == 0 {
-        p(n - 2)
+        prefix[n - 2]
     } else {
-        p(t - 2) * (1.0 - path[t - 1].specularity as f64)
+        prefix[t - 2] * (1.0 - path[t - 1].specularity as f64)
+    }
+}
+
+/// Longest path the paper weights' prefix products are kept on the stack for.
+const PREFIX_STACK: usize = 64;
+
+/// P(k) = Π W(z_1 … z_k) for k = 0 … n − 1 into `out` (O(n)).
+fn specularity_prefix(path: &[PathVertex], out: &mut [f64]) {
+    out[0] = 1.0;
+    for k in 1..out.len() {
+        out[k] = out[k - 1] * path[k].specularity as f64;
     }
 }
 
@@ -151,7 +162,20 @@ pub fn weight(
         Weights::Power => heuristic(2),
         Weights::Balance => heuristic(1),
         Weights::Nee => raw_weights(&|s2, t2| nee_raw(s2, t2)),
-        Weights::Paper => raw_weights(&|s2, t2| paper_raw(path, s2, t2)),
+        Weights::Paper => {
+            let n = path.len();
+            let mut stack = [0f64; PREFIX_STACK];
+            let mut heap = Vec::new();
+            let prefix: &mut [f64] = if n <= PREFIX_STACK {
+                &mut stack[..n]
+            } else {
+                heap.resize(n, 0.0);
+                &mut heap
+            };
+            specularity_prefix(path, prefix);
+            let prefix = &*prefix;
+            raw_weights(&|s2, t2| paper_raw(path, prefix, s2, t2))
+        }
     }
 }
 
@@ -260,7 +284,9 @@ mod tests {
             pinhole: true,
         };
         let n = path.len();
-        let raw: f64 = (1..=n).map(|t| paper_raw(&path, n - t, t)).sum();
+        let mut prefix = vec![0.0; n];
+        specularity_prefix(&path, &mut prefix);
+        let raw: f64 = (1..=n).map(|t| paper_raw(&path, &prefix, n - t, t)).sum();
         assert!((raw - 1.0).abs() < 1e-12);
         assert_eq!(
             weight(&path, ends, n - 1, 1, Weights::Paper, IntegratorKind::Bdpt),
