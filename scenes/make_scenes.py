@@ -13,6 +13,8 @@
                             so that nearly all light is indirect (the paper's Fig. 10 case)
   room-direct/room-direct.gltf
                             the same room with the panel facing down (direct light dominates)
+  spot/spot.gltf            a Lambertian floor under a KHR_lights_punctual spot light: direct
+                            light only, known in closed form (tests/render_spot.rs)
 
 Run from anywhere: python3 scenes/make_scenes.py. The files are committed; the script is how
 they were made and how to change them."""
@@ -128,6 +130,14 @@ class Builder:
         self.nodes.append({"name": name, "translation": list(position),
                            "extensions": {"KHR_lights_punctual": {"light": len(self.lights) - 1}}})
 
+    def spot_light(self, name, position, rotation, color, intensity, inner, outer):
+        """rotation: the node's quaternion [x, y, z, w]; the spot points along its −Z."""
+        self.used.add("KHR_lights_punctual")
+        self.lights.append({"type": "spot", "color": list(color), "intensity": intensity,
+                            "spot": {"innerConeAngle": inner, "outerConeAngle": outer}})
+        self.nodes.append({"name": name, "translation": list(position), "rotation": list(rotation),
+                           "extensions": {"KHR_lights_punctual": {"light": len(self.lights) - 1}}})
+
     def camera(self, eye, target, yfov, aspect=1.0):
         f = norm(sub(target, eye))
         r = norm(cross(f, [0, 1, 0]))
@@ -233,7 +243,20 @@ def living_room(name, facing_down):
     b.write(os.path.join(HERE, name, name + ".gltf"), f"halfway scenes/make_scenes.py ({name})")
 
 
+def spot():
+    """A Lambertian floor (albedo 0.5) under one spot light pointing straight down from
+    1 m: nothing else, so the image is direct light only and has a closed form."""
+    b = Builder()
+    floor = lambert(b, "floor", (0.5, 0.5, 0.5))
+    b.quad("floor", [-2, 0, -2], [0, 0, 4], [4, 0, 0], floor)
+    h = math.sqrt(0.5)
+    b.spot_light("spot", (0, 1, 0), (-h, 0, 0, h), (1, 1, 1), 5.0, 0.3, 0.6)
+    b.camera((0, 2.2, 1.6), (0, 0, 0), 0.9)
+    b.write(os.path.join(HERE, "spot", "spot.gltf"), "halfway scenes/make_scenes.py (spot)")
+
+
 if __name__ == "__main__":
+    spot()
     caustic()
     glossy()
     living_room("room-indirect", facing_down=False)

@@ -1,17 +1,52 @@
 //! Emitters: every emissive triangle (sampled by power through an alias table, then
-//! uniformly by area) and KHR_lights_punctual point lights (delta positions).
+//! uniformly by area) and KHR_lights_punctual point and spot lights (delta positions;
+//! spots with the specification's smooth cone falloff).
 
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
-use crate::sampling::{uniform_triangle, AliasTable};
+use crate::sampling::{uniform_triangle, AliasTable, Frame};
 use crate::scene::{PunctualKind, Scene};
 use crate::shading::{emission, surface_point};
 
 #[derive(Clone, Debug)]
 pub enum Emitter {
-    Triangle { prim: u32, area: f32 },
-    Point { position: Vec3, intensity: Vec3 },
+    Triangle {
+        prim: u32,
+        area: f32,
+    },
+    Point {
+        position: Vec3,
+        intensity: Vec3,
+    },
+    /// Radiant intensity `intensity · falloff(cos θ)` about `frame.n` (the direction
+    /// the spot points to).
+    Spot {
+        position: Vec3,
+        intensity: Vec3,
+        frame: Frame,
+        cos_inner: f32,
+        cos_outer: f32,
+    },
+}
+
+/// KHR_lights_punctual's spot falloff: 0 outside the outer cone, 1 inside the inner
+/// one, and between them the square of the linear ramp in cos θ (the specification's
+/// reference implementation).
+pub fn spot_falloff(cos_theta: f32, cos_inner: f32, cos_outer: f32) -> f32 {
+    if cos_theta < cos_outer {
+        return 0.0;
+    }
+    if cos_theta >= cos_inner {
+        return 1.0;
+    }
+    let t = (cos_theta - cos_outer) / (cos_inner - cos_outer);
+    t * t
+}
+
+/// ∫ falloff dω over the sphere: 2π [(1 − cos_inner) + (cos_inner − cos_outer) / 3].
+pub fn spot_solid_angle(cos_inner: f32, cos_outer: f32) -> f32 {
+    2.0 * PI * ((1.0 - cos_inner) + (cos_inner - cos_outer) / 3.0)
 }
 
 /// A point chosen on an emitter.
@@ -101,9 +136,29 @@ impl Lights {
                         power.push(phi);
                     }
                 }
-                PunctualKind::Spot { .. } | PunctualKind::Directional => {
-                    let w = "spot and directional lights are not implemented yet and are ignored"
-                        .to_string();
+                PunctualKind::Spot {
+                    inner_cone,
+                    outer_cone,
+                } => {
+                    let outer = outer_cone.clamp(0.0, std::f32::consts::FRAC_PI_2);
+                    let cos_outer = outer.cos();
+                    // An inner cone at or beyond the outer one is a hard edge.
+                    let cos_inner = inner_cone.clamp(0.0, outer).cos().max(cos_outer);
+                    let phi = spot_solid_angle(cos_inner, cos_outer) * luminance(l.intensity);
+                    if phi > 0.0 && phi.is_finite() && l.direction.is_finite() {
+                        emitters.push(Emitter::Spot {
+                            position: l.position,
+                            intensity: l.intensity,
+                            frame: Frame::from_normal(l.direction.normalize()),
+                            cos_inner,
+                            cos_outer,
+                        });
+                        power.push(phi);
+                    }
+                }
+                PunctualKind::Directional => {
+                    let w =
+                        "directional lights are not implemented yet and are ignored".to_string();
                     if !warnings.contains(&w) {
                         warnings.push(w);
                     }
@@ -149,6 +204,11 @@ impl Lights {
             Emitter::Point {
                 position,
                 intensity,
+            }
+            | Emitter::Spot {
+                position,
+                intensity,
+                ..
             } => LightSample {
                 p: position,
                 n: Vec3::ZERO,
@@ -162,6 +222,59 @@ impl Lights {
         })
     }
 
+    /// Radiant intensity (W/sr) of punctual emitter `k` in the unit direction `w`
+    /// leaving it.
+    pub fn punctual_intensity(&self, k: u32, w: Vec3) -> Vec3 {
+        match &self.emitters[k as usize] {
+            Emitter::Point { intensity, .. } => *intensity,
+            Emitter::Spot {
+                intensity,
+                frame,
+                cos_inner,
+                cos_outer,
+                ..
+            } => *intensity * spot_falloff(frame.n.dot(w), *cos_inner, *cos_outer),
+            Emitter::Triangle { .. } => Vec3::ZERO,
+        }
+    }
+
+    /// Samples the direction a light walk leaves punctual emitter `k` in: uniform
+    /// over the sphere for points, over the outer cone for spots. Returns the
+    /// direction and its solid-angle pdf.
+    pub fn sample_punctual_dir(&self, k: u32, u: Vec2) -> (Vec3, f32) {
+        match &self.emitters[k as usize] {
+            Emitter::Spot {
+                frame, cos_outer, ..
+            } => {
+                let local = crate::sampling::uniform_cone(u, *cos_outer);
+                (
+                    frame.to_world(local),
+                    crate::sampling::uniform_cone_pdf(*cos_outer),
+                )
+            }
+            _ => (
+                crate::sampling::uniform_sphere(u),
+                crate::sampling::UNIFORM_SPHERE_PDF,
+            ),
+        }
+    }
+
+    /// The pdf of `sample_punctual_dir` producing `w`.
+    pub fn punctual_pdf_dir(&self, k: u32, w: Vec3) -> f32 {
+        match &self.emitters[k as usize] {
+            Emitter::Spot {
+                frame, cos_outer, ..
+            } => {
+                if frame.n.dot(w) >= *cos_outer {
+                    crate::sampling::uniform_cone_pdf(*cos_outer)
+                } else {
+                    0.0
+                }
+            }
+            _ => crate::sampling::UNIFORM_SPHERE_PDF,
+        }
+    }
+
     /// Area pdf with which `sample` picks a point on emissive triangle `prim`.
     pub fn pdf_pos(&self, prim: u32) -> f32 {
         let k = self.emitter_of_prim[prim as usize];
@@ -170,7 +283,7 @@ impl Lights {
         }
         match self.emitters[k as usize] {
             Emitter::Triangle { area, .. } => self.table.pmf(k as usize) / area,
-            Emitter::Point { .. } => 0.0,
+            Emitter::Point { .. } | Emitter::Spot { .. } => 0.0,
         }
     }
 

@@ -83,6 +83,21 @@ pub fn uniform_sphere(u: Vec2) -> Vec3 {
 
 pub const UNIFORM_SPHERE_PDF: f32 = 1.0 / (4.0 * PI);
 
+/// Uniform direction in the cone of directions within θ_max of +z (cos θ ≥
+/// `cos_max`); pdf = [`uniform_cone_pdf`].
+#[inline]
+pub fn uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
+    let z = 1.0 - u.x * (1.0 - cos_max);
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = 2.0 * PI * u.y;
+    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+}
+
+#[inline]
+pub fn uniform_cone_pdf(cos_max: f32) -> f32 {
+    1.0 / (2.0 * PI * (1.0 - cos_max))
+}
+
 /// Uniform barycentrics (b1, b2) on a triangle (Heitz 2019, low distortion).
 #[inline]
 pub fn uniform_triangle(u: Vec2) -> (f32, f32) {
@@ -269,6 +284,35 @@ mod tests {
         }
         let p = chi_square_test(&hist, &expected, 5.0);
         assert!(p > 1e-3, "p = {p}");
+    }
+
+    #[test]
+    fn uniform_cone_chi_square() {
+        // Bins in (cos θ, φ) over the cone; each holds solid angle Δcos·Δφ.
+        let cos_max = 0.8f32;
+        let (nt, np) = (10, 16);
+        let mut hist = vec![0.0f64; nt * np];
+        let n = 400_000;
+        let mut r = rng(4);
+        for _ in 0..n {
+            let d = uniform_cone(Vec2::new(r(), r()), cos_max);
+            assert!(d.z >= cos_max - 1e-6 && (d.length() - 1.0).abs() < 1e-5);
+            let i = (((d.z - cos_max) / (1.0 - cos_max) * nt as f32) as usize).min(nt - 1);
+            let phi = d.y.atan2(d.x).rem_euclid(2.0 * PI);
+            let j = ((phi / (2.0 * PI) * np as f32) as usize).min(np - 1);
+            hist[i * np + j] += 1.0;
+        }
+        let bin_solid_angle =
+            (1.0 - cos_max as f64) / nt as f64 * 2.0 * std::f64::consts::PI / np as f64;
+        let expected = vec![bin_solid_angle * uniform_cone_pdf(cos_max) as f64 * n as f64; nt * np];
+        let total: f64 = expected.iter().sum();
+        assert!(
+            (total - n as f64).abs() < 1e-3 * n as f64,
+            "pdf integrates to {}",
+            total / n as f64
+        );
+        let p = chi_square_test(&hist, &expected, 5.0);
+        assert!(p > 1e-3, "uniform cone chi-square p = {p}");
     }
 
     #[test]

@@ -237,6 +237,18 @@ impl Bsdf {
         self.pdf_local(o, i, self.eta_for(wo))
     }
 
+    /// `pdf(wo, wi)` and `pdf(wi, wo)` in one pass.
+    pub fn pdf_pair(&self, wo: Vec3, wi: Vec3) -> (f32, f32) {
+        let (o, i) = self.oriented(wo, wi);
+        if !self.consistent_reflection(wo, wi, o, i) {
+            return (0.0, 0.0);
+        }
+        (
+            self.pdf_local(o, i, self.eta_for(wo)),
+            self.pdf_local(i, o, self.eta_for(wi)),
+        )
+    }
+
     fn pdf_local(&self, o: Vec3, i: Vec3, eta: f32) -> f32 {
         let p = self.probs(o.z, eta);
         let mut pdf = p.d * i.z * FRAC_1_PI;

@@ -93,7 +93,8 @@ fn build_path(
         out[t - 1].pdf_light = ctx.lights.pdf_pos(hit.prim);
         if t >= 2 {
             let prev = &eye[t - 2];
-            let light_vertex = Vertex::light(Some(hit), end.p, end.ng, Vec3::ZERO, 0.0, false);
+            let light_vertex =
+                Vertex::light(Some(hit), end.p, end.ng, Vec3::ZERO, 0.0, false, u32::MAX);
             out[t - 2].pdf_light = pdf_towards(ctx, None, &light_vertex, prev);
         }
         delta_light = false;
@@ -202,6 +203,7 @@ pub fn sample(
             beta: Vec3::ONE,
             mode: TransportMode::Radiance,
             max_bounces: max_depth,
+            reverse_pdfs: integrator != IntegratorKind::Pt,
         };
         random_walk(ctx, sampler, start, eye, stats);
     } else {
@@ -341,7 +343,7 @@ fn next_event(
     }
     let wi = d / d2.sqrt();
     let (le, cos_l, hit) = if ls.delta_pos {
-        (ls.intensity, 1.0, None)
+        (ctx.lights.punctual_intensity(ls.emitter, -wi), 1.0, None)
     } else {
         let hit = crate::shading::surface_point(ctx.scene, ls.prim, ls.b.x, ls.b.y);
         (
@@ -357,8 +359,15 @@ fn next_event(
     if f == Vec3::ZERO {
         return None;
     }
-    let mut light_vertex =
-        Vertex::light(hit, ls.p, ls.n, le / ls.pdf_pos, ls.pdf_pos, ls.delta_pos);
+    let mut light_vertex = Vertex::light(
+        hit,
+        ls.p,
+        ls.n,
+        le / ls.pdf_pos,
+        ls.pdf_pos,
+        ls.delta_pos,
+        ls.emitter,
+    );
     light_vertex.pdf_rev = 0.0;
     let g = wi.dot(v.ns).abs() * cos_l / d2;
     Some(Candidate {
@@ -488,6 +497,7 @@ mod tests {
                             Vec3::ZERO,
                             0.0,
                             false,
+                            u32::MAX,
                         ),
                     };
                     pdf_towards(ctx, None, &as_light, &z[k])
@@ -506,9 +516,10 @@ mod tests {
             .collect()
     }
 
-    /// Equal within float error.
+    /// Equal to float precision: the walks and the reference evaluate the same
+    /// expressions on the same points.
     fn close(a: f32, b: f32) -> bool {
-        (a - b).abs() <= 1e-4 * a.abs().max(b.abs()) + 1e-30
+        (a - b).abs() <= 1e-6 * a.abs().max(b.abs()) + 1e-30
     }
 
     /// Walks `samples` paths through the scene and checks every strategy's record.
@@ -567,8 +578,15 @@ mod tests {
                         let hit = (!ls.delta_pos).then(|| {
                             crate::shading::surface_point(&scene, ls.prim, ls.b.x, ls.b.y)
                         });
-                        let mut v =
-                            Vertex::light(hit, ls.p, ls.n, Vec3::ONE, ls.pdf_pos, ls.delta_pos);
+                        let mut v = Vertex::light(
+                            hit,
+                            ls.p,
+                            ls.n,
+                            Vec3::ONE,
+                            ls.pdf_pos,
+                            ls.delta_pos,
+                            ls.emitter,
+                        );
                         v.pdf_rev = 0.0;
                         fresh = [v];
                         &fresh

@@ -33,6 +33,8 @@ pub struct Vertex {
     pub pdf_rev: f32,
     /// The direction leaving this vertex was sampled from a delta lobe.
     pub delta: bool,
+    /// Light vertices of punctual lights: the emitter (`Lights::emitters` index).
+    pub emitter: u32,
 }
 
 impl Vertex {
@@ -49,12 +51,14 @@ impl Vertex {
             pdf_fwd: 1.0,
             pdf_rev: 0.0,
             delta: false,
+            emitter: u32::MAX,
         }
     }
 
     /// The start of a light subpath. `beta` is Le / pdf_pos (W·sr⁻¹·m⁻² per area
     /// density, or W/sr per probability for point lights); `n` is zero for point lights.
-    /// `hit` is the emitter's surface point (None for point lights).
+    /// `hit` is the emitter's surface point (None for punctual lights, which `emitter`
+    /// names).
     pub fn light(
         hit: Option<SurfaceHit>,
         p: Vec3,
@@ -62,6 +66,7 @@ impl Vertex {
         beta: Vec3,
         pdf_pos: f32,
         delta_pos: bool,
+        emitter: u32,
     ) -> Vertex {
         Vertex {
             kind: VertexKind::Light,
@@ -75,6 +80,7 @@ impl Vertex {
             pdf_fwd: pdf_pos,
             pdf_rev: 0.0,
             delta: delta_pos,
+            emitter,
         }
     }
 

@@ -27,6 +27,9 @@ pub struct WalkStart {
     pub beta: Vec3,
     pub mode: TransportMode,
     pub max_bounces: u32,
+    /// Record each vertex's reverse density (`pdf_rev`); only strategies with s ≥ 2
+    /// read it from an eye walk, so `pt` skips the BSDF evaluation it costs.
+    pub reverse_pdfs: bool,
 }
 
 /// Extends `path` (which holds the start vertex) by surface vertices. At most `max_bounces`
@@ -46,6 +49,7 @@ pub fn random_walk(
         mut beta,
         mode,
         max_bounces,
+        reverse_pdfs,
     } = start;
     let beta0 = beta.max_element();
     let mut bounces = 0u32;
@@ -72,19 +76,24 @@ pub fn random_walk(
             pdf_fwd: 0.0,
             pdf_rev: 0.0,
             delta: false,
+            emitter: u32::MAX,
         };
         // Densities from the stored points, not the sampled direction (which left an
         // offset origin): every strategy then computes a path's densities from the
         // same numbers, so its weights sum to one to float precision.
         let n = path.len();
-        let pp = (n >= 2).then(|| path[n - 2]);
-        v.pdf_fwd = if pdf_dir > 0.0 {
-            pdf_towards(ctx, pp.as_ref(), prev, &v)
-        } else {
+        let mut rev = None;
+        v.pdf_fwd = if pdf_dir <= 0.0 {
             0.0
+        } else if n >= 2 && prev.kind == VertexKind::Surface {
+            let (fwd, r) = surface_pdfs(&path[n - 2], prev, &v);
+            rev = reverse_pdfs.then_some(r);
+            fwd
+        } else {
+            pdf_towards(ctx, None, prev, &v)
         };
-        if let (Some(pp), true) = (pp, pdf_dir > 0.0 && prev.kind == VertexKind::Surface) {
-            path[n - 2].pdf_rev = pdf_towards(ctx, Some(&v), &path[n - 1], &pp);
+        if let Some(r) = rev {
+            path[n - 2].pdf_rev = r;
         }
         let wo = v.wo;
         path.push(v);
@@ -146,8 +155,8 @@ pub fn light_walk(
         return;
     };
     let (dir, pdf_dir, le, cos) = if ls.delta_pos {
-        let d = crate::sampling::uniform_sphere(u_dir);
-        (d, crate::sampling::UNIFORM_SPHERE_PDF, ls.intensity, 1.0)
+        let (d, pdf) = ctx.lights.sample_punctual_dir(ls.emitter, u_dir);
+        (d, pdf, ctx.lights.punctual_intensity(ls.emitter, d), 1.0)
     } else {
         let local = crate::sampling::cosine_hemisphere(u_dir);
         let m = ctx.scene.materials
@@ -172,6 +181,7 @@ pub fn light_walk(
         le / ls.pdf_pos,
         ls.pdf_pos,
         ls.delta_pos,
+        ls.emitter,
     ));
     let start = WalkStart {
         ray: if ls.delta_pos {
@@ -183,6 +193,7 @@ pub fn light_walk(
         beta: le * (cos / (ls.pdf_pos * pdf_dir)),
         mode: TransportMode::Importance,
         max_bounces: max_depth.saturating_sub(1),
+        reverse_pdfs: true,
     };
     if max_depth > 0 {
         random_walk(ctx, sampler, start, path, stats);
@@ -201,6 +212,24 @@ pub fn emission_pdf_dir(double_sided: bool, n: Vec3, w: Vec3) -> f32 {
     }
 }
 
+/// Both area densities at a surface vertex `cur` between `prev` and `next` in one BSDF
+/// evaluation: of reaching `next` having come from `prev`, and of reaching `prev`
+/// having come from `next`. The same numbers as two calls of [`pdf_towards`].
+fn surface_pdfs(prev: &Vertex, cur: &Vertex, next: &Vertex) -> (f32, f32) {
+    let (dp, dn) = (prev.p - cur.p, next.p - cur.p);
+    let (dp2, dn2) = (dp.length_squared(), dn.length_squared());
+    if dp2 == 0.0 || dn2 == 0.0 {
+        return (0.0, 0.0);
+    }
+    let bsdf = cur.bsdf.expect("surface vertex");
+    // Normalised exactly as `pdf_towards` does, so the numbers match bit for bit.
+    let (fwd, rev) = bsdf.pdf_pair(dp / dp2.sqrt(), dn / dn2.sqrt());
+    (
+        cur.solid_angle_to_area(fwd, next.p, next.ng, next.is_on_surface()),
+        cur.solid_angle_to_area(rev, prev.p, prev.ng, prev.is_on_surface()),
+    )
+}
+
 /// Area density at `next` of the walk at `cur` continuing towards it, having arrived
 /// from `prev` (pbrt's Vertex::Pdf). Light vertices emit; the camera is handled by
 /// the caller.
@@ -214,8 +243,12 @@ pub fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, nex
     let pdf_dir = match cur.kind {
         VertexKind::Surface => {
             let Some(prev) = prev else { return 0.0 };
-            let wo = (prev.p - cur.p).normalize_or_zero();
-            cur.bsdf.expect("surface vertex").pdf(wo, w)
+            let dp = prev.p - cur.p;
+            let dp2 = dp.length_squared();
+            if dp2 == 0.0 {
+                return 0.0;
+            }
+            cur.bsdf.expect("surface vertex").pdf(dp / dp2.sqrt(), w)
         }
         VertexKind::Light => light_pdf_dir(ctx, cur, w),
         VertexKind::Camera => ctx.camera.pdf_direction(w),
@@ -226,7 +259,7 @@ pub fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, nex
 /// The emission direction pdf of a light vertex (area emitter or point light).
 fn light_pdf_dir(ctx: &RenderContext, light: &Vertex, w: Vec3) -> f32 {
     match light.hit {
-        None => crate::sampling::UNIFORM_SPHERE_PDF,
+        None => ctx.lights.punctual_pdf_dir(light.emitter, w),
         Some(h) => emission_pdf_dir(
             ctx.scene.materials[h.material as usize].double_sided,
             light.ng,
