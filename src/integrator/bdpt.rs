@@ -671,6 +671,7 @@ mod tests {
             ("scenes/glossy/glossy.gltf", 6000),
             ("scenes/caustic/caustic.gltf", 6000),
             ("scenes/furnace/furnace.gltf", 2000),
+            ("scenes/spot/spot.gltf", 8000),
         ] {
             let n = check_scene(scene, samples);
             eprintln!("{scene}: {n} paths");
