@@ -17,6 +17,13 @@ use crate::scene::{Bounds, Geometry};
 const BINS: usize = 16;
 const MAX_LEAF: usize = 4;
 const MAX_DEPTH: usize = 60;
+/// Each wide node popped pushes at most four children: three more per level.
+const STACK_LEN: usize = 3 * MAX_DEPTH + 8;
+
+thread_local! {
+    static TRAVERSAL_STACK: std::cell::RefCell<Vec<(u32, u32, f32)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
 /// Nodes with more references than this are split on another thread.
 const PARALLEL_THRESHOLD: usize = 16 * 1024;
 /// Conservative box test: widen the far distance by 2γ(3) (Ize 2013) so that rounding
@@ -451,10 +458,40 @@ impl Bvh {
             Vec4::splat(inv_dir.z),
         ];
         let shear = RayShear::new(ray.origin, ray.dir);
+        // The traversal stack lives in thread-local storage: a fresh array per ray
+        // would be zeroed on every query (a 2 KB memset, ~7% of a ray's time).
+        TRAVERSAL_STACK.with(|cell| {
+            let mut stack = cell.borrow_mut();
+            if stack.len() < STACK_LEN {
+                stack.resize(STACK_LEN, (0, 0, 0.0));
+            }
+            self.traverse_with(
+                &mut stack[..STACK_LEN],
+                &shear,
+                o,
+                inv,
+                exact_zero,
+                t_max,
+                any,
+            )
+        })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn traverse_with(
+        &self,
+        stack: &mut [(u32, u32, f32)],
+        shear: &RayShear,
+        o: [Vec4; 3],
+        inv: [Vec4; 3],
+        exact_zero: bool,
+        t_max: f32,
+        any: bool,
+    ) -> Option<Hit> {
         let mut closest = t_max;
         let mut best: Option<(u32, f32, f32)> = None;
         // Entries: (child, count, entry distance); count 0 is a wide node.
-        let mut stack = [(0u32, 0u32, 0f32); 3 * MAX_DEPTH + 8];
         stack[0] = (0, 0, 0.0);
         let mut sp = 1usize;
         while sp > 0 {
@@ -467,7 +504,7 @@ impl Bvh {
                 let first = child as usize;
                 for i in first..first + count as usize {
                     let [a, b, c] = self.tris[i];
-                    if let Some((t, u, v)) = triangle::intersect(&shear, a, b, c, closest) {
+                    if let Some((t, u, v)) = triangle::intersect(shear, a, b, c, closest) {
                         closest = t;
                         best = Some((self.prim_ids[i], u, v));
                         if any {
