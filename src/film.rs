@@ -70,45 +70,58 @@ impl Film {
 /// Per-strategy films for `--write-strategies`: for each strategy (s, t) of at most
 /// `depth` scattering events (indexed by `bdpt::strategy_index`), the weighted and the
 /// unweighted sums, pixel-major so that a row of the image is one contiguous chunk.
+/// A strategy either adds to its own sample's pixel (t ≥ 2) or splats (t = 1), never
+/// both, so one array holds both kinds and `image` normalises each as it must.
 #[derive(Clone, Debug)]
 pub struct StrategyFilm {
     pub width: u32,
     pub height: u32,
     pub depth: u32,
     pub count: usize,
-    /// `[weighted rgb, unweighted rgb]` at `pixel · count + strategy`, own-pixel samples.
+    /// `[weighted rgb, unweighted rgb]` at `pixel · count + strategy`.
     pub sum: Vec<[f64; 6]>,
-    /// The same for splats (t = 1).
-    pub splat: Vec<[f64; 6]>,
+    /// Whether strategy k splats (t = 1).
+    splats: Vec<bool>,
 }
 
 impl StrategyFilm {
     pub fn new(width: u32, height: u32, depth: u32) -> StrategyFilm {
         let count = crate::integrator::bdpt::strategy_count(depth);
         let len = (width * height) as usize * count;
+        let mut splats = vec![false; count];
+        for n in 2..=depth as usize + 2 {
+            splats[crate::integrator::bdpt::strategy_index(n - 1, 1)] = true;
+        }
         StrategyFilm {
             width,
             height,
             depth,
             count,
             sum: vec![[0.0; 6]; len],
-            splat: vec![[0.0; 6]; len],
+            splats,
         }
+    }
+
+    /// Memory the films of a `width`×`height` image need up to `depth`.
+    pub fn bytes_needed(width: u32, height: u32, depth: u32) -> u64 {
+        width as u64
+            * height as u64
+            * crate::integrator::bdpt::strategy_count(depth) as u64
+            * std::mem::size_of::<[f64; 6]>() as u64
     }
 
     /// The image of strategy `k` after `spp` samples per pixel, normalised as
     /// [`Film::image`] normalises the full image.
     pub fn image(&self, k: usize, weighted: bool, spp: u32) -> Vec<[f32; 3]> {
-        let inv = if spp == 0 { 0.0 } else { 1.0 / spp as f64 };
-        let inv_splat = inv / (self.width as f64 * self.height as f64);
+        let mut inv = if spp == 0 { 0.0 } else { 1.0 / spp as f64 };
+        if self.splats[k] {
+            inv /= self.width as f64 * self.height as f64;
+        }
         let o = if weighted { 0 } else { 3 };
         (0..(self.width * self.height) as usize)
             .map(|p| {
-                let (s, q) = (
-                    &self.sum[p * self.count + k],
-                    &self.splat[p * self.count + k],
-                );
-                std::array::from_fn(|c| (s[o + c] * inv + q[o + c] * inv_splat) as f32)
+                let s = &self.sum[p * self.count + k];
+                std::array::from_fn(|c| (s[o + c] * inv) as f32)
             })
             .collect()
     }

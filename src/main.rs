@@ -254,6 +254,11 @@ fn info(args: &SceneArgs) -> Result<()> {
     ))
 }
 
+/// The most memory `--write-strategies` may ask for.
+const STRATEGY_MEMORY_LIMIT: u64 = 8 << 30;
+/// The most memory the image's own film may ask for.
+const FILM_MEMORY_LIMIT: u64 = 16 << 30;
+
 /// Where a render goes.
 struct Outputs {
     images: Vec<PathBuf>,
@@ -302,6 +307,28 @@ fn render_cmd(
         None => scene.cameras.first(),
     };
     let (w, h) = image_size(desc, width, height);
+    // The film keeps three f64 RGB sums per pixel.
+    let film_bytes = w as u64 * h as u64 * 72;
+    if film_bytes > FILM_MEMORY_LIMIT {
+        bail!(
+            "{w}×{h}: the film would need {:.1} GiB (limit {} GiB); lower --width/--height",
+            film_bytes as f64 / (1u64 << 30) as f64,
+            FILM_MEMORY_LIMIT >> 30
+        );
+    }
+    if outputs.strategies.is_some() {
+        // The per-strategy films are dense: refuse before allocating what cannot fit.
+        let depth = settings.record_strategies.unwrap_or(0);
+        let need = halfway::film::StrategyFilm::bytes_needed(w, h, depth);
+        if need > STRATEGY_MEMORY_LIMIT {
+            bail!(
+                "--write-strategies: {} strategies at {w}×{h} would need {:.1} GiB (limit {} GiB); lower --strategy-depth or the resolution",
+                halfway::integrator::bdpt::strategy_count(depth),
+                need as f64 / (1u64 << 30) as f64,
+                STRATEGY_MEMORY_LIMIT >> 30
+            );
+        }
+    }
     let camera = match desc {
         Some(d) => Camera::from_desc(d, w, h),
         None => {

@@ -220,7 +220,7 @@ fn render_in_pool(
             pass_rejected += row.rejected;
             if let Some(f) = &mut strategy_film {
                 for (p, k, r) in &row.strategy_splats {
-                    add6(&mut f.splat[*p as usize * f.count + k], r);
+                    add6(&mut f.sum[*p as usize * f.count + k], r);
                 }
             }
             for sp in row.splats {

@@ -355,4 +355,32 @@ fn write_strategies_writes_every_strategy_weighted_and_unweighted() {
     ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("--write-strategies"), "{}", stderr(&o));
+
+    // Films that cannot fit are refused before anything is allocated.
+    let o = halfway(&[
+        "render",
+        CORNELL,
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "4096",
+        "--write-strategies",
+        st.to_str().unwrap(),
+        "--strategy-depth",
+        "8",
+        "-q",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("would need"), "{}", stderr(&o));
+    let o = halfway(&[
+        "render",
+        CORNELL,
+        "-o",
+        out.to_str().unwrap(),
+        "--width",
+        "65536",
+        "-q",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("film would need"), "{}", stderr(&o));
 }
