@@ -56,15 +56,14 @@ def main():
                 rps.append(float(re.search(r"([\d.]+) rays per sample", out).group(1)))
                 cmp_out = run([a.halfway, "compare", img, a.reference])
                 rel.append(float(re.search(r"relMSE ([\d.e+-]+)", cmp_out).group(1)))
-            n = a.repeats
             mean = lambda v: sum(v) / len(v)
             rows.append((integrator, weights, budget, mean(secs), mean(spp), mean(rel),
-                         1.0 / (mean(rel) * mean(secs)), mean(rps), closest, shadow, n))
+                         1.0 / (mean(rel) * mean(secs)), mean(rps), closest, shadow))
             print(f"{integrator}/{weights} {budget}s: relMSE {mean(rel):.5f}", file=sys.stderr)
     print("| integrator | weights | budget (s) | time (s) | spp | relMSE | efficiency 1/(relMSE·s) |"
           " rays/sample | closest-hit share | shadow-ray share |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for (i, w, b, s, spp, rel, eff, rps, cl, sh, n) in rows:
+    for (i, w, b, s, spp, rel, eff, rps, cl, sh) in rows:
         print(f"| {i} | {w} | {b:g} | {s:.2f} | {spp:.0f} | {rel:.5f} | {eff:.2f} | {rps:.2f} |"
               f" {cl:.1f}% | {sh:.1f}% |")
     print(f"\n(relMSE and time are means over {a.repeats} seeds.)")

@@ -31,6 +31,11 @@ impl Film {
         }
     }
 
+    /// Memory a `width`×`height` film needs (its three per-pixel sums).
+    pub fn bytes_needed(width: u32, height: u32) -> u64 {
+        width as u64 * height as u64 * 3 * std::mem::size_of::<[f64; 3]>() as u64
+    }
+
     /// The mean radiance per pixel after `spp` samples per pixel. Splats are divided
     /// by the number of light paths per pixel too, and by the pixel count, which the
     /// camera's importance carries (see `Camera::importance`).

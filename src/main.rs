@@ -307,8 +307,7 @@ fn render_cmd(
         None => scene.cameras.first(),
     };
     let (w, h) = image_size(desc, width, height);
-    // The film keeps three f64 RGB sums per pixel.
-    let film_bytes = w as u64 * h as u64 * 72;
+    let film_bytes = film::Film::bytes_needed(w, h);
     if film_bytes > FILM_MEMORY_LIMIT {
         bail!(
             "{w}×{h}: the film would need {:.1} GiB (limit {} GiB); lower --width/--height",
@@ -316,9 +315,8 @@ fn render_cmd(
             FILM_MEMORY_LIMIT >> 30
         );
     }
-    if outputs.strategies.is_some() {
+    if let Some(depth) = settings.record_strategies {
         // The per-strategy films are dense: refuse before allocating what cannot fit.
-        let depth = settings.record_strategies.unwrap_or(0);
         let need = halfway::film::StrategyFilm::bytes_needed(w, h, depth);
         if need > STRATEGY_MEMORY_LIMIT {
             bail!(

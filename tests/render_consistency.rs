@@ -27,12 +27,12 @@ const WEIGHTS: [Weights; 4] = [
     Weights::Paper,
 ];
 
-struct Setup {
-    size: u32,
-    spp: u32,
-    k: u32,
-    block: usize,
-}
+/// Every scene renders K images of SIZE² at SPP samples per pixel, judged in blocks
+/// of BLOCK² pixels.
+const SIZE: u32 = 64;
+const SPP: u32 = 16;
+const K: u32 = 16;
+const BLOCK: usize = 16;
 
 /// Per block and channel: the block's mean and the variance of that mean estimated
 /// from the render's own samples (the film's per-pixel variance; it leaves out the
@@ -78,14 +78,9 @@ fn seed_base() -> u32 {
         .unwrap_or(0)
 }
 
-fn check_scene(path: &str, setup: Setup) {
+fn check_scene(path: &str) {
     let scene = common::load(path);
-    let Setup {
-        size,
-        spp,
-        k,
-        block,
-    } = setup;
+    let (size, spp, k, block) = (SIZE, SPP, K, BLOCK);
     let n = size as usize;
     let mut configs = vec![(IntegratorKind::Bdpt, Weights::Power)];
     for w in WEIGHTS {
@@ -170,41 +165,17 @@ fn check_scene(path: &str, setup: Setup) {
 
 #[test]
 fn estimators_agree_on_the_cornell_box() {
-    check_scene(
-        "scenes/cornell-box/cornell-box.gltf",
-        Setup {
-            size: 64,
-            spp: 16,
-            k: 16,
-            block: 16,
-        },
-    );
+    check_scene("scenes/cornell-box/cornell-box.gltf");
 }
 
 #[test]
 fn estimators_agree_on_the_caustic_scene() {
-    check_scene(
-        "scenes/caustic/caustic.gltf",
-        Setup {
-            size: 64,
-            spp: 16,
-            k: 16,
-            block: 16,
-        },
-    );
+    check_scene("scenes/caustic/caustic.gltf");
 }
 
 #[test]
 fn estimators_agree_on_the_glossy_scene() {
-    check_scene(
-        "scenes/glossy/glossy.gltf",
-        Setup {
-            size: 64,
-            spp: 16,
-            k: 16,
-            block: 16,
-        },
-    );
+    check_scene("scenes/glossy/glossy.gltf");
 }
 
 /// Light tracing gives every path weight one whatever the weighting: the images are

@@ -12,7 +12,6 @@ mod common;
 
 use glam::{Vec2, Vec3};
 use halfway::accel::Backend;
-use halfway::camera::{image_size, Camera};
 use halfway::integrator::{IntegratorKind, Weights};
 use halfway::lights::spot_falloff;
 use halfway::render::RenderSettings;
@@ -22,9 +21,8 @@ const SIZE: u32 = 32;
 
 /// The closed form, averaged over each pixel's footprint (box filter) on a 12×12 grid.
 fn analytic_image(scene: &halfway::scene::Scene) -> Vec<f64> {
-    let desc = scene.cameras.first();
-    let (w, h) = image_size(desc, Some(SIZE), Some(SIZE));
-    let camera = Camera::from_desc(desc.unwrap(), w, h);
+    let camera = common::camera(scene, SIZE, SIZE);
+    let (w, h) = (camera.width, camera.height);
     let light = &scene.punctual_lights[0];
     let (inner, outer) = match light.kind {
         halfway::scene::PunctualKind::Spot {

@@ -359,16 +359,7 @@ fn next_event(
     if f == Vec3::ZERO {
         return None;
     }
-    let mut light_vertex = Vertex::light(
-        hit,
-        ls.p,
-        ls.n,
-        le / ls.pdf_pos,
-        ls.pdf_pos,
-        ls.delta_pos,
-        ls.emitter,
-    );
-    light_vertex.pdf_rev = 0.0;
+    let light_vertex = Vertex::at_light_sample(&ls, hit, le);
     let g = wi.dot(v.ns).abs() * cos_l / d2;
     Some(Candidate {
         value: v.beta * f * le * (g / ls.pdf_pos),
@@ -578,17 +569,7 @@ mod tests {
                         let hit = (!ls.delta_pos).then(|| {
                             crate::shading::surface_point(&scene, ls.prim, ls.b.x, ls.b.y)
                         });
-                        let mut v = Vertex::light(
-                            hit,
-                            ls.p,
-                            ls.n,
-                            Vec3::ONE,
-                            ls.pdf_pos,
-                            ls.delta_pos,
-                            ls.emitter,
-                        );
-                        v.pdf_rev = 0.0;
-                        fresh = [v];
+                        fresh = [Vertex::at_light_sample(&ls, hit, Vec3::ONE)];
                         &fresh
                     } else {
                         &light

@@ -5,6 +5,7 @@
 use glam::Vec3;
 
 use crate::bsdf::Bsdf;
+use crate::lights::LightSample;
 use crate::shading::SurfaceHit;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -82,6 +83,20 @@ impl Vertex {
             delta: delta_pos,
             emitter,
         }
+    }
+
+    /// The light vertex at a point chosen by `Lights::sample`, emitting `le` (radiance,
+    /// or intensity for punctual lights); `hit` is the emitter's surface point.
+    pub fn at_light_sample(ls: &LightSample, hit: Option<SurfaceHit>, le: Vec3) -> Vertex {
+        Vertex::light(
+            hit,
+            ls.p,
+            ls.n,
+            le / ls.pdf_pos,
+            ls.pdf_pos,
+            ls.delta_pos,
+            ls.emitter,
+        )
     }
 
     /// Surface vertices and points on area emitters (densities there convert with a

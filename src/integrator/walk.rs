@@ -174,15 +174,7 @@ pub fn light_walk(
         return;
     }
     let hit = (!ls.delta_pos).then(|| surface_point(ctx.scene, ls.prim, ls.b.x, ls.b.y));
-    path.push(Vertex::light(
-        hit,
-        ls.p,
-        ls.n,
-        le / ls.pdf_pos,
-        ls.pdf_pos,
-        ls.delta_pos,
-        ls.emitter,
-    ));
+    path.push(Vertex::at_light_sample(&ls, hit, le));
     let start = WalkStart {
         ray: if ls.delta_pos {
             Ray::new(ls.p, dir)

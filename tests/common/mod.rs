@@ -19,6 +19,16 @@ pub fn load(rel: &str) -> Scene {
     scene::load(&root().join(rel), &Default::default()).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// The scene's first camera (or automatic framing) at the size `image_size` resolves.
+pub fn camera(scene: &Scene, width: u32, height: u32) -> Camera {
+    let desc = scene.cameras.first();
+    let (w, h) = image_size(desc, Some(width), Some(height));
+    match desc {
+        Some(d) => Camera::from_desc(d, w, h),
+        None => Camera::auto_frame(&scene.geometry.bounds(), w, h),
+    }
+}
+
 /// Renders with the scene's first camera (or automatic framing) and checks that no
 /// pixel is NaN or infinite and no sample was rejected.
 pub fn render_scene(
@@ -28,12 +38,7 @@ pub fn render_scene(
     settings: &RenderSettings,
     backend: Backend,
 ) -> RenderResult {
-    let desc = scene.cameras.first();
-    let (w, h) = image_size(desc, Some(width), Some(height));
-    let camera = match desc {
-        Some(d) => Camera::from_desc(d, w, h),
-        None => Camera::auto_frame(&scene.geometry.bounds(), w, h),
-    };
+    let camera = camera(scene, width, height);
     let lights = Lights::build(scene);
     let accel = accel::build(&scene.geometry, backend).expect("backend");
     let ctx = RenderContext {
@@ -123,11 +128,7 @@ fn erfc(x: f64) -> f64 {
 /// (mirror, smooth glass). Light tracing (t = 1) cannot sample those pixels' paths.
 pub fn sees_delta_surface(scene: &Scene, width: u32, height: u32) -> Vec<bool> {
     use glam::Vec2;
-    let desc = scene.cameras.first();
-    let camera = match desc {
-        Some(d) => Camera::from_desc(d, width, height),
-        None => Camera::auto_frame(&scene.geometry.bounds(), width, height),
-    };
+    let camera = camera(scene, width, height);
     let accel = accel::build(&scene.geometry, Backend::Bvh).expect("backend");
     let mut out = Vec::with_capacity((width * height) as usize);
     for y in 0..height {
