@@ -1,5 +1,6 @@
-//! The built-in BVH: binned SAH build (parallel for large inputs), depth-first flattened
-//! 32-byte nodes, triangles copied into leaf order, watertight triangle test.
+//! The built-in BVH: binned SAH build (parallel for large inputs) into a binary tree,
+//! collapsed into 8-wide nodes whose leaves are packs of four triangles; the boxes are
+//! tested four at a time and each pack with one SIMD watertight triangle test.
 //!
 //! Instances are flattened into world space before the build rather than kept as a
 //! two-level structure: a single-level tree over world triangles needs no per-instance
@@ -10,19 +11,36 @@
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
-use super::triangle::{self, RayShear};
+use super::triangle::{self, RayShear, Tri4};
 use super::{Hit, Ray, RayQuery};
 use crate::scene::{Bounds, Geometry};
 
 const BINS: usize = 16;
-const MAX_LEAF: usize = 4;
+/// Triangles tested by one SIMD pack: a leaf of up to this many costs one test.
+const PACK: usize = 4;
+const MAX_LEAF: usize = PACK;
 const MAX_DEPTH: usize = 60;
-/// Each wide node popped pushes at most four children: three more per level.
-const STACK_LEN: usize = 3 * MAX_DEPTH + 8;
+/// Children per wide node: a multiple of four, tested four at a time. Eight rather
+/// than four makes the tree a third shallower, which pays because a traversal waits
+/// mostly on loading nodes (+10–15% rays/s on both queries, `halfway bench-rays`).
+const WIDTH: usize = 8;
+/// Each wide node visited pushes all but one of its children (it descends into that).
+const STACK_LEN: usize = (WIDTH - 1) * MAX_DEPTH + 8;
+/// SAH costs in units of one box test of a wide node: a pack test costs a little more.
+const PACK_COST: f32 = 1.5;
 
 thread_local! {
-    static TRAVERSAL_STACK: std::cell::RefCell<Vec<(u32, u32, f32)>> =
+    static TRAVERSAL_STACK: std::cell::RefCell<Vec<StackEntry>> =
         const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// A child waiting on the traversal stack: a wide node (`count == 0`) or a leaf of
+/// `count` packs, and the distance at which the ray enters its box.
+#[derive(Clone, Copy, Default)]
+struct StackEntry {
+    child: u32,
+    count: u32,
+    t_near: f32,
 }
 /// Nodes with more references than this are split on another thread.
 const PARALLEL_THRESHOLD: usize = 16 * 1024;
@@ -43,36 +61,70 @@ struct Node {
 }
 
 pub struct Bvh {
-    /// The binary tree collapsed into 4-wide nodes, root first.
-    wide: Vec<Node4>,
-    /// Triangle vertices in leaf order.
-    tris: Vec<[Vec3; 3]>,
-    /// Leaf order → scene triangle id.
-    prim_ids: Vec<u32>,
+    /// The binary tree collapsed into `WIDTH`-wide nodes, root first.
+    wide: Vec<WideNode>,
+    /// Leaf triangles, in packs of four, in leaf order.
+    packs: Vec<Tri4>,
     pub build_time: std::time::Duration,
 }
 
-/// Four children's boxes in structure-of-arrays form, so one SIMD operation tests all
-/// four. A child is an inner node (`count == 0`, `child` its index), a leaf (`count`
-/// triangles from `child`), or empty (`child == EMPTY`, a box no ray enters).
+/// The children's boxes in structure-of-arrays form, so one SIMD operation tests four
+/// of them: `bounds[axis]` holds the children's minima and `bounds[3 + axis]` their maxima.
+/// A child is an inner node (`count == 0`, `child` its index), a leaf (`count` packs
+/// from `child`), or empty (an inverted box, which no ray enters).
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-struct Node4 {
-    min_x: [f32; 4],
-    min_y: [f32; 4],
-    min_z: [f32; 4],
-    max_x: [f32; 4],
-    max_y: [f32; 4],
-    max_z: [f32; 4],
-    child: [u32; 4],
-    count: [u32; 4],
+struct WideNode {
+    bounds: [[f32; WIDTH]; 6],
+    child: [u32; WIDTH],
+    count: [u32; WIDTH],
 }
 
 const EMPTY: u32 = u32::MAX;
 
+const EMPTY_NODE: WideNode = WideNode {
+    bounds: [
+        [f32::INFINITY; WIDTH],
+        [f32::INFINITY; WIDTH],
+        [f32::INFINITY; WIDTH],
+        [f32::NEG_INFINITY; WIDTH],
+        [f32::NEG_INFINITY; WIDTH],
+        [f32::NEG_INFINITY; WIDTH],
+    ],
+    child: [EMPTY; WIDTH],
+    count: [0; WIDTH],
+};
+
+/// Where a binary leaf's triangles go: packs are appended as leaves are met.
+struct LeafPacker<'a> {
+    /// Triangle ids in leaf order, and their vertices (gathered in parallel).
+    refs: &'a [u32],
+    tris: Vec<[Vec3; 3]>,
+    packs: Vec<Tri4>,
+}
+
+impl LeafPacker<'_> {
+    /// Packs binary leaf `n` and returns (first pack, pack count).
+    fn pack(&mut self, n: &Node) -> (u32, u32) {
+        let first = self.packs.len() as u32;
+        let range = n.offset as usize..(n.offset + n.count) as usize;
+        for (ids, vertices) in self.refs[range.clone()]
+            .chunks(PACK)
+            .zip(self.tris[range].chunks(PACK))
+        {
+            let mut tris = [([Vec3::ZERO; 3], 0); PACK];
+            for (slot, (&id, &v)) in tris.iter_mut().zip(ids.iter().zip(vertices)) {
+                *slot = (v, id);
+            }
+            self.packs.push(Tri4::pack(&tris[..ids.len()]));
+        }
+        (first, self.packs.len() as u32 - first)
+    }
+}
+
 /// Collapses binary node `b` (an inner node) into wide node slot `out[at]`: it pulls
-/// up grandchildren, largest box first, until four children or only leaves remain.
-fn collapse(bin: &[Node], b: usize, out: &mut Vec<Node4>, at: usize) {
+/// up grandchildren, largest box first, until `WIDTH` children or only leaves remain.
+fn collapse(bin: &[Node], b: usize, out: &mut Vec<WideNode>, at: usize, leaves: &mut LeafPacker) {
     let area = |i: usize| {
         let n = &bin[i];
         Bounds {
@@ -82,7 +134,7 @@ fn collapse(bin: &[Node], b: usize, out: &mut Vec<Node4>, at: usize) {
         .surface_area()
     };
     let mut kids: Vec<usize> = vec![b + 1, bin[b].offset as usize];
-    while kids.len() < 4 {
+    while kids.len() < WIDTH {
         let best = kids
             .iter()
             .enumerate()
@@ -93,28 +145,13 @@ fn collapse(bin: &[Node], b: usize, out: &mut Vec<Node4>, at: usize) {
         kids.push(k + 1);
         kids.push(bin[k].offset as usize);
     }
-    let mut node = Node4 {
-        min_x: [f32::INFINITY; 4],
-        min_y: [f32::INFINITY; 4],
-        min_z: [f32::INFINITY; 4],
-        max_x: [f32::NEG_INFINITY; 4],
-        max_y: [f32::NEG_INFINITY; 4],
-        max_z: [f32::NEG_INFINITY; 4],
-        child: [EMPTY; 4],
-        count: [0; 4],
-    };
+    let mut node = EMPTY_NODE;
     let mut inner = Vec::new();
     for (i, &k) in kids.iter().enumerate() {
         let n = &bin[k];
-        node.min_x[i] = n.min[0];
-        node.min_y[i] = n.min[1];
-        node.min_z[i] = n.min[2];
-        node.max_x[i] = n.max[0];
-        node.max_y[i] = n.max[1];
-        node.max_z[i] = n.max[2];
+        set_child_box(&mut node, i, n);
         if n.count > 0 {
-            node.child[i] = n.offset;
-            node.count[i] = n.count;
+            (node.child[i], node.count[i]) = leaves.pack(n);
         } else {
             inner.push((i, k));
         }
@@ -124,36 +161,97 @@ fn collapse(bin: &[Node], b: usize, out: &mut Vec<Node4>, at: usize) {
         let idx = out.len();
         out.push(node);
         out[at].child[i] = idx as u32;
-        collapse(bin, k, out, idx);
+        collapse(bin, k, out, idx, leaves);
     }
 }
 
-/// Entry distances of the four children's boxes, +∞ where the ray misses. `exact_zero`
-/// says the direction has a zero component, where 0·∞ = NaN must be handled.
-#[inline(always)]
-fn box4_entry(n: &Node4, o: [Vec4; 3], inv: [Vec4; 3], t_max: f32, exact_zero: bool) -> Vec4 {
-    let inf = Vec4::splat(f32::INFINITY);
-    let mut near = Vec4::ZERO;
-    let mut far = Vec4::splat(t_max);
-    let mins = [n.min_x, n.min_y, n.min_z];
-    let maxs = [n.max_x, n.max_y, n.max_z];
-    for a in 0..3 {
-        let t0 = (Vec4::from_array(mins[a]) - o[a]) * inv[a];
-        let t1 = (Vec4::from_array(maxs[a]) - o[a]) * inv[a];
-        if exact_zero {
-            // 0·∞ = NaN: the ray lies in the slab's boundary plane, inside the slab.
-            let lo0 = Vec4::select(t0.is_nan_mask(), -inf, t0);
-            let lo1 = Vec4::select(t1.is_nan_mask(), -inf, t1);
-            let hi0 = Vec4::select(t0.is_nan_mask(), inf, t0);
-            let hi1 = Vec4::select(t1.is_nan_mask(), inf, t1);
-            near = near.max(lo0.min(lo1));
-            far = far.min(hi0.max(hi1));
-        } else {
-            near = near.max(t0.min(t1));
-            far = far.min(t0.max(t1));
+fn set_child_box(node: &mut WideNode, i: usize, n: &Node) {
+    for axis in 0..3 {
+        node.bounds[axis][i] = n.min[axis];
+        node.bounds[3 + axis][i] = n.max[axis];
+    }
+}
+
+/// Per-ray constants of the box test. Each axis reads its near and far planes by the
+/// sign of the direction (no min/max of the two planes). A zero direction component
+/// gives infinite slab distances, and 0·∞ = NaN where the ray lies in a plane of the
+/// box: for such rays (`axis_parallel`) the test uses `max_or_first`/`min_or_first`,
+/// which keep the running value, counting the ray as inside that slab as the
+/// boundary is; other rays take the plain min/max.
+struct BoxRay {
+    o: [Vec4; 3],
+    inv: [Vec4; 3],
+    near: [usize; 3],
+    axis_parallel: bool,
+}
+
+impl BoxRay {
+    fn new(ray: &Ray) -> BoxRay {
+        let inv = ray.dir.recip();
+        let near = |a: usize| {
+            if inv[a].is_sign_negative() {
+                3 + a
+            } else {
+                a
+            }
+        };
+        BoxRay {
+            o: [
+                Vec4::splat(ray.origin.x),
+                Vec4::splat(ray.origin.y),
+                Vec4::splat(ray.origin.z),
+            ],
+            inv: [Vec4::splat(inv.x), Vec4::splat(inv.y), Vec4::splat(inv.z)],
+            near: [near(0), near(1), near(2)],
+            axis_parallel: !inv.is_finite(),
         }
     }
-    Vec4::select((far * BOX_EPS).cmpge(near), near, inf)
+
+    /// Entry distances of the children's boxes and a bit mask of those entered
+    /// before `t_max`.
+    #[inline(always)]
+    fn enter<const AXIS_PARALLEL: bool>(&self, n: &WideNode, t_max: f32) -> ([f32; WIDTH], u32) {
+        let mut entry = [0.0; WIDTH];
+        let mut mask = 0;
+        for quad in 0..WIDTH / 4 {
+            // Children fill the first slots: an empty quad ends the node.
+            if quad > 0 && n.child[4 * quad] == EMPTY {
+                break;
+            }
+            let lanes = |plane: usize| Vec4::from_slice(&n.bounds[plane][4 * quad..4 * quad + 4]);
+            let mut t_near = Vec4::ZERO;
+            let mut t_far = Vec4::splat(t_max);
+            for a in 0..3 {
+                let near_plane = self.near[a];
+                let far_plane = (near_plane + 3) % 6;
+                let t0 = (lanes(near_plane) - self.o[a]) * self.inv[a];
+                let t1 = (lanes(far_plane) - self.o[a]) * self.inv[a];
+                if AXIS_PARALLEL {
+                    t_near = max_or_first(t_near, t0);
+                    t_far = min_or_first(t_far, t1);
+                } else {
+                    t_near = t_near.max(t0);
+                    t_far = t_far.min(t1);
+                }
+            }
+            t_near.write_to_slice(&mut entry[4 * quad..4 * quad + 4]);
+            mask |= (t_far * BOX_EPS).cmpge(t_near).bitmask() << (4 * quad);
+        }
+        (entry, mask)
+    }
+}
+
+/// Lane-wise max(a, b), `a` where `b` is NaN (glam leaves `max`'s NaN behaviour
+/// unspecified).
+#[inline(always)]
+fn max_or_first(a: Vec4, b: Vec4) -> Vec4 {
+    Vec4::select(b.cmpgt(a), b, a)
+}
+
+/// Lane-wise min(a, b), `a` where `b` is NaN.
+#[inline(always)]
+fn min_or_first(a: Vec4, b: Vec4) -> Vec4 {
+    Vec4::select(b.cmplt(a), b, a)
 }
 
 #[derive(Clone, Copy)]
@@ -330,8 +428,8 @@ impl Builder<'_> {
                 if cnt == 0 || right_count[i + 1] == 0 {
                     continue;
                 }
-                let cost =
-                    acc.surface_area() * cnt as f32 + right_area[i + 1] * right_count[i + 1] as f32;
+                let cost = acc.surface_area() * packs(cnt as usize)
+                    + right_area[i + 1] * packs(right_count[i + 1] as usize);
                 if cost < best.0 {
                     best = (cost, axis, i + 1);
                 }
@@ -341,9 +439,8 @@ impl Builder<'_> {
             return (n > MAX_LEAF).then_some(n / 2);
         }
         let area = bounds.surface_area().max(f32::MIN_POSITIVE);
-        // Traversal step costs about as much as one triangle test.
-        let split_cost = 1.0 + best.0 / area;
-        if split_cost >= n as f32 && n <= MAX_LEAF {
+        let split_cost = 1.0 + PACK_COST * best.0 / area;
+        if split_cost >= PACK_COST * packs(n) && n <= MAX_LEAF {
             return None;
         }
         let (_, axis, split_bin) = best;
@@ -357,6 +454,11 @@ impl Builder<'_> {
         }
         Some(mid)
     }
+}
+
+/// Pack tests a leaf of `n` triangles costs.
+fn packs(n: usize) -> f32 {
+    n.div_ceil(PACK) as f32
 }
 
 fn partition(refs: &mut [u32], left: impl Fn(u32) -> bool) -> usize {
@@ -398,35 +500,31 @@ impl Bvh {
             Builder { info: &info }.build(&mut refs, 0)
         };
         let mut wide = Vec::new();
+        let mut leaves = LeafPacker {
+            refs: &refs,
+            tris: refs.par_iter().map(|&r| geometry.triangle(r)).collect(),
+            packs: Vec::with_capacity(n.div_ceil(PACK)),
+        };
         if let Some(root) = nodes.first() {
             // The root always becomes a wide node; a single-leaf tree is its only child.
-            wide.push(Node4 {
-                min_x: [f32::INFINITY; 4],
-                min_y: [f32::INFINITY; 4],
-                min_z: [f32::INFINITY; 4],
-                max_x: [f32::NEG_INFINITY; 4],
-                max_y: [f32::NEG_INFINITY; 4],
-                max_z: [f32::NEG_INFINITY; 4],
-                child: [EMPTY; 4],
-                count: [0; 4],
-            });
+            wide.push(EMPTY_NODE);
             if root.count > 0 {
-                let w = &mut wide[0];
-                (w.min_x[0], w.min_y[0], w.min_z[0]) = (root.min[0], root.min[1], root.min[2]);
-                (w.max_x[0], w.max_y[0], w.max_z[0]) = (root.max[0], root.max[1], root.max[2]);
-                w.child[0] = root.offset;
-                w.count[0] = root.count;
+                set_child_box(&mut wide[0], 0, root);
+                (wide[0].child[0], wide[0].count[0]) = leaves.pack(root);
             } else {
-                collapse(&nodes, 0, &mut wide, 0);
+                collapse(&nodes, 0, &mut wide, 0, &mut leaves);
             }
         }
-        let tris = refs.par_iter().map(|&r| geometry.triangle(r)).collect();
+        let packs = leaves.packs;
         Bvh {
             wide,
-            tris,
-            prim_ids: refs,
+            packs,
             build_time: start.elapsed(),
         }
+    }
+
+    pub fn pack_count(&self) -> usize {
+        self.packs.len()
     }
 
     pub fn node_count(&self) -> usize {
@@ -434,9 +532,8 @@ impl Bvh {
     }
 
     pub fn memory_bytes(&self) -> usize {
-        self.wide.len() * std::mem::size_of::<Node4>()
-            + self.tris.len() * 36
-            + self.prim_ids.len() * 4
+        self.wide.len() * std::mem::size_of::<WideNode>()
+            + self.packs.len() * std::mem::size_of::<Tri4>()
     }
 
     /// Walks the wide tree nearest child first; `any` stops at the first hit.
@@ -445,102 +542,121 @@ impl Bvh {
         if self.wide.is_empty() || t_max.is_nan() || t_max <= 0.0 {
             return None;
         }
-        let inv_dir = ray.dir.recip();
-        let exact_zero = ray.dir.cmpeq(Vec3::ZERO).any();
-        let o = [
-            Vec4::splat(ray.origin.x),
-            Vec4::splat(ray.origin.y),
-            Vec4::splat(ray.origin.z),
-        ];
-        let inv = [
-            Vec4::splat(inv_dir.x),
-            Vec4::splat(inv_dir.y),
-            Vec4::splat(inv_dir.z),
-        ];
-        let shear = RayShear::new(ray.origin, ray.dir);
+        let boxes = BoxRay::new(ray);
         // The traversal stack lives in thread-local storage: a fresh array per ray
         // would be zeroed on every query (a 2 KB memset, ~7% of a ray's time).
         TRAVERSAL_STACK.with(|cell| {
             let mut stack = cell.borrow_mut();
             if stack.len() < STACK_LEN {
-                stack.resize(STACK_LEN, (0, 0, 0.0));
+                stack.resize(STACK_LEN, StackEntry::default());
             }
-            self.traverse_with(
-                &mut stack[..STACK_LEN],
-                &shear,
-                o,
-                inv,
-                exact_zero,
-                t_max,
-                any,
-            )
+            let stack = &mut stack[..STACK_LEN];
+            if boxes.axis_parallel {
+                self.traverse_with::<true>(stack, ray, &boxes, t_max, any)
+            } else {
+                self.traverse_with::<false>(stack, ray, &boxes, t_max, any)
+            }
         })
     }
 
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn traverse_with(
+    fn traverse_with<const AXIS_PARALLEL: bool>(
         &self,
-        stack: &mut [(u32, u32, f32)],
-        shear: &RayShear,
-        o: [Vec4; 3],
-        inv: [Vec4; 3],
-        exact_zero: bool,
+        stack: &mut [StackEntry],
+        ray: &Ray,
+        boxes: &BoxRay,
         t_max: f32,
         any: bool,
     ) -> Option<Hit> {
         let mut closest = t_max;
         let mut best: Option<(u32, f32, f32)> = None;
-        // Entries: (child, count, entry distance); count 0 is a wide node.
-        stack[0] = (0, 0, 0.0);
-        let mut sp = 1usize;
-        while sp > 0 {
-            sp -= 1;
-            let (child, count, t_near) = stack[sp];
-            if t_near > closest * BOX_EPS {
-                continue;
-            }
-            if count > 0 {
+        let mut sp = 0usize;
+        // Most rays reach no leaf: the triangle test's setup waits for the first.
+        let mut shear: Option<RayShear> = None;
+        // The node being visited: a wide node (count 0) or a leaf of `count` packs.
+        let (mut child, mut count) = (0u32, 0u32);
+        loop {
+            if count == 0 {
+                let node = &self.wide[child as usize];
+                let (t_near, mut mask) = boxes.enter::<AXIS_PARALLEL>(node, closest);
+                if mask != 0 {
+                    let first = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    if mask == 0 {
+                        // One child entered: descend without touching the stack.
+                        (child, count) = (node.child[first], node.count[first]);
+                        continue;
+                    }
+                    // Several: push them farthest first and descend into the nearest.
+                    let mut order = [(0usize, 0f32); WIDTH];
+                    order[0] = (first, t_near[first]);
+                    let mut k = 1;
+                    while mask != 0 {
+                        let i = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        let t = t_near[i];
+                        let mut j = k;
+                        while j > 0 && order[j - 1].1 < t {
+                            order[j] = order[j - 1];
+                            j -= 1;
+                        }
+                        order[j] = (i, t);
+                        k += 1;
+                    }
+                    for &(i, t) in &order[..k - 1] {
+                        stack[sp] = StackEntry {
+                            child: node.child[i],
+                            count: node.count[i],
+                            t_near: t,
+                        };
+                        sp += 1;
+                    }
+                    let nearest = order[k - 1].0;
+                    (child, count) = (node.child[nearest], node.count[nearest]);
+                    continue;
+                }
+            } else {
                 let first = child as usize;
-                for i in first..first + count as usize {
-                    let [a, b, c] = self.tris[i];
-                    if let Some((t, u, v)) = triangle::intersect(shear, a, b, c, closest) {
-                        closest = t;
-                        best = Some((self.prim_ids[i], u, v));
-                        if any {
-                            return best.map(|(prim, u, v)| Hit { t, prim, u, v });
+                let shear = shear.get_or_insert_with(|| RayShear::new(ray.origin, ray.dir));
+                for pack in &self.packs[first..first + count as usize] {
+                    let hits = triangle::intersect4(shear, pack, closest);
+                    let mut mask = hits.mask;
+                    while mask != 0 {
+                        let lane = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        if hits.t[lane] < closest {
+                            closest = hits.t[lane];
+                            best = Some((pack.prim[lane], hits.b1[lane], hits.b2[lane]));
+                            if any {
+                                return best.map(|(prim, u, v)| Hit {
+                                    t: closest,
+                                    prim,
+                                    u,
+                                    v,
+                                });
+                            }
                         }
                     }
                 }
-                continue;
             }
-            let node = &self.wide[child as usize];
-            let near = box4_entry(node, o, inv, closest, exact_zero).to_array();
-            // Push the entered children farthest first, so the nearest is popped next.
-            let mut order = [(0usize, 0f32); 4];
-            let mut k = 0;
-            for (i, &t) in near.iter().enumerate() {
-                if t != f32::INFINITY && node.child[i] != EMPTY {
-                    let mut j = k;
-                    while j > 0 && order[j - 1].1 < t {
-                        order[j] = order[j - 1];
-                        j -= 1;
-                    }
-                    order[j] = (i, t);
-                    k += 1;
+            // Next from the stack, skipping boxes that lie beyond the closest hit.
+            loop {
+                if sp == 0 {
+                    return best.map(|(prim, u, v)| Hit {
+                        t: closest,
+                        prim,
+                        u,
+                        v,
+                    });
+                }
+                sp -= 1;
+                let e = stack[sp];
+                if e.t_near <= closest * BOX_EPS {
+                    (child, count) = (e.child, e.count);
+                    break;
                 }
             }
-            for &(i, t) in &order[..k] {
-                stack[sp] = (node.child[i], node.count[i], t);
-                sp += 1;
-            }
         }
-        best.map(|(prim, u, v)| Hit {
-            t: closest,
-            prim,
-            u,
-            v,
-        })
     }
 }
 
