@@ -276,6 +276,40 @@ pub fn write_image(
     write_atomically(path, &bytes)
 }
 
+/// Where a finished render goes when its own path cannot be written (disk full, the
+/// folder gone): beside it, else in the temporary folder. Always OpenEXR, which keeps
+/// every value the film holds whatever format was asked for.
+pub fn rescue_paths(path: &Path) -> Vec<PathBuf> {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "render".into());
+    let name = format!("{stem}.rescued-{}.exr", std::process::id());
+    vec![
+        path.with_file_name(&name),
+        std::env::temp_dir().join(format!("halfway-{name}")),
+    ]
+}
+
+/// Writes the image to the first of `rescue_paths(path)` that takes it and returns
+/// that path, or every attempt's error.
+pub fn write_rescue_image(
+    path: &Path,
+    width: u32,
+    height: u32,
+    pixels: &[[f32; 3]],
+    info: &ImageInfo,
+) -> Result<PathBuf, Vec<OutputError>> {
+    let mut errors = Vec::new();
+    for candidate in rescue_paths(path) {
+        match write_image(&candidate, width, height, pixels, info, 0.0) {
+            Ok(()) => return Ok(candidate),
+            Err(e) => errors.push(e),
+        }
+    }
+    Err(errors)
+}
+
 /// Reads the first RGB(A) layer of an EXR file as linear RGB, row 0 at the top.
 pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>), String> {
     use exr::prelude::*;

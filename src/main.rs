@@ -442,15 +442,32 @@ fn render_cmd(
         "halfway/interrupted".into(),
         AttrValue::Text(result.interrupted.to_string()),
     ));
+    // A path that fails now, after the render, must not lose it: the image is
+    // rescued to another file, named in the error.
+    let mut write_errors = Vec::new();
+    let mut rescued: Option<Result<PathBuf, String>> = None;
     for o in &outputs.images {
-        film::write_image(
+        let written = film::write_image(
             o,
             result.width,
             result.height,
             &result.pixels,
             &info,
             outputs.exposure,
-        )?;
+        );
+        if let Err(e) = written {
+            let saved = rescued.get_or_insert_with(|| {
+                film::write_rescue_image(o, result.width, result.height, &result.pixels, &info)
+                    .map_err(|errors| {
+                        let all: Vec<String> = errors.iter().map(|e| e.to_string()).collect();
+                        all.join("; ")
+                    })
+            });
+            write_errors.push(match saved {
+                Ok(p) => format!("{e}; the render is saved in {} instead", p.display()),
+                Err(why) => format!("{e}; the render could not be saved elsewhere either ({why})"),
+            });
+        }
     }
     if let (Some(dir), Some(sf)) = (&outputs.strategies, &result.strategies) {
         write_strategy_images(dir, sf, result.spp, &info)?;
@@ -506,6 +523,9 @@ fn render_cmd(
     }
     if result.spp == 0 {
         bail!("no samples were taken; nothing written");
+    }
+    if !write_errors.is_empty() {
+        bail!("{}", write_errors.join("\n"));
     }
     Ok(())
 }

@@ -207,6 +207,58 @@ fn unwritable_output_exits_1_before_rendering() {
 }
 
 #[test]
+fn an_output_that_fails_after_the_render_is_rescued() {
+    // The output folder exists when the render starts and is gone when it ends: the
+    // image cannot go where it was asked, nor beside it, so it goes to the temporary
+    // folder (TMPDIR), named in the error, and the exit code is 1.
+    let dir = tempfile::tempdir().unwrap();
+    let doomed = dir.path().join("doomed");
+    std::fs::create_dir(&doomed).unwrap();
+    let tmp = dir.path().join("tmp");
+    std::fs::create_dir(&tmp).unwrap();
+    let out = doomed.join("r.png");
+    let child = Command::new(env!("CARGO_BIN_EXE_halfway"))
+        .args([
+            "render",
+            CORNELL,
+            "-o",
+            out.to_str().unwrap(),
+            "--time",
+            "3",
+            "--width",
+            "32",
+            "--height",
+            "32",
+        ])
+        .env("TMPDIR", &tmp)
+        .current_dir(common::root())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    std::fs::remove_dir_all(&doomed).unwrap();
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    let rescued: Vec<_> = std::fs::read_dir(&tmp)
+        .unwrap()
+        .map(|f| f.unwrap().path())
+        .collect();
+    assert_eq!(rescued.len(), 1, "{e}");
+    let saved = &rescued[0];
+    assert!(
+        e.contains(out.to_str().unwrap()) && e.contains(saved.to_str().unwrap()),
+        "{e}"
+    );
+    assert!(saved.extension().unwrap() == "exr", "{}", saved.display());
+    let (w, h, px) = common::read_exr(saved);
+    assert_eq!((w, h), (32, 32));
+    assert!(px.iter().flatten().all(|v| v.is_finite()) && px.iter().flatten().any(|&v| v > 0.0));
+    let attrs = halfway::film::read_exr_attributes(saved).unwrap();
+    assert!(attrs.iter().any(|(k, v)| k == "halfway/spp" && v != "0"));
+}
+
+#[test]
 fn a_failed_render_keeps_the_previous_image() {
     // A render that fails (here: a camera the scene lacks) exits 1 with the reason and
     // leaves the file it would have replaced untouched.
