@@ -44,6 +44,14 @@ pub fn report(
             b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z
         );
     }
+    let o = scene.world_offset;
+    if o != glam::DVec3::ZERO {
+        let _ = writeln!(
+            s,
+            "             relative to [{}, {}, {}]: the scene lies far from the file's origin and was moved next to it for precision",
+            o.x, o.y, o.z
+        );
+    }
     let mut kinds: BTreeMap<&str, usize> = BTreeMap::new();
     // The default material is counted only where a primitive uses it.
     let used: std::collections::BTreeSet<u32> = g.triangle_material.iter().copied().collect();

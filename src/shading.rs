@@ -19,6 +19,9 @@ pub struct SurfaceHit {
     pub color: Vec4,
     pub prim: u32,
     pub material: u32,
+    /// The largest coordinate magnitude of the triangle's vertices: what the rounding
+    /// error of the point and of a ray's intersection with the triangle scale with.
+    pub scale: f32,
 }
 
 /// The point at barycentrics (b1, b2) of triangle `prim`.
@@ -28,6 +31,7 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
     let b0 = 1.0 - b1 - b2;
     let (p0, p1, p2) = (g.positions[i0], g.positions[i1], g.positions[i2]);
     let p = b0 * p0 + b1 * p1 + b2 * p2;
+    let scale = p0.abs().max(p1.abs()).max(p2.abs()).max_element();
     let ng = (p1 - p0).cross(p2 - p0).normalize();
     let mut ns = ng;
     if g.triangle_smooth[prim as usize] {
@@ -56,6 +60,7 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
         color,
         prim,
         material: g.triangle_material[prim as usize],
+        scale,
     }
 }
 
@@ -126,11 +131,16 @@ pub fn emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3) -> Vec3 {
 
 /// Origin for a ray leaving `p` towards `dir`: offset along the geometric normal by a
 /// few ulps of the coordinates (Wächter & Binder, Ray Tracing Gems ch. 6), which scales
-/// with the magnitude of the point instead of a fixed epsilon.
+/// with the magnitude of the point instead of a fixed epsilon. Coordinates near zero
+/// get a fixed offset instead; the method's constants for that assume a scene of unit
+/// size, so here they scale with `scale`, the magnitude of the surface's triangle
+/// (`SurfaceHit::scale`): a coordinate near zero on a large triangle still carries the
+/// error of the triangle's other coordinates, and on a tiny one a unit-scale offset
+/// would jump across the scene.
 #[inline]
-pub fn offset_origin(p: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
-    const ORIGIN: f32 = 1.0 / 32.0;
-    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+pub fn offset_origin(p: Vec3, ng: Vec3, dir: Vec3, scale: f32) -> Vec3 {
+    let origin = scale / 32.0;
+    let float_offset = scale / 65536.0;
     const INT_SCALE: f32 = 256.0;
     let n = if ng.dot(dir) < 0.0 { -ng } else { ng };
     let of = (INT_SCALE * n).as_ivec3();
@@ -140,35 +150,36 @@ pub fn offset_origin(p: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
     };
     let pi = Vec3::new(shift(p.x, of.x), shift(p.y, of.y), shift(p.z, of.z));
     Vec3::new(
-        if p.x.abs() < ORIGIN {
-            p.x + FLOAT_SCALE * n.x
+        if p.x.abs() < origin {
+            p.x + float_offset * n.x
         } else {
             pi.x
         },
-        if p.y.abs() < ORIGIN {
-            p.y + FLOAT_SCALE * n.y
+        if p.y.abs() < origin {
+            p.y + float_offset * n.y
         } else {
             pi.y
         },
-        if p.z.abs() < ORIGIN {
-            p.z + FLOAT_SCALE * n.z
+        if p.z.abs() < origin {
+            p.z + float_offset * n.z
         } else {
             pi.z
         },
     )
 }
 
-pub fn spawn_ray(p: Vec3, ng: Vec3, dir: Vec3) -> Ray {
-    Ray::new(offset_origin(p, ng, dir), dir)
+pub fn spawn_ray(p: Vec3, ng: Vec3, dir: Vec3, scale: f32) -> Ray {
+    Ray::new(offset_origin(p, ng, dir, scale), dir)
 }
 
-/// A shadow ray between two surface points, both ends offset, to be tested on (0, 1).
-pub fn shadow_ray(p: Vec3, ng: Vec3, q: Vec3, nq: Vec3) -> Ray {
-    let o = offset_origin(p, ng, q - p);
+/// A shadow ray between two surface points, both ends offset (each by the `scale` of
+/// its surface), to be tested on (0, 1).
+pub fn shadow_ray(p: Vec3, ng: Vec3, p_scale: f32, q: Vec3, nq: Vec3, q_scale: f32) -> Ray {
+    let o = offset_origin(p, ng, q - p, p_scale);
     let t = if nq == Vec3::ZERO {
         q
     } else {
-        offset_origin(q, nq, p - q)
+        offset_origin(q, nq, p - q, q_scale)
     };
     Ray::new(o, t - o)
 }
@@ -183,13 +194,17 @@ mod tests {
     #[test]
     fn offset_moves_to_the_requested_side_at_every_scale() {
         for scale in [1e-6f32, 1e-3, 1.0, 1e3, 1e6] {
-            let p = Vec3::new(0.3, -0.7, 0.11) * scale;
-            let n = Vec3::new(0.0, 0.0, 1.0);
-            let up = offset_origin(p, n, n);
-            let down = offset_origin(p, n, -n);
-            assert!(up.z > p.z && down.z < p.z, "scale {scale}");
-            // Small relative to the magnitude.
-            assert!((up - p).length() <= 1e-3 * scale.max(1.0));
+            // A point of a triangle of that size, one with a coordinate at zero.
+            for p in [Vec3::new(0.3, -0.7, 0.11), Vec3::new(0.3, -0.7, 0.0)] {
+                let p = p * scale;
+                let n = Vec3::new(0.0, 0.0, 1.0);
+                let up = offset_origin(p, n, n, scale);
+                let down = offset_origin(p, n, -n, scale);
+                assert!(up.z > p.z && down.z < p.z, "scale {scale}");
+                // Small relative to the triangle, and larger than its rounding.
+                assert!((up - p).length() <= 1e-3 * scale, "scale {scale}");
+                assert!((up - p).length() >= 1e-6 * scale, "scale {scale}");
+            }
         }
     }
 }

@@ -3,7 +3,7 @@
 //!
 //! Each configuration renders K independent images (distinct seeds); per block and
 //! channel, its mean is compared with `bdpt --weights power`'s by Welch's t (standard
-//! errors as `mean_se` explains), judged
+//! errors as `common::mean_se_pooled` explains), judged
 //! against Student's t with K − 1 degrees of freedom (never more than Welch's) and a
 //! Bonferroni correction over every block, channel and configuration of the scene.
 //! Light tracing cannot sample paths whose first vertex is a mirror or smooth glass, so
@@ -17,7 +17,7 @@ mod common;
 
 use halfway::accel::Backend;
 use halfway::integrator::{IntegratorKind, Weights};
-use halfway::render::{RenderResult, RenderSettings};
+use halfway::render::RenderSettings;
 use halfway::stats::student_t_quantile;
 
 const WEIGHTS: [Weights; 4] = [
@@ -33,41 +33,6 @@ const SIZE: u32 = 64;
 const SPP: u32 = 16;
 const K: u32 = 16;
 const BLOCK: usize = 16;
-
-/// Per block and channel: the block's mean and the variance of that mean estimated
-/// from the render's own samples (the film's per-pixel variance; it leaves out the
-/// splats' share, so it is a lower bound for `lt` and `bdpt`).
-fn block_means(r: &RenderResult, size: usize, block: usize) -> Vec<(f64, f64)> {
-    let mut out = Vec::new();
-    let npix = (block * block) as f64;
-    for by in (0..size).step_by(block) {
-        for bx in (0..size).step_by(block) {
-            for c in 0..3 {
-                let (mut s, mut var) = (0.0f64, 0.0f64);
-                for y in by..by + block {
-                    for x in bx..bx + block {
-                        s += r.pixels[y * size + x][c] as f64;
-                        var += r.variance[y * size + x][c] as f64;
-                    }
-                }
-                out.push((s / npix, var / (npix * npix)));
-            }
-        }
-    }
-    out
-}
-
-/// Mean and standard error over the K renders. The standard error is the larger of
-/// the spread between renders and the renders' own sample variance: with rare bright
-/// paths (path tracing a caustic) K renders often all miss them and the spread alone
-/// underestimates the error, while the sample variance over every sample does not.
-fn mean_se(v: &[(f64, f64)]) -> (f64, f64) {
-    let means: Vec<f64> = v.iter().map(|x| x.0).collect();
-    let (m, se_between) = common::mean_se(&means);
-    let k = v.len() as f64;
-    let se_within = (v.iter().map(|x| x.1).sum::<f64>() / (k * k)).sqrt();
-    (m, se_between.max(se_within))
-}
 
 /// The seeds' offset: HALFWAY_TEST_SEED reruns the test on other seeds (to see how
 /// often it fails by chance).
@@ -105,7 +70,7 @@ fn check_scene(path: &str) {
                         ..Default::default()
                     };
                     let r = common::render_scene(&scene, size, size, &s, Backend::Bvh);
-                    block_means(&r, n, block)
+                    common::block_means(&r, n, block)
                 })
                 .collect();
             (0..runs[0].len())
@@ -128,8 +93,8 @@ fn check_scene(path: &str) {
     let limit = student_t_quantile(1e-3 / tests.len() as f64, (k - 1) as f64);
     let mut worst = vec![0.0f64; configs.len()];
     for &(ci, b) in &tests {
-        let (m0, se0) = mean_se(&estimates[0][b]);
-        let (m, se) = mean_se(&estimates[ci][b]);
+        let (m0, se0) = common::mean_se_pooled(&estimates[0][b]);
+        let (m, se) = common::mean_se_pooled(&estimates[ci][b]);
         let (t, _) = common::welch(m, se, k as usize, m0, se0, k as usize);
         if t.abs() > worst[ci] {
             worst[ci] = t.abs();

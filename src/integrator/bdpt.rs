@@ -363,7 +363,14 @@ fn next_event(
     let g = wi.dot(v.ns).abs() * cos_l / d2;
     Some(Candidate {
         value: v.beta * f * le * (g / ls.pdf_pos),
-        shadow: Some(shadow_ray(v.p, v.ng, ls.p, ls.n)),
+        shadow: Some(shadow_ray(
+            v.p,
+            v.ng,
+            v.offset_scale(),
+            ls.p,
+            ls.n,
+            light_vertex.offset_scale(),
+        )),
         fresh_light: Some(light_vertex),
     })
 }
@@ -393,7 +400,14 @@ fn join(eye: &[Vertex], light: &[Vertex], s: usize, t: usize) -> Option<Candidat
     }
     Some(Candidate {
         value,
-        shadow: Some(shadow_ray(ee.p, ee.ng, le.p, le.ng)),
+        shadow: Some(shadow_ray(
+            ee.p,
+            ee.ng,
+            ee.offset_scale(),
+            le.p,
+            le.ng,
+            le.offset_scale(),
+        )),
         fresh_light: None,
     })
 }
@@ -438,7 +452,14 @@ fn camera_join(ctx: &RenderContext, light: &[Vertex], s: usize) -> Option<(Candi
     Some((
         Candidate {
             value: throughput * (we * cos_cam / d2),
-            shadow: Some(shadow_ray(v.p, v.ng, cam.origin, Vec3::ZERO)),
+            shadow: Some(shadow_ray(
+                v.p,
+                v.ng,
+                v.offset_scale(),
+                cam.origin,
+                Vec3::ZERO,
+                0.0,
+            )),
             fresh_light: None,
         },
         pixel,

@@ -99,6 +99,11 @@ impl Vertex {
         )
     }
 
+    /// How far this vertex's rays are offset (`SurfaceHit::scale`; 0 off surfaces).
+    pub fn offset_scale(&self) -> f32 {
+        self.hit.map_or(0.0, |h| h.scale)
+    }
+
     /// Surface vertices and points on area emitters (densities there convert with a
     /// cosine); the camera and point lights are not.
     pub fn is_on_surface(&self) -> bool {

@@ -129,7 +129,7 @@ pub fn random_walk(
             }
             beta /= q;
         }
-        ray = spawn_ray(sh.p, sh.ng, s.wi);
+        ray = spawn_ray(sh.p, sh.ng, s.wi, sh.scale);
     }
 }
 
@@ -179,7 +179,7 @@ pub fn light_walk(
         ray: if ls.delta_pos {
             Ray::new(ls.p, dir)
         } else {
-            spawn_ray(ls.p, ls.n, dir)
+            spawn_ray(ls.p, ls.n, dir, hit.map_or(0.0, |h| h.scale))
         },
         pdf_dir,
         beta: le * (cos / (ls.pdf_pos * pdf_dir)),

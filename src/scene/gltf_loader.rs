@@ -5,7 +5,7 @@ use std::collections::{BTreeSet, HashMap};
 use std::path::{Component, Path, PathBuf};
 use std::time::Instant;
 
-use glam::{Mat4, Vec2, Vec3, Vec4};
+use glam::{DMat4, DVec3, Mat4, Vec2, Vec3, Vec4};
 use gltf::accessor::Dimensions;
 
 use super::accessor::Buffers;
@@ -527,8 +527,13 @@ impl<'a> Loader<'a> {
 
         let nodes: Vec<gltf::Node> = doc.nodes().collect();
         let mut visited = vec![false; nodes.len()];
-        let mut stack: Vec<(usize, Mat4)> =
-            roots.iter().rev().map(|&r| (r, Mat4::IDENTITY)).collect();
+        // Transforms compose in double precision: a scene far from the origin is
+        // moved next to it (see `recentre`) before anything is rounded to f32.
+        let mut stack: Vec<(usize, DMat4)> =
+            roots.iter().rev().map(|&r| (r, DMat4::IDENTITY)).collect();
+        let mut instance_worlds = Vec::new();
+        let mut camera_worlds = Vec::new();
+        let mut light_worlds = Vec::new();
         let mut mesh_ids: HashMap<usize, u32> = HashMap::new();
         let mut meshes = Vec::new();
         let mut instances = Vec::new();
@@ -544,7 +549,8 @@ impl<'a> Loader<'a> {
             }
             visited[ni] = true;
             let node = &nodes[ni];
-            let local = Mat4::from_cols_array_2d(&node.transform().matrix());
+            let local =
+                DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
             let world = parent * local;
             if !world.is_finite() {
                 return Err(LoadError::invalid(
@@ -579,8 +585,9 @@ impl<'a> Loader<'a> {
                 instances.push(Instance {
                     mesh: id,
                     node_name: name.clone(),
-                    transform: world,
+                    transform: Mat4::IDENTITY,
                 });
+                instance_worlds.push(world);
             }
             if let Some(cam) = node.camera() {
                 let projection = match cam.projection() {
@@ -614,8 +621,9 @@ impl<'a> Loader<'a> {
                         .map(str::to_string)
                         .unwrap_or_else(|| name.clone()),
                     projection,
-                    transform: world,
+                    transform: Mat4::IDENTITY,
                 });
+                camera_worlds.push(world);
             }
             if let Some(light) = node.light() {
                 let kind = match light.kind() {
@@ -643,17 +651,32 @@ impl<'a> Loader<'a> {
                         .map(str::to_string)
                         .unwrap_or_else(|| name.clone()),
                     kind,
-                    position: world.transform_point3(Vec3::ZERO),
-                    direction: world.transform_vector3(-Vec3::Z).normalize_or(-Vec3::Z),
+                    position: Vec3::ZERO,
+                    direction: world
+                        .transform_vector3(-DVec3::Z)
+                        .as_vec3()
+                        .normalize_or(-Vec3::Z),
                     intensity: intensity.max(Vec3::ZERO),
                     range: light.range(),
                 });
+                light_worlds.push(world);
             }
             for child in node.children().collect::<Vec<_>>().into_iter().rev() {
                 stack.push((child.index(), world));
             }
         }
 
+        let world_offset = recentre(&meshes, &instances, &instance_worlds);
+        let shift = DMat4::from_translation(-world_offset);
+        for (inst, w) in instances.iter_mut().zip(&instance_worlds) {
+            inst.transform = (shift * *w).as_mat4();
+        }
+        for (cam, w) in cameras.iter_mut().zip(&camera_worlds) {
+            cam.transform = (shift * *w).as_mat4();
+        }
+        for (light, w) in lights.iter_mut().zip(&light_worlds) {
+            light.position = (shift * *w).transform_point3(DVec3::ZERO).as_vec3();
+        }
         let geometry = flatten(&meshes, &instances);
         if self.stats.degenerate_triangles > 0 {
             let n = self.stats.degenerate_triangles;
@@ -679,6 +702,7 @@ impl<'a> Loader<'a> {
             punctual_lights: lights,
             cameras,
             geometry,
+            world_offset,
             extensions_used: doc.extensions_used().map(str::to_string).collect(),
             warnings: std::mem::take(&mut self.warnings).into_iter().collect(),
             stats: std::mem::take(&mut self.stats),
@@ -992,6 +1016,49 @@ impl Primitive {
             triangles,
             material: self.material,
         }
+    }
+}
+
+/// The point the scene is moved to the origin from: the centre of its bounds when it
+/// lies farther from the origin than four times its size, else zero. Single-precision
+/// coordinates far out lose the scene's detail (at 10⁵ they are 1/128 apart) and the
+/// ray offsets, a few ulps of those coordinates, grow with them; a rigid translation
+/// changes no image.
+fn recentre(meshes: &[Mesh], instances: &[Instance], worlds: &[DMat4]) -> DVec3 {
+    let local_bounds: Vec<Option<(DVec3, DVec3)>> = meshes
+        .iter()
+        .map(|m| {
+            let mut it = m.positions.iter().map(|p| p.as_dvec3());
+            let first = it.next()?;
+            Some(it.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p))))
+        })
+        .collect();
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for (inst, w) in instances.iter().zip(worlds) {
+        let Some((a, b)) = local_bounds[inst.mesh as usize] else {
+            continue;
+        };
+        for corner in 0..8 {
+            let p = DVec3::new(
+                if corner & 1 == 0 { a.x } else { b.x },
+                if corner & 2 == 0 { a.y } else { b.y },
+                if corner & 4 == 0 { a.z } else { b.z },
+            );
+            let q = w.transform_point3(p);
+            lo = lo.min(q);
+            hi = hi.max(q);
+        }
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        return DVec3::ZERO;
+    }
+    let centre = (lo + hi) * 0.5;
+    let size = (hi - lo).max_element();
+    if centre.abs().max_element() > 4.0 * size {
+        centre
+    } else {
+        DVec3::ZERO
     }
 }
 

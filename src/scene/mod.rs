@@ -276,6 +276,9 @@ pub struct Scene {
     pub punctual_lights: Vec<PunctualLight>,
     pub cameras: Vec<CameraDesc>,
     pub geometry: Geometry,
+    /// Where the file's origin moved: world coordinates here are the file's minus this
+    /// (nonzero only for scenes far from the origin, see the loader's `recentre`).
+    pub world_offset: glam::DVec3,
     pub extensions_used: Vec<String>,
     pub warnings: Vec<String>,
     pub stats: LoadStats,
@@ -293,6 +296,7 @@ impl Scene {
             punctual_lights: Vec::new(),
             cameras: Vec::new(),
             geometry: Geometry::default(),
+            world_offset: glam::DVec3::ZERO,
             extensions_used: Vec::new(),
             warnings: Vec::new(),
             stats: LoadStats::default(),

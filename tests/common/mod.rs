@@ -182,3 +182,38 @@ pub fn welch(m_a: f64, se_a: f64, ka: usize, m_b: f64, se_b: f64, kb: usize) -> 
     };
     (t, dof)
 }
+
+/// Per block and channel: the block's mean and the variance of that mean estimated
+/// from the render's own samples (the film's per-pixel variance; it leaves out the
+/// splats' share, so it is a lower bound for `lt` and `bdpt`).
+pub fn block_means(r: &RenderResult, size: usize, block: usize) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let npix = (block * block) as f64;
+    for by in (0..size).step_by(block) {
+        for bx in (0..size).step_by(block) {
+            for c in 0..3 {
+                let (mut s, mut var) = (0.0f64, 0.0f64);
+                for y in by..by + block {
+                    for x in bx..bx + block {
+                        s += r.pixels[y * size + x][c] as f64;
+                        var += r.variance[y * size + x][c] as f64;
+                    }
+                }
+                out.push((s / npix, var / (npix * npix)));
+            }
+        }
+    }
+    out
+}
+
+/// Mean and standard error over the K renders. The standard error is the larger of
+/// the spread between renders and the renders' own sample variance: with rare bright
+/// paths (path tracing a caustic) K renders often all miss them and the spread alone
+/// underestimates the error, while the sample variance over every sample does not.
+pub fn mean_se_pooled(v: &[(f64, f64)]) -> (f64, f64) {
+    let means: Vec<f64> = v.iter().map(|x| x.0).collect();
+    let (m, se_between) = mean_se(&means);
+    let k = v.len() as f64;
+    let se_within = (v.iter().map(|x| x.1).sum::<f64>() / (k * k)).sqrt();
+    (m, se_between.max(se_within))
+}
