@@ -172,15 +172,26 @@ pub fn spawn_ray(p: Vec3, ng: Vec3, dir: Vec3, scale: f32) -> Ray {
     Ray::new(offset_origin(p, ng, dir, scale), dir)
 }
 
-/// A shadow ray between two surface points, both ends offset (each by the `scale` of
-/// its surface), to be tested on (0, 1).
-pub fn shadow_ray(p: Vec3, ng: Vec3, p_scale: f32, q: Vec3, nq: Vec3, q_scale: f32) -> Ray {
-    let o = offset_origin(p, ng, q - p, p_scale);
-    let t = if nq == Vec3::ZERO {
-        q
-    } else {
-        offset_origin(q, nq, p - q, q_scale)
+/// One end of a shadow ray: a point, its geometric normal (zero: no offset), a
+/// direction on the side to offset it to, and its surface's `scale`.
+#[derive(Clone, Copy, Debug)]
+pub struct RayEnd {
+    pub p: Vec3,
+    pub ng: Vec3,
+    pub side: Vec3,
+    pub scale: f32,
+}
+
+/// A shadow ray between two points, both ends offset, to be tested on (0, 1).
+pub fn shadow_ray(a: RayEnd, b: RayEnd) -> Ray {
+    let end = |e: RayEnd| {
+        if e.ng == Vec3::ZERO {
+            e.p
+        } else {
+            offset_origin(e.p, e.ng, e.side, e.scale)
+        }
     };
+    let (o, t) = (end(a), end(b));
     Ray::new(o, t - o)
 }
 

@@ -12,7 +12,7 @@ use super::{dims, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::accel::Ray;
 use crate::bsdf::TransportMode;
 use crate::sampler::Sampler;
-use crate::shading::{emission, shadow_ray, SHADOW_T_MAX};
+use crate::shading::{emission, shadow_ray, RayEnd, SHADOW_T_MAX};
 
 /// A contribution to a pixel other than the one whose sample produced it (t = 1).
 #[derive(Clone, Copy, Debug)]
@@ -364,12 +364,8 @@ fn next_event(
     Some(Candidate {
         value: v.beta * f * le * (g / ls.pdf_pos),
         shadow: Some(shadow_ray(
-            v.p,
-            v.ng,
-            v.offset_scale(),
-            ls.p,
-            ls.n,
-            light_vertex.offset_scale(),
+            v.ray_end(ls.p - v.p),
+            light_vertex.ray_end(v.p - ls.p),
         )),
         fresh_light: Some(light_vertex),
     })
@@ -400,14 +396,7 @@ fn join(eye: &[Vertex], light: &[Vertex], s: usize, t: usize) -> Option<Candidat
     }
     Some(Candidate {
         value,
-        shadow: Some(shadow_ray(
-            ee.p,
-            ee.ng,
-            ee.offset_scale(),
-            le.p,
-            le.ng,
-            le.offset_scale(),
-        )),
+        shadow: Some(shadow_ray(ee.ray_end(le.p - ee.p), le.ray_end(ee.p - le.p))),
         fresh_light: None,
     })
 }
@@ -453,12 +442,13 @@ fn camera_join(ctx: &RenderContext, light: &[Vertex], s: usize) -> Option<(Candi
         Candidate {
             value: throughput * (we * cos_cam / d2),
             shadow: Some(shadow_ray(
-                v.p,
-                v.ng,
-                v.offset_scale(),
-                cam.origin,
-                Vec3::ZERO,
-                0.0,
+                v.ray_end(cam.origin - v.p),
+                RayEnd {
+                    p: cam.origin,
+                    ng: Vec3::ZERO,
+                    side: Vec3::ZERO,
+                    scale: 0.0,
+                },
             )),
             fresh_light: None,
         },

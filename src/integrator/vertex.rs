@@ -6,7 +6,7 @@ use glam::Vec3;
 
 use crate::bsdf::Bsdf;
 use crate::lights::LightSample;
-use crate::shading::SurfaceHit;
+use crate::shading::{RayEnd, SurfaceHit};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum VertexKind {
@@ -99,9 +99,31 @@ impl Vertex {
         )
     }
 
+    /// A direction on the side a connection from this vertex towards `towards` leaves
+    /// from, for offsetting its shadow ray. An opaque surface scatters only to the side
+    /// the walk reached it from (`wo`); taking that side rather than the connection's
+    /// keeps a connection that runs within the surface's plane, whose side is rounding
+    /// noise, from starting on the far side of a zero-thickness wall.
+    pub fn offset_side(&self, towards: Vec3) -> Vec3 {
+        match &self.bsdf {
+            Some(b) if !b.transmits() && self.wo != Vec3::ZERO => self.wo,
+            _ => towards,
+        }
+    }
+
     /// How far this vertex's rays are offset (`SurfaceHit::scale`; 0 off surfaces).
     pub fn offset_scale(&self) -> f32 {
         self.hit.map_or(0.0, |h| h.scale)
+    }
+
+    /// This vertex as the end of a shadow ray towards `towards`.
+    pub fn ray_end(&self, towards: Vec3) -> RayEnd {
+        RayEnd {
+            p: self.p,
+            ng: self.ng,
+            side: self.offset_side(towards),
+            scale: self.offset_scale(),
+        }
     }
 
     /// Surface vertices and points on area emitters (densities there convert with a
