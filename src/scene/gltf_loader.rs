@@ -43,10 +43,15 @@ pub fn load(path: &Path, options: &LoadOptions) -> Result<Scene, LoadError> {
         file: path.to_path_buf(),
         source,
     })?;
-    let mut loader = Loader::new(path, options, &bytes)?;
-    let mut scene = loader.build()?;
+    let mut scene = load_bytes(path, &bytes, options)?;
     scene.stats.load_time = start.elapsed();
     Ok(scene)
+}
+
+/// Loads a scene from the bytes of a `.gltf` or `.glb` file; `path` names it in
+/// errors and its folder resolves relative URIs (the fuzz target's entry point).
+pub fn load_bytes(path: &Path, bytes: &[u8], options: &LoadOptions) -> Result<Scene, LoadError> {
+    Loader::new(path, options, bytes)?.build()
 }
 
 struct Loader<'a> {
@@ -85,6 +90,21 @@ fn parse_error(file: &Path, e: gltf::Error) -> LoadError {
 /// `nodes` array (legal: an empty scene) get an empty one for the same reason.
 fn parse(file: &Path, bytes: &[u8]) -> Result<(gltf::Document, Option<Vec<u8>>, bool), LoadError> {
     let (json, blob) = if bytes.starts_with(b"glTF") {
+        // gltf 1.4 subtracts the header size from the declared length unchecked (an
+        // overflow panic found by fuzzing): check the declared length first.
+        let declared = bytes
+            .get(8..12)
+            .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
+        if !declared.is_some_and(|n| (12..=bytes.len()).contains(&n)) {
+            return Err(LoadError::Glb {
+                file: file.to_path_buf(),
+                message: format!(
+                    "the header declares {} bytes, the file has {}",
+                    declared.map_or("no".to_string(), |n| n.to_string()),
+                    bytes.len()
+                ),
+            });
+        }
         let glb = gltf::binary::Glb::from_slice(bytes).map_err(|e| parse_error(file, e))?;
         (glb.json.into_owned(), glb.bin.map(|b| b.into_owned()))
     } else {
@@ -142,6 +162,24 @@ impl<'a> Loader<'a> {
         {
             use gltf::json::validation::Validate;
             let root = document.as_json();
+            // gltf-json 1.4's validation indexes the POSITION accessor before checking
+            // it exists (a panic found by fuzzing): check that index first.
+            for (mi, mesh) in root.meshes.iter().enumerate() {
+                for (pi, prim) in mesh.primitives.iter().enumerate() {
+                    let position = gltf::json::validation::Checked::Valid(
+                        gltf::json::mesh::Semantic::Positions,
+                    );
+                    if let Some(a) = prim.attributes.get(&position) {
+                        if a.value() >= root.accessors.len() {
+                            return Err(LoadError::invalid(
+                                file,
+                                format!("meshes[{mi}].primitives[{pi}].attributes.POSITION"),
+                                "index out of range",
+                            ));
+                        }
+                    }
+                }
+            }
             let mut first: Option<(String, &'static str)> = None;
             root.validate(root, gltf::json::Path::new, &mut |path, err| {
                 let p = path().to_string();
@@ -282,6 +320,22 @@ impl<'a> Loader<'a> {
         }
         let image = self.doc.images().nth(index).expect("validated index");
         let what = format!("images[{index}]");
+        // `Image::source` unwraps these (a panic found by fuzzing): check them first.
+        let json = &self.doc.as_json().images[index];
+        if json.buffer_view.is_some() && json.mime_type.is_none() {
+            return Err(LoadError::invalid(
+                self.file,
+                format!("{what}.mimeType"),
+                "required with bufferView",
+            ));
+        }
+        if json.buffer_view.is_none() && json.uri.is_none() {
+            return Err(LoadError::invalid(
+                self.file,
+                what,
+                "neither uri nor bufferView given",
+            ));
+        }
         let name = image.name().unwrap_or("").to_string();
         let (bytes, mime) = match image.source() {
             gltf::image::Source::View { view, mime_type } => {

@@ -9,7 +9,7 @@ mod gltf_loader;
 mod tangents;
 pub mod texture;
 
-pub use gltf_loader::{load, LoadOptions};
+pub use gltf_loader::{load, load_bytes, LoadOptions};
 pub use texture::{Texture, TextureRef, Wrap};
 
 use glam::{Mat4, Vec2, Vec3, Vec4};
