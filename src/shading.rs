@@ -182,6 +182,18 @@ pub struct RayEnd {
     pub scale: f32,
 }
 
+impl RayEnd {
+    /// A point the ray reaches exactly, not offset (a camera, a point light).
+    pub fn exact(p: Vec3) -> RayEnd {
+        RayEnd {
+            p,
+            ng: Vec3::ZERO,
+            side: Vec3::ZERO,
+            scale: 0.0,
+        }
+    }
+}
+
 /// A shadow ray between two points, both ends offset, to be tested on (0, 1).
 pub fn shadow_ray(a: RayEnd, b: RayEnd) -> Ray {
     let end = |e: RayEnd| {

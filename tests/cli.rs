@@ -6,12 +6,15 @@ mod common;
 use std::path::Path;
 use std::process::{Command, Output};
 
+/// The binary with `args`, run from the project root.
+fn command(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_halfway"));
+    c.args(args).current_dir(common::root());
+    c
+}
+
 fn halfway(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_halfway"))
-        .args(args)
-        .current_dir(common::root())
-        .output()
-        .expect("run halfway")
+    command(args).output().expect("run halfway")
 }
 
 fn stderr(o: &Output) -> String {
@@ -217,24 +220,22 @@ fn an_output_that_fails_after_the_render_is_rescued() {
     let tmp = dir.path().join("tmp");
     std::fs::create_dir(&tmp).unwrap();
     let out = doomed.join("r.png");
-    let child = Command::new(env!("CARGO_BIN_EXE_halfway"))
-        .args([
-            "render",
-            CORNELL,
-            "-o",
-            out.to_str().unwrap(),
-            "--time",
-            "3",
-            "--width",
-            "32",
-            "--height",
-            "32",
-        ])
-        .env("TMPDIR", &tmp)
-        .current_dir(common::root())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = command(&[
+        "render",
+        CORNELL,
+        "-o",
+        out.to_str().unwrap(),
+        "--time",
+        "3",
+        "--width",
+        "32",
+        "--height",
+        "32",
+    ])
+    .env("TMPDIR", &tmp)
+    .stderr(std::process::Stdio::piped())
+    .spawn()
+    .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1000));
     std::fs::remove_dir_all(&doomed).unwrap();
     let o = child.wait_with_output().unwrap();
@@ -305,23 +306,21 @@ fn info_describes_the_scene() {
 fn interrupt_saves_the_samples_taken() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("i.exr");
-    let child = Command::new(env!("CARGO_BIN_EXE_halfway"))
-        .args([
-            "render",
-            CORNELL,
-            "-o",
-            out.to_str().unwrap(),
-            "--spp",
-            "1000000",
-            "--width",
-            "64",
-            "--height",
-            "64",
-        ])
-        .current_dir(common::root())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = command(&[
+        "render",
+        CORNELL,
+        "-o",
+        out.to_str().unwrap(),
+        "--spp",
+        "1000000",
+        "--width",
+        "64",
+        "--height",
+        "64",
+    ])
+    .stderr(std::process::Stdio::piped())
+    .spawn()
+    .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
     let status = Command::new("kill")
         .args(["-INT", &child.id().to_string()])

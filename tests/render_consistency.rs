@@ -60,22 +60,13 @@ fn check_scene(path: &str) {
         .iter()
         .enumerate()
         .map(|(ci, &(integrator, weights))| {
-            let runs: Vec<Vec<(f64, f64)>> = (0..k)
-                .map(|i| {
-                    let s = RenderSettings {
-                        spp: Some(spp),
-                        integrator,
-                        weights,
-                        seed: seed_base() + 1000 * ci as u32 + i,
-                        ..Default::default()
-                    };
-                    let r = common::render_scene(&scene, size, size, &s, Backend::Bvh);
-                    common::block_means(&r, n, block)
-                })
-                .collect();
-            (0..runs[0].len())
-                .map(|b| runs.iter().map(|r| r[b]).collect())
-                .collect()
+            common::block_estimates(&scene, size, block, k, |i| RenderSettings {
+                spp: Some(spp),
+                integrator,
+                weights,
+                seed: seed_base() + 1000 * ci as u32 + i,
+                ..Default::default()
+            })
         })
         .collect();
 

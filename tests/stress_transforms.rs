@@ -15,7 +15,6 @@ mod common;
 
 use std::path::Path;
 
-use halfway::accel::Backend;
 use halfway::integrator::IntegratorKind;
 use halfway::render::RenderSettings;
 use halfway::stats::student_t_quantile;
@@ -61,7 +60,6 @@ fn scaled_and_distant_copies_render_the_same_image() {
         ("moved 1e6", r#"{"translation": [1e6, 1e6, -1e6]}"#),
     ];
     let integrators = [IntegratorKind::Pt, IntegratorKind::Lt, IntegratorKind::Bdpt];
-    let n = SIZE as usize;
     // estimates[case][integrator][block·channel] = the K (mean, variance) pairs.
     let estimates: Vec<Vec<BlockEstimates>> = cases
         .iter()
@@ -74,21 +72,12 @@ fn scaled_and_distant_copies_render_the_same_image() {
                 .iter()
                 .enumerate()
                 .map(|(ii, &integrator)| {
-                    let runs: Vec<Vec<(f64, f64)>> = (0..K)
-                        .map(|k| {
-                            let s = RenderSettings {
-                                spp: Some(SPP),
-                                integrator,
-                                seed: 7000 * ci as u32 + 100 * ii as u32 + k,
-                                ..Default::default()
-                            };
-                            let r = common::render_scene(&scene, SIZE, SIZE, &s, Backend::Bvh);
-                            common::block_means(&r, n, BLOCK)
-                        })
-                        .collect();
-                    (0..runs[0].len())
-                        .map(|b| runs.iter().map(|r| r[b]).collect())
-                        .collect()
+                    common::block_estimates(&scene, SIZE, BLOCK, K, |k| RenderSettings {
+                        spp: Some(SPP),
+                        integrator,
+                        seed: 7000 * ci as u32 + 100 * ii as u32 + k,
+                        ..Default::default()
+                    })
                 })
                 .collect()
         })

@@ -182,6 +182,7 @@ struct BoxRay {
     o: [Vec4; 3],
     inv: [Vec4; 3],
     near: [usize; 3],
+    far: [usize; 3],
     axis_parallel: bool,
 }
 
@@ -203,6 +204,7 @@ impl BoxRay {
             ],
             inv: [Vec4::splat(inv.x), Vec4::splat(inv.y), Vec4::splat(inv.z)],
             near: [near(0), near(1), near(2)],
+            far: [(near(0) + 3) % 6, (near(1) + 3) % 6, (near(2) + 3) % 6],
             axis_parallel: !inv.is_finite(),
         }
     }
@@ -222,10 +224,8 @@ impl BoxRay {
             let mut t_near = Vec4::ZERO;
             let mut t_far = Vec4::splat(t_max);
             for a in 0..3 {
-                let near_plane = self.near[a];
-                let far_plane = (near_plane + 3) % 6;
-                let t0 = (lanes(near_plane) - self.o[a]) * self.inv[a];
-                let t1 = (lanes(far_plane) - self.o[a]) * self.inv[a];
+                let t0 = (lanes(self.near[a]) - self.o[a]) * self.inv[a];
+                let t1 = (lanes(self.far[a]) - self.o[a]) * self.inv[a];
                 if AXIS_PARALLEL {
                     t_near = max_or_first(t_near, t0);
                     t_far = min_or_first(t_far, t1);
@@ -523,10 +523,6 @@ impl Bvh {
         }
     }
 
-    pub fn pack_count(&self) -> usize {
-        self.packs.len()
-    }
-
     pub fn node_count(&self) -> usize {
         self.wide.len()
     }
@@ -569,7 +565,7 @@ impl Bvh {
         any: bool,
     ) -> Option<Hit> {
         let mut closest = t_max;
-        let mut best: Option<(u32, f32, f32)> = None;
+        let mut best: Option<Hit> = None;
         let mut sp = 0usize;
         // Most rays reach no leaf: the triangle test's setup waits for the first.
         let mut shear: Option<RayShear> = None;
@@ -626,14 +622,14 @@ impl Bvh {
                         mask &= mask - 1;
                         if hits.t[lane] < closest {
                             closest = hits.t[lane];
-                            best = Some((pack.prim[lane], hits.b1[lane], hits.b2[lane]));
+                            best = Some(Hit {
+                                t: closest,
+                                prim: pack.prim[lane],
+                                u: hits.b1[lane],
+                                v: hits.b2[lane],
+                            });
                             if any {
-                                return best.map(|(prim, u, v)| Hit {
-                                    t: closest,
-                                    prim,
-                                    u,
-                                    v,
-                                });
+                                return best;
                             }
                         }
                     }
@@ -642,12 +638,7 @@ impl Bvh {
             // Next from the stack, skipping boxes that lie beyond the closest hit.
             loop {
                 if sp == 0 {
-                    return best.map(|(prim, u, v)| Hit {
-                        t: closest,
-                        prim,
-                        u,
-                        v,
-                    });
+                    return best;
                 }
                 sp -= 1;
                 let e = stack[sp];

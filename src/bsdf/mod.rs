@@ -129,12 +129,12 @@ impl Bsdf {
         (p.r + p.t + p.s * glossy).clamp(0.0, 1.0)
     }
 
-    /// True when every lobe is a delta: no connection can end here.
     /// Whether light can pass to the other side (any transmission).
     pub fn transmits(&self) -> bool {
         self.transmission > 0.0
     }
 
+    /// True when every lobe is a delta: no connection can end here.
     pub fn is_delta(&self) -> bool {
         let opaque = (1.0 - self.metallic) * (1.0 - self.transmission);
         let diffuse = opaque > 0.0 && self.base.max_element() > 0.0;

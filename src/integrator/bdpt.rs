@@ -443,12 +443,7 @@ fn camera_join(ctx: &RenderContext, light: &[Vertex], s: usize) -> Option<(Candi
             value: throughput * (we * cos_cam / d2),
             shadow: Some(shadow_ray(
                 v.ray_end(cam.origin - v.p),
-                RayEnd {
-                    p: cam.origin,
-                    ng: Vec3::ZERO,
-                    side: Vec3::ZERO,
-                    scale: 0.0,
-                },
+                RayEnd::exact(cam.origin),
             )),
             fresh_light: None,
         },

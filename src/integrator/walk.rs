@@ -174,12 +174,13 @@ pub fn light_walk(
         return;
     }
     let hit = (!ls.delta_pos).then(|| surface_point(ctx.scene, ls.prim, ls.b.x, ls.b.y));
-    path.push(Vertex::at_light_sample(&ls, hit, le));
+    let origin = Vertex::at_light_sample(&ls, hit, le);
+    path.push(origin);
     let start = WalkStart {
         ray: if ls.delta_pos {
             Ray::new(ls.p, dir)
         } else {
-            spawn_ray(ls.p, ls.n, dir, hit.map_or(0.0, |h| h.scale))
+            spawn_ray(ls.p, ls.n, dir, origin.offset_scale())
         },
         pdf_dir,
         beta: le * (cos / (ls.pdf_pos * pdf_dir)),

@@ -11,8 +11,8 @@ use gltf::accessor::Dimensions;
 use super::accessor::Buffers;
 use super::texture::{texture_transform, Texture, TextureRef, Wrap};
 use super::{
-    flatten, AlphaMode, CameraDesc, Instance, LoadStats, Material, Mesh, Projection, PunctualKind,
-    PunctualLight, Scene,
+    flatten, AlphaMode, Bounds, CameraDesc, Instance, LoadStats, Material, Mesh, Projection,
+    PunctualKind, PunctualLight, Scene,
 };
 use crate::error::LoadError;
 
@@ -1079,20 +1079,22 @@ impl Primitive {
 /// ray offsets, a few ulps of those coordinates, grow with them; a rigid translation
 /// changes no image.
 fn recentre(meshes: &[Mesh], instances: &[Instance], worlds: &[DMat4]) -> DVec3 {
-    let local_bounds: Vec<Option<(DVec3, DVec3)>> = meshes
+    let local_bounds: Vec<Bounds> = meshes
         .iter()
         .map(|m| {
-            let mut it = m.positions.iter().map(|p| p.as_dvec3());
-            let first = it.next()?;
-            Some(it.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p))))
+            let mut b = Bounds::EMPTY;
+            m.positions.iter().for_each(|&p| b.grow(p));
+            b
         })
         .collect();
     let mut lo = DVec3::splat(f64::INFINITY);
     let mut hi = DVec3::splat(f64::NEG_INFINITY);
     for (inst, w) in instances.iter().zip(worlds) {
-        let Some((a, b)) = local_bounds[inst.mesh as usize] else {
+        let local = &local_bounds[inst.mesh as usize];
+        if local.is_empty() {
             continue;
-        };
+        }
+        let (a, b) = (local.min.as_dvec3(), local.max.as_dvec3());
         for corner in 0..8 {
             let p = DVec3::new(
                 if corner & 1 == 0 { a.x } else { b.x },

@@ -217,3 +217,24 @@ pub fn mean_se_pooled(v: &[(f64, f64)]) -> (f64, f64) {
     let se_within = (v.iter().map(|x| x.1).sum::<f64>() / (k * k)).sqrt();
     (m, se_between.max(se_within))
 }
+
+/// Renders `scene` K times (`settings(k)` for k = 0 … K−1, each with its own seed) at
+/// `size`² and returns, per block·channel of `block_means`, the K (mean, variance)
+/// pairs.
+pub fn block_estimates(
+    scene: &Scene,
+    size: u32,
+    block: usize,
+    k: u32,
+    settings: impl Fn(u32) -> RenderSettings,
+) -> Vec<Vec<(f64, f64)>> {
+    let runs: Vec<Vec<(f64, f64)>> = (0..k)
+        .map(|i| {
+            let r = render_scene(scene, size, size, &settings(i), Backend::Bvh);
+            block_means(&r, size as usize, block)
+        })
+        .collect();
+    (0..runs[0].len())
+        .map(|b| runs.iter().map(|r| r[b]).collect())
+        .collect()
+}
