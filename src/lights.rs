@@ -33,6 +33,18 @@ pub enum Emitter {
 /// KHR_lights_punctual's spot falloff: 0 outside the outer cone, 1 inside the inner
 /// one, and between them the square of the linear ramp in cos θ (the specification's
 /// reference implementation).
+/// Half the cross product's length, scaled before squaring: a triangle of area 10⁻³⁰
+/// (edges 10⁻¹⁵) has a squared cross product below f32's range, and an emitter that
+/// small but bright enough still carries power.
+pub fn triangle_area(a: Vec3, b: Vec3, c: Vec3) -> f32 {
+    let n = (b - a).cross(c - a);
+    let m = n.abs().max_element();
+    if m == 0.0 || !m.is_finite() {
+        return if m.is_finite() { 0.0 } else { m };
+    }
+    0.5 * m * (n / m).length()
+}
+
 pub fn spot_falloff(cos_theta: f32, cos_inner: f32, cos_outer: f32) -> f32 {
     if cos_theta < cos_outer {
         return 0.0;
@@ -113,7 +125,7 @@ impl Lights {
                 continue;
             }
             let [a, b, c] = g.triangle(prim);
-            let area = 0.5 * (b - a).cross(c - a).length();
+            let area = triangle_area(a, b, c);
             let le = m.emissive * tex_means[mid].unwrap_or(Vec3::ONE);
             let sides = if m.double_sided { 2.0 } else { 1.0 };
             let phi = PI * area * luminance(le) * sides;
@@ -192,7 +204,7 @@ impl Lights {
                 let [p0, p1, p2] = scene.geometry.triangle(prim);
                 LightSample {
                     p: (1.0 - b1 - b2) * p0 + b1 * p1 + b2 * p2,
-                    n: (p1 - p0).cross(p2 - p0).normalize(),
+                    n: crate::shading::face_normal(p0, p1, p2),
                     prim,
                     b: Vec2::new(b1, b2),
                     pdf_pos: pmf / area,

@@ -13,7 +13,8 @@ pub struct SurfaceHit {
     pub p: Vec3,
     /// Geometric normal; points to the front (counter-clockwise) side.
     pub ng: Vec3,
-    /// Shading normal (interpolated vertex normal), on the same side as `ng`.
+    /// Shading normal (interpolated vertex normal, perturbed by the material's normal
+    /// map), on the same side as `ng`.
     pub ns: Vec3,
     pub uv: [Vec2; 2],
     pub color: Vec4,
@@ -24,6 +25,20 @@ pub struct SurfaceHit {
     pub scale: f32,
 }
 
+/// The unit normal of triangle (a, b, c), counter-clockwise front. The cross product
+/// is scaled before normalising: for edges below about 10⁻¹⁰ its squared length
+/// underflows f32 and a plain `normalize` gives NaN. Zero for a degenerate triangle.
+#[inline]
+pub fn face_normal(a: Vec3, b: Vec3, c: Vec3) -> Vec3 {
+    let n = (b - a).cross(c - a);
+    let m = n.abs().max_element();
+    if m > 0.0 && m.is_finite() {
+        (n / m).normalize()
+    } else {
+        n.normalize_or_zero()
+    }
+}
+
 /// The point at barycentrics (b1, b2) of triangle `prim`.
 pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
     let g = &scene.geometry;
@@ -32,13 +47,12 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
     let (p0, p1, p2) = (g.positions[i0], g.positions[i1], g.positions[i2]);
     let p = b0 * p0 + b1 * p1 + b2 * p2;
     let scale = p0.abs().max(p1.abs()).max(p2.abs()).max_element();
-    let ng = (p1 - p0).cross(p2 - p0).normalize();
-    let mut ns = ng;
+    let ng = face_normal(p0, p1, p2);
+    let mut n = ng;
     if g.triangle_smooth[prim as usize] {
-        let n = (b0 * g.normals[i0] + b1 * g.normals[i1] + b2 * g.normals[i2]).normalize_or_zero();
-        if n != Vec3::ZERO {
-            // Vertex normals may disagree with the winding; keep them on its side.
-            ns = if n.dot(ng) < 0.0 { -n } else { n };
+        let vn = (b0 * g.normals[i0] + b1 * g.normals[i1] + b2 * g.normals[i2]).normalize_or_zero();
+        if vn != Vec3::ZERO {
+            n = vn;
         }
     }
     let uv0 = b0 * g.uv0[i0] + b1 * g.uv0[i1] + b2 * g.uv0[i2];
@@ -47,6 +61,21 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
     } else {
         Vec2::ZERO
     };
+    let material = g.triangle_material[prim as usize];
+    if g.has_tangents {
+        if let Some(r) = &scene.materials[material as usize].normal_tex {
+            let t = b0 * g.tangents[i0] + b1 * g.tangents[i1] + b2 * g.tangents[i2];
+            let texel = scene.textures[r.texture as usize].lookup(r.apply(if r.texcoord == 0 {
+                uv0
+            } else {
+                uv1
+            }));
+            let scale = scene.materials[material as usize].normal_scale;
+            n = normal_mapped(n, ng, t, g.tangents[i0].w, texel, scale);
+        }
+    }
+    // Vertex normals may disagree with the winding; keep them on its side.
+    let ns = if n.dot(ng) < 0.0 { -n } else { n };
     let color = if g.has_colors {
         b0 * g.colors[i0] + b1 * g.colors[i1] + b2 * g.colors[i2]
     } else {
@@ -59,8 +88,42 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
         uv: [uv0, uv1],
         color,
         prim,
-        material: g.triangle_material[prim as usize],
+        material,
         scale,
+    }
+}
+
+/// The shading normal a glTF normal map gives: the texel decoded to a tangent-space
+/// direction (`(2·rgb − 1)`, x and y times `scale`), taken into the frame of the vertex
+/// normal `n`, the interpolated tangent `t` (orthogonalised against `n`) and the
+/// bitangent `w · n × t`. Where there is no usable frame, `n` is kept.
+///
+/// The guard: a map may point below the geometric surface (bad data, or a steep bump
+/// on a curved low-poly mesh). Such a normal is mirrored in the geometric tangent
+/// plane, which keeps its tangential part, continuous with the texels around it,
+/// and puts it on the side of the surface that `n` is on. It is a property of the point
+/// only, not of a direction, so light and eye walks see the same BSDF; the BSDF itself
+/// keeps every direction on the side of the geometric surface it came from.
+pub fn normal_mapped(n: Vec3, ng: Vec3, t: Vec4, w: f32, texel: Vec4, scale: f32) -> Vec3 {
+    let t = t.truncate();
+    let t = (t - n * n.dot(t)).normalize_or_zero();
+    if t == Vec3::ZERO || w == 0.0 || !texel.is_finite() {
+        return n;
+    }
+    let b = n.cross(t) * w.signum();
+    let c = texel.truncate() * 2.0 - Vec3::ONE;
+    let mapped = (t * (c.x * scale) + b * (c.y * scale) + n * c.z).normalize_or_zero();
+    if mapped == Vec3::ZERO || !mapped.is_finite() {
+        return n;
+    }
+    // The geometric normal on the vertex normal's side.
+    let up = if n.dot(ng) < 0.0 { -ng } else { ng };
+    let d = mapped.dot(up);
+    if d < 0.0 {
+        // A reflection keeps the length: no renormalising.
+        mapped - 2.0 * d * up
+    } else {
+        mapped
     }
 }
 
@@ -213,6 +276,38 @@ pub const SHADOW_T_MAX: f32 = 1.0 - 1e-4;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn normal_map_follows_the_gltf_convention() {
+        // n = +z, tangent +x, handedness 1: bitangent n × t = +y.
+        let (n, t) = (Vec3::Z, Vec4::new(1.0, 0.0, 0.0, 1.0));
+        let texel = |c: Vec3| (c * 0.5 + Vec3::splat(0.5)).extend(1.0);
+        let flat = normal_mapped(n, n, t, 1.0, texel(Vec3::Z), 1.0);
+        assert!((flat - Vec3::Z).length() < 1e-6);
+        // Red tilts towards the tangent, green towards the bitangent (+Y is up).
+        let r = normal_mapped(n, n, t, 1.0, texel(Vec3::new(0.6, 0.0, 0.8)), 1.0);
+        assert!((r - Vec3::new(0.6, 0.0, 0.8)).length() < 1e-6, "{r}");
+        let g = normal_mapped(n, n, t, 1.0, texel(Vec3::new(0.0, 0.6, 0.8)), 1.0);
+        assert!((g - Vec3::new(0.0, 0.6, 0.8)).length() < 1e-6, "{g}");
+        // Handedness −1 mirrors the bitangent; the scale multiplies x and y only.
+        let m = normal_mapped(n, n, t, -1.0, texel(Vec3::new(0.0, 0.6, 0.8)), 1.0);
+        assert!((m - Vec3::new(0.0, -0.6, 0.8)).length() < 1e-6, "{m}");
+        let s = normal_mapped(n, n, t, 1.0, texel(Vec3::new(0.6, 0.0, 0.8)), 0.0);
+        assert!((s - Vec3::Z).length() < 1e-6, "{s}");
+        // Below the surface: mirrored in the tangent plane.
+        let b = normal_mapped(n, n, t, 1.0, texel(Vec3::new(0.6, 0.0, -0.8)), 1.0);
+        assert!((b - Vec3::new(0.6, 0.0, 0.8)).length() < 1e-6, "{b}");
+        // No usable frame or texel: the vertex normal stays.
+        for (t, w, c) in [
+            (Vec4::ZERO, 1.0, texel(Vec3::X)),
+            (Vec4::new(0.0, 0.0, 1.0, 1.0), 1.0, texel(Vec3::X)),
+            (t, 0.0, texel(Vec3::X)),
+            (t, 1.0, Vec4::splat(f32::NAN)),
+            (t, 1.0, Vec4::splat(0.5)),
+        ] {
+            assert_eq!(normal_mapped(n, n, t, w, c, 1.0), n);
+        }
+    }
 
     #[test]
     fn offset_moves_to_the_requested_side_at_every_scale() {

@@ -461,3 +461,28 @@ fn error_cyclic_node_hierarchy() {
     let e = load_err(&doc);
     assert!(e.contains("not a tree"), "{e}");
 }
+
+/// Suzanne's normal map (with the tangents Blender wrote) moves the shading normal:
+/// at the centroids of her triangles it differs from the interpolated vertex normal
+/// by more than a degree on a good share of them, and by less than 90° everywhere.
+#[test]
+fn a_normal_map_moves_the_shading_normal() {
+    let path = common::root().join("tests/corpus/blender-roundtrip/02_suzanne/02_suzanne.gltf");
+    let mapped = load(&path, &LoadOptions::default()).unwrap();
+    assert!(mapped.materials.iter().any(|m| m.normal_tex.is_some()));
+    let mut plain = mapped.clone();
+    for m in &mut plain.materials {
+        m.normal_tex = None;
+    }
+    let n = mapped.geometry.triangle_count() as u32;
+    let mut moved = 0;
+    for prim in 0..n {
+        let a = halfway::shading::surface_point(&mapped, prim, 1.0 / 3.0, 1.0 / 3.0);
+        let b = halfway::shading::surface_point(&plain, prim, 1.0 / 3.0, 1.0 / 3.0);
+        assert!(a.ns.is_finite() && (a.ns.length() - 1.0).abs() < 1e-3);
+        assert!(a.ns.dot(a.ng) >= 0.0, "below the surface");
+        moved += (a.ns.dot(b.ns) < 1f32.to_radians().cos()) as u32;
+    }
+    eprintln!("{moved} of {n} shading normals moved by more than 1°");
+    assert!(moved > n / 10, "{moved} of {n}");
+}

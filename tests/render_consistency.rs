@@ -18,6 +18,7 @@ mod common;
 use halfway::accel::Backend;
 use halfway::integrator::{IntegratorKind, Weights};
 use halfway::render::RenderSettings;
+use halfway::scene::Scene;
 use halfway::stats::student_t_quantile;
 
 const WEIGHTS: [Weights; 4] = [
@@ -44,7 +45,10 @@ fn seed_base() -> u32 {
 }
 
 fn check_scene(path: &str) {
-    let scene = common::load(path);
+    check(path, &common::load(path));
+}
+
+fn check(path: &str, scene: &Scene) {
     let (size, spp, k, block) = (SIZE, SPP, K, BLOCK);
     let n = size as usize;
     let mut configs = vec![(IntegratorKind::Bdpt, Weights::Power)];
@@ -60,7 +64,7 @@ fn check_scene(path: &str) {
         .iter()
         .enumerate()
         .map(|(ci, &(integrator, weights))| {
-            common::block_estimates(&scene, size, block, k, |i| RenderSettings {
+            common::block_estimates(scene, size, block, k, |i| RenderSettings {
                 spp: Some(spp),
                 integrator,
                 weights,
@@ -70,7 +74,7 @@ fn check_scene(path: &str) {
         })
         .collect();
 
-    let delta = common::sees_delta_surface(&scene, size, size);
+    let delta = common::sees_delta_surface(scene, size, size);
     let blocks_per_row = n / block;
     let lt_usable = |b: usize| {
         let (bx, by) = ((b / 3) % blocks_per_row, (b / 3) / blocks_per_row);
@@ -132,6 +136,35 @@ fn estimators_agree_on_the_caustic_scene() {
 #[test]
 fn estimators_agree_on_the_glossy_scene() {
     check_scene("scenes/glossy/glossy.gltf");
+}
+
+/// Normal maps (a field of bumps tilting the shading normal by up to 55°, with a band
+/// of texels that point below the surface) on every wall and box: the shading normals
+/// make the BSDF non-symmetric, and light tracing and the light-walk strategies agree
+/// with path tracing only through the adjoint correction (ALGORITHM.md §5).
+///
+/// Checked by hand once: with the correction's factor set to 1, `lt` differs from
+/// `bdpt/power` by 155 standard errors and `pt` by 111 (limit 7.3).
+#[test]
+fn estimators_agree_on_a_normal_mapped_cornell_box() {
+    let mut scene = common::load("scenes/cornell-box/cornell-box.gltf");
+    let n = 32;
+    let texels = (0..n * n)
+        .map(|i| {
+            let (x, y) = ((i % n) as f32 / n as f32, (i / n) as f32 / n as f32);
+            let tau = std::f32::consts::TAU;
+            // The gradient of sin(τx)·sin(τy), steep enough to tilt by up to 55°.
+            let (dx, dy) = (
+                (tau * x).cos() * (tau * y).sin(),
+                (tau * x).sin() * (tau * y).cos(),
+            );
+            let below = (0.45..0.55).contains(&y);
+            let n = glam::Vec3::new(-1.4 * dx, -1.4 * dy, if below { -0.3 } else { 1.0 });
+            common::encode_normal(n.normalize())
+        })
+        .collect();
+    common::with_normal_map(&mut scene, n as u32, texels, 2.0);
+    check("normal-mapped cornell-box", &scene);
 }
 
 /// Light tracing gives every path weight one whatever the weighting: the images are

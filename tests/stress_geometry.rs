@@ -218,7 +218,131 @@ fn hostile_scenes() -> Vec<(&'static str, Scene)> {
         add_triangles(&mut s, "facing mirror", &quad(-0.9, 0.9), mirror);
     }
     out.push(("facing mirrors (chains of dozens of bounces)", s));
+
+    // A normal map pointing every way, half of its texels below the surface, on every
+    // wall and box.
+    let mut s = cornell();
+    let texels = (0..64 * 64u32)
+        .map(|i| {
+            let h =
+                |k: u32| (halfway::sampler::hash32(i * 3 + k) as f32 / u32::MAX as f32) * 2.0 - 1.0;
+            common::encode_normal(Vec3::new(h(0), h(1), h(2)).normalize_or(Vec3::Z))
+        })
+        .collect();
+    common::with_normal_map(&mut s, 64, texels, 3.0);
+    out.push(("normal map pointing every way, half below the surface", s));
+
+    // Zero-area and near-zero-area emitters: collinear corners, one point three
+    // times, and triangles of area 5·10⁻³¹ (radiance 10³⁰: 1.6 W, as bright as a small
+    // lamp) and 5·10⁻⁴¹ (a denormal area, radiance 10³⁸), all facing down near the
+    // ceiling. Their coordinates sit near x = z = 0, where f32 resolves such sizes.
+    let mut s = cornell();
+    let zero = add_material(&mut s, emitter(1.0));
+    let near_point = add_material(&mut s, emitter(1e30));
+    let denormal = add_material(&mut s, emitter(1e38));
+    let a = Vec3::new(0.0, 1.5, 0.0);
+    add_triangles(
+        &mut s,
+        "zero-area emitters",
+        &[
+            [
+                a,
+                a + Vec3::new(0.2, 0.0, 0.0),
+                a + Vec3::new(0.4, 0.0, 0.0),
+            ],
+            [a, a, a],
+        ],
+        zero,
+    );
+    for (size, m) in [(1e-15f32, near_point), (1e-20, denormal)] {
+        add_triangles(
+            &mut s,
+            "near-zero-area emitter",
+            &[[
+                a,
+                a + Vec3::new(size, 0.0, 0.0),
+                a + Vec3::new(0.0, 0.0, size),
+            ]],
+            m,
+        );
+    }
+    out.push((
+        "emitters of area 0, 5e-31 (radiance 1e30) and 5e-41 (1e38)",
+        s,
+    ));
+
+    // A long glass chain: twelve glass slabs (24 refracting interfaces) and six
+    // thin-walled sheets across the middle of the view.
+    let mut s = cornell();
+    let glass = add_material(&mut s, glass_material(1.5, true));
+    let sheet = add_material(&mut s, glass_material(1.5, false));
+    for k in 0..12 {
+        let z = 0.6 - 0.08 * k as f32;
+        add_box(
+            &mut s,
+            Vec3::new(-0.5, 0.4, z - 0.03),
+            Vec3::new(0.5, 1.4, z),
+            glass,
+        );
+    }
+    for k in 0..6 {
+        let z = -0.45 - 0.06 * k as f32;
+        add_triangles(
+            &mut s,
+            "glass sheet",
+            &quad_z(-0.45, 0.3, 0.45, 1.5, z),
+            sheet,
+        );
+    }
+    out.push(("glass chain: 12 slabs and 6 sheets (30+ interfaces)", s));
     out
+}
+
+fn glass_material(ior: f32, volume: bool) -> Material {
+    Material {
+        name: "stress glass".into(),
+        base_color: Vec4::ONE,
+        metallic: 0.0,
+        roughness: 0.0,
+        transmission: 1.0,
+        ior,
+        thickness: if volume { 1.0 } else { 0.0 },
+        ..Default::default()
+    }
+}
+
+/// Two triangles in the plane z, facing +z, spanning [x0, x1] × [y0, y1].
+fn quad_z(x0: f32, y0: f32, x1: f32, y1: f32, z: f32) -> [[Vec3; 3]; 2] {
+    let v = |x, y| Vec3::new(x, y, z);
+    [
+        [v(x0, y0), v(x1, y0), v(x1, y1)],
+        [v(x0, y0), v(x1, y1), v(x0, y1)],
+    ]
+}
+
+/// A closed axis-aligned box, faces wound outwards.
+fn add_box(scene: &mut Scene, lo: Vec3, hi: Vec3, material: u32) {
+    let c = |i: u32| {
+        Vec3::new(
+            if i & 1 == 0 { lo.x } else { hi.x },
+            if i & 2 == 0 { lo.y } else { hi.y },
+            if i & 4 == 0 { lo.z } else { hi.z },
+        )
+    };
+    // Each face as four corners counter-clockwise seen from outside.
+    let faces = [
+        [0, 2, 3, 1], // −z
+        [4, 5, 7, 6], // +z
+        [0, 1, 5, 4], // −y
+        [2, 6, 7, 3], // +y
+        [0, 4, 6, 2], // −x
+        [1, 3, 7, 5], // +x
+    ];
+    let tris: Vec<[Vec3; 3]> = faces
+        .iter()
+        .flat_map(|f| [[c(f[0]), c(f[1]), c(f[2])], [c(f[0]), c(f[2]), c(f[3])]])
+        .collect();
+    add_triangles(scene, "box", &tris, material);
 }
 
 #[test]
@@ -289,5 +413,322 @@ fn camera_inside_a_closed_box_sees_nothing() {
             r.pixels.iter().flatten().all(|&v| v == 0.0),
             "{integrator:?}: light inside the closed box"
         );
+    }
+    // The same with every surface normal-mapped, most texels pointing below it: a
+    // shading normal must not let light through the wall.
+    let texels = (0..16 * 16u32)
+        .map(|i| {
+            let a = i as f32 * 0.7;
+            common::encode_normal(Vec3::new(a.cos(), a.sin(), -0.6).normalize())
+        })
+        .collect();
+    common::with_normal_map(&mut s, 16, texels, 5.0);
+    for integrator in INTEGRATORS {
+        let r = render(&s, integrator, 8);
+        assert!(
+            r.pixels.iter().flatten().all(|&v| v == 0.0),
+            "{integrator:?}: light through normal-mapped walls"
+        );
+    }
+}
+
+/// The normal-map guard: a texel pointing below the surface is mirrored in the
+/// geometric tangent plane. On the room without its boxes and sphere (every surface axis-aligned,
+/// so the tangent frames are exact) a map whose blue channel is 0 everywhere renders,
+/// sample for sample, the image of the same map with blue 255: nothing goes black and
+/// nothing leaks.
+#[test]
+fn a_normal_map_below_the_surface_renders_as_its_mirror_image() {
+    let mut room = cornell();
+    let meshes = room.meshes.clone();
+    room.instances.retain(|i| {
+        let m = &meshes[i.mesh as usize];
+        m.indices.iter().all(|t| {
+            let [a, b, c] = t.map(|k| i.transform.transform_point3(m.positions[k as usize]));
+            let n = (b - a).cross(c - a);
+            n.to_array().iter().filter(|&&x| x == 0.0).count() == 2
+        })
+    });
+    room.geometry = halfway::scene::flatten(&room.meshes, &room.instances);
+    let map = |blue: u8| {
+        let mut s = room.clone();
+        let texels = (0..32 * 32u32)
+            .map(|i| {
+                let (x, y) = (i % 32, i / 32);
+                [(x * 8) as u8, (255 - y * 8) as u8, blue, 255]
+            })
+            .collect();
+        common::with_normal_map(&mut s, 32, texels, 2.0);
+        s
+    };
+    let (above, below) = (map(255), map(0));
+    for integrator in INTEGRATORS {
+        let a = render(&above, integrator, 4);
+        let b = render(&below, integrator, 4);
+        let plain = render(&room, integrator, 4);
+        assert_eq!(a.pixels, b.pixels, "{integrator:?}");
+        // And the map does change the image (the test would notice it being ignored).
+        assert_ne!(a.pixels, plain.pixels, "{integrator:?}");
+    }
+}
+
+/// Worst |t| over blocks and channels between two sets of K-render block estimates.
+fn worst_t(a: &[Vec<(f64, f64)>], b: &[Vec<(f64, f64)>]) -> f64 {
+    let mut worst = 0.0f64;
+    for (x, y) in a.iter().zip(b) {
+        let (m0, se0) = common::mean_se_pooled(x);
+        let (m, se) = common::mean_se_pooled(y);
+        let (k0, k) = (x.len(), y.len());
+        worst = worst.max(common::welch(m, se, k, m0, se0, k0).0.abs());
+    }
+    worst
+}
+
+/// K renders of SIZE² at 16 spp, as 8×8-block estimates.
+fn block_estimates(
+    scene: &Scene,
+    integrator: IntegratorKind,
+    seed: u32,
+    k: u32,
+) -> Vec<Vec<(f64, f64)>> {
+    common::block_estimates(scene, SIZE, 8, k, |i| RenderSettings {
+        spp: Some(16),
+        integrator,
+        seed: seed + i,
+        ..Default::default()
+    })
+}
+
+/// An emitter of area 5·10⁻³¹ (edges 10⁻¹⁵, where f32 squares underflow) and
+/// radiance 10³⁰ renders as an ordinary small emitter of the same power and place
+/// (edges 10⁻³, radiance 10²⁴), with `pt`, `lt` and `bdpt`: per block and channel
+/// within noise (Welch, K renders each, Bonferroni over all). Before the lights
+/// computed areas with a scaled cross product, its area was 0 and its 1.6 W were
+/// silently dropped.
+#[test]
+fn a_near_zero_area_emitter_renders_as_a_small_one() {
+    const K: u32 = 12;
+    let with_emitter = |size: f32| {
+        let mut s = cornell();
+        let m = add_material(&mut s, emitter(1e30 * (1e-15 / size) * (1e-15 / size)));
+        let a = Vec3::new(0.0, 1.5, 0.0);
+        add_triangles(
+            &mut s,
+            "small emitter",
+            &[[
+                a,
+                a + Vec3::new(size, 0.0, 0.0),
+                a + Vec3::new(0.0, 0.0, size),
+            ]],
+            m,
+        );
+        s
+    };
+    let (tiny, small) = (with_emitter(1e-15), with_emitter(1e-3));
+    let power = |s: &Scene| halfway::lights::Lights::build(s).total_power;
+    let p0 = power(&cornell());
+    for s in [&tiny, &small] {
+        let added = power(s) - p0;
+        // π · area · luminance = π · 5·10⁻³¹ · 10³⁰.
+        assert!(
+            (added / (std::f64::consts::PI * 0.5) - 1.0).abs() < 1e-3,
+            "{added}"
+        );
+    }
+    let tests = 3 * 3 * (SIZE as usize / 8).pow(2);
+    let limit = halfway::stats::student_t_quantile(1e-3 / tests as f64, (K - 1) as f64);
+    for (ii, integrator) in INTEGRATORS.into_iter().enumerate() {
+        let seed = 1000 * ii as u32;
+        let t = worst_t(
+            &block_estimates(&small, integrator, seed, K),
+            &block_estimates(&tiny, integrator, seed + 100, K),
+        );
+        eprintln!("near-zero-area emitter, {integrator:?}: worst |t| {t:.2} (limit {limit:.2})");
+        assert!(t < limit, "{integrator:?}: |t| {t:.2}");
+    }
+}
+
+/// A camera inside glass. With ior 1 the glass is invisible and `pt` and `bdpt` render
+/// the room's image within noise (Welch's t per block and channel, K renders each,
+/// Bonferroni over all); light tracing reaches a camera inside smooth glass only
+/// through a delta interface, which it cannot join, and sees exactly nothing. With
+/// ior 1.5 all three render without NaN.
+#[test]
+fn a_camera_inside_glass() {
+    const K: u32 = 12;
+    let base = cornell();
+    let eye = base.cameras[0].transform.transform_point3(Vec3::ZERO);
+    let inside = |ior: f32| {
+        let mut s = cornell();
+        let g = add_material(&mut s, glass_material(ior, true));
+        add_box(&mut s, eye - Vec3::splat(0.2), eye + Vec3::splat(0.2), g);
+        s
+    };
+    let clear = inside(1.0);
+    let lt = render(&clear, IntegratorKind::Lt, 4);
+    assert!(
+        lt.pixels.iter().flatten().all(|&v| v == 0.0),
+        "lt through glass"
+    );
+    let dense = inside(1.5);
+    for integrator in INTEGRATORS {
+        render(&dense, integrator, 4);
+    }
+    let tests = 2 * 3 * (SIZE as usize / 8).pow(2);
+    let limit = halfway::stats::student_t_quantile(1e-3 / tests as f64, (K - 1) as f64);
+    for integrator in [IntegratorKind::Pt, IntegratorKind::Bdpt] {
+        let worst = worst_t(
+            &block_estimates(&base, integrator, 100, K),
+            &block_estimates(&clear, integrator, 200, K),
+        );
+        eprintln!(
+            "camera inside ior-1 glass, {integrator:?}: worst |t| {worst:.2} (limit {limit:.2})"
+        );
+        assert!(worst < limit, "{integrator:?}: |t| {worst:.2}");
+    }
+}
+
+/// Connections whose vertices nearly touch: an emitting strip ten gaps high standing
+/// on the floor with a gap of 10⁻², 10⁻⁴ or 10⁻⁶, seen from above (a view nine gaps
+/// wide), direct light only (one scattering
+/// event). Next-event estimation from a floor point at distance r from the emitter
+/// carries cos·cos/r², unbounded as r → 0, and so does light tracing's join to the
+/// camera; the power heuristic bounds them by the estimator itself: a strategy
+/// weighted p_i² / Σ p_j² contributes f·p_i / Σ p_j² ≤ f / (2 p_k) for any other
+/// strategy k, and for k the BSDF-sampled hit of the emitter f / p_k = ρ·Le (cosine
+/// sampling of a Lambertian floor). So every weighted strategy but that one stays
+/// below ρ·Le / 2 and that one below ρ·Le, whatever the gap; the balance heuristic
+/// keeps them below ρ·Le. The unweighted estimates are checked to exceed the bound by
+/// far (the spike is really there); no clamp is involved anywhere.
+#[test]
+fn near_touching_connections_are_bounded_by_the_weights() {
+    use halfway::integrator::bdpt::{self, BdptScratch, Strategies};
+    use halfway::integrator::{dims, RayStats, RenderContext, Weights};
+    use halfway::sampler::{Sampler, SamplerKind};
+    const SPP: u32 = 64;
+    let (rho, le) = (0.8f32, 3.0f32);
+    for gap in [1e-2f32, 1e-4, 1e-6] {
+        let mut s = Scene::empty("near-touching");
+        let floor = add_material(
+            &mut s,
+            Material {
+                specular: 0.0,
+                ..diffuse(rho)
+            },
+        );
+        let light = add_material(&mut s, emitter(le));
+        let v = Vec3::new;
+        add_triangles(
+            &mut s,
+            "floor",
+            &[
+                [v(-1.0, 0.0, -1.0), v(-1.0, 0.0, 1.0), v(1.0, 0.0, 1.0)],
+                [v(-1.0, 0.0, -1.0), v(1.0, 0.0, 1.0), v(1.0, 0.0, -1.0)],
+            ],
+            floor,
+        );
+        // In the plane x = 0, facing +x.
+        // A strip ten gaps high and one unit long: every join to it nearly touches.
+        let (y0, y1) = (gap, 11.0 * gap);
+        add_triangles(
+            &mut s,
+            "standing emitter",
+            &[
+                [v(0.0, y0, -0.5), v(0.0, y1, -0.5), v(0.0, y1, 0.5)],
+                [v(0.0, y0, -0.5), v(0.0, y1, 0.5), v(0.0, y0, 0.5)],
+            ],
+            light,
+        );
+        s.cameras.push(halfway::scene::CameraDesc {
+            name: "above the contact".into(),
+            projection: halfway::scene::Projection::Perspective {
+                yfov: 0.3,
+                aspect: Some(1.0),
+            },
+            // Looking straight down at x ∈ [0, 9·gap], from 30·gap above.
+            transform: Mat4::look_at_rh(
+                v(4.5 * gap, 30.0 * gap, 0.0),
+                v(4.5 * gap, 0.0, 0.0),
+                Vec3::Z,
+            )
+            .inverse(),
+        });
+        let camera = common::camera(&s, SIZE, SIZE);
+        let lights = halfway::lights::Lights::build(&s);
+        let accel = halfway::accel::build(&s.geometry, Backend::Bvh).unwrap();
+        let ctx = RenderContext {
+            scene: &s,
+            accel: accel.query.as_ref(),
+            lights: &lights,
+            camera: &camera,
+        };
+        // `nee` (light gathered by next-event estimation wherever it can join) has no
+        // such bound: it shows the check can fail.
+        for weights in [Weights::Power, Weights::Balance, Weights::Nee] {
+            let strategies = Strategies {
+                integrator: IntegratorKind::Bdpt,
+                weights,
+                max_depth: 1,
+                record_depth: Some(1),
+            };
+            let mut scratch = BdptScratch::default();
+            let (mut splats, mut stats) = (Vec::new(), RayStats::default());
+            let mut sampler = Sampler::new(SamplerKind::Stratified, 3, SPP);
+            let (mut worst_weighted, mut worst_unweighted) = (0.0f32, 0.0f32);
+            let mut joins = 0u64;
+            for pixel in 0..SIZE * SIZE {
+                let xy = glam::Vec2::new((pixel % SIZE) as f32, (pixel / SIZE) as f32);
+                for i in 0..SPP {
+                    sampler.start(pixel, i);
+                    sampler.set_dimension(dims::PIXEL);
+                    let raster = xy + sampler.next_2d();
+                    splats.clear();
+                    bdpt::sample(
+                        &ctx,
+                        &mut sampler,
+                        raster,
+                        strategies,
+                        &mut scratch,
+                        &mut splats,
+                        &mut stats,
+                    );
+                    assert!(!scratch.nonfinite, "gap {gap}: non-finite estimate");
+                    for r in scratch.records.iter().filter(|r| r.s + r.t == 3) {
+                        // Splats are in units of the film times its pixel count (the
+                        // film divides them by it: every light path may reach any pixel).
+                        let scale = if r.t == 1 { (SIZE * SIZE) as f32 } else { 1.0 };
+                        let w = r.weighted.max_element() / scale;
+                        let bound = match (weights, r.s) {
+                            (Weights::Power, 0) => rho * le,
+                            (Weights::Power, _) => 0.5 * rho * le,
+                            _ => rho * le,
+                        };
+                        assert!(
+                            weights == Weights::Nee || w <= bound * (1.0 + 1e-4),
+                            "gap {gap}, {weights:?}, strategy ({}, {}): {w} > {bound}",
+                            r.s,
+                            r.t
+                        );
+                        joins += (r.s > 0 && w > 0.0) as u64;
+                        worst_weighted = worst_weighted.max(w / bound);
+                        worst_unweighted = worst_unweighted.max(r.unweighted.max_element() / scale);
+                    }
+                }
+            }
+            eprintln!(
+                "gap {gap:e}, {weights:?}: {joins} joins; largest weighted estimate {worst_weighted:.3} of its bound, largest unweighted {worst_unweighted:.3e} (ρ·Le = {})",
+                rho * le
+            );
+            assert!(joins > 0, "gap {gap}: no join contributed");
+            if weights == Weights::Nee && gap <= 1e-4 {
+                assert!(worst_weighted > 100.0, "nee stayed bounded at gap {gap}");
+            }
+            if gap <= 1e-4 {
+                assert!(
+                    worst_unweighted > 100.0 * rho * le,
+                    "gap {gap}: the unweighted estimates never spiked ({worst_unweighted})"
+                );
+            }
+        }
     }
 }

@@ -517,9 +517,6 @@ impl<'a> Loader<'a> {
         if out.alpha_mode != AlphaMode::Opaque {
             self.warn("alphaMode MASK/BLEND is not implemented yet: surfaces render opaque");
         }
-        if out.normal_tex.is_some() {
-            self.warn("normal maps are not implemented yet: vertex normals are used");
-        }
         Ok(out)
     }
 

@@ -238,3 +238,65 @@ pub fn block_estimates(
         .map(|b| runs.iter().map(|r| r[b]).collect())
         .collect()
 }
+
+/// Gives every mesh per-corner texture coordinates and tangents from a planar
+/// projection of each triangle, and every non-emitting material the normal map
+/// `texels` (`size`², linear RGBA8, repeating, `tiles` repeats per unit of length).
+/// The tangent is the x axis projected onto the triangle's plane (z where the
+/// triangle faces along x), so on axis-aligned walls the whole frame is exact; the
+/// bitangent is n × t (handedness 1) and v runs against it, as glTF's v runs down
+/// the image while the map's +Y is up. Vertex normals are dropped (flat shading).
+pub fn with_normal_map(scene: &mut Scene, size: u32, texels: Vec<[u8; 4]>, tiles: f32) {
+    use glam::{Vec2, Vec3};
+    use halfway::scene::texture::{Texels, Texture, TextureRef, Wrap};
+    scene.textures.push(Texture {
+        name: "test normal map".into(),
+        width: size,
+        height: size,
+        srgb: false,
+        texels: Texels::Rgba8(texels),
+        wrap_s: Wrap::Repeat,
+        wrap_t: Wrap::Repeat,
+        nearest: false,
+    });
+    let texture = scene.textures.len() as u32 - 1;
+    for m in scene.materials.iter_mut().filter(|m| !m.is_emissive()) {
+        m.normal_tex = Some(TextureRef {
+            texture,
+            texcoord: 0,
+            transform: None,
+        });
+        m.normal_scale = 1.0;
+    }
+    for mesh in &mut scene.meshes {
+        let (mut p, mut uv, mut tan) = (Vec::new(), Vec::new(), Vec::new());
+        for tri in &mesh.indices {
+            let c = tri.map(|i| mesh.positions[i as usize]);
+            let n = (c[1] - c[0]).cross(c[2] - c[0]).normalize_or_zero();
+            let axis = if n.x.abs() < 0.9 { Vec3::X } else { Vec3::Z };
+            let t = (axis - n * n.dot(axis)).normalize_or_zero();
+            let b = n.cross(t);
+            for q in c {
+                p.push(q);
+                uv.push(Vec2::new(q.dot(t), -q.dot(b)) * tiles);
+                tan.push(t.extend(1.0));
+            }
+        }
+        let n = mesh.indices.len() as u32;
+        mesh.indices = (0..n).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+        mesh.positions = p;
+        mesh.uv0 = Some(uv);
+        mesh.tangents = Some(tan);
+        mesh.normals = None;
+        mesh.colors = None;
+        mesh.uv1 = None;
+        mesh.triangle_smooth = vec![false; n as usize];
+    }
+    scene.geometry = halfway::scene::flatten(&scene.meshes, &scene.instances);
+}
+
+/// A tangent-space normal encoded as glTF stores it (`(n + 1) / 2` in RGB).
+pub fn encode_normal(n: glam::Vec3) -> [u8; 4] {
+    let e = |x: f32| ((x.clamp(-1.0, 1.0) * 0.5 + 0.5) * 255.0).round() as u8;
+    [e(n.x), e(n.y), e(n.z), 255]
+}
