@@ -10,6 +10,11 @@ find ../scenes ../tests/corpus -type f \( -name '*.gltf' -o -name '*.glb' \) -pr
   while IFS= read -r -d '' f; do
     cp "$f" "corpus/load_gltf/$(echo "$f" | tr '/' '_' | sed 's/^\.*_*//')"
   done
+# The same scenes packed as .glb (buffers and images embedded), up to 256 KiB each.
+find ../scenes ../tests/corpus -type f -name '*.gltf' -print0 |
+  while IFS= read -r -d '' f; do
+    python3 pack_glb.py "$f" "corpus/load_gltf/$(echo "$f" | tr '/' '_' | sed 's/^\.*_*//').glb" 262144
+  done
 find ../scenes ../tests/corpus -type f \( -name '*.bin' -o -name '*.png' -o -name '*.jpg' \) -print0 |
   while IFS= read -r -d '' f; do
     cp -n "$f" scene-dir/ || true

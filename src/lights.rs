@@ -1,6 +1,7 @@
 //! Emitters: every emissive triangle (sampled by power through an alias table, then
 //! uniformly by area) and KHR_lights_punctual point and spot lights (delta positions;
-//! spots with the specification's smooth cone falloff).
+//! spots with the specification's smooth cone falloff) and directional lights (a delta
+//! direction; light walks start on a disk covering the scene).
 
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
@@ -27,6 +28,17 @@ pub enum Emitter {
         frame: Frame,
         cos_inner: f32,
         cos_outer: f32,
+    },
+    /// Irradiance `irradiance` (W/m²) from infinitely far away, travelling along
+    /// `frame.n`. Light walks start on a disk of radius `radius` perpendicular to it,
+    /// centred at `centre − radius·frame.n` and covering the scene's bounding sphere:
+    /// the "direction pdf" of such a start is the disk's density 1/(π·radius²), and
+    /// the first surface point's area density that times |cos θ| (parallel rays).
+    Directional {
+        irradiance: Vec3,
+        frame: Frame,
+        centre: Vec3,
+        radius: f32,
     },
 }
 
@@ -59,6 +71,11 @@ pub fn spot_falloff(cos_theta: f32, cos_inner: f32, cos_outer: f32) -> f32 {
 /// ∫ falloff dω over the sphere: 2π [(1 − cos_inner) + (cos_inner − cos_outer) / 3].
 pub fn spot_solid_angle(cos_inner: f32, cos_outer: f32) -> f32 {
     2.0 * PI * ((1.0 - cos_inner) + (cos_inner - cos_outer) / 3.0)
+}
+
+/// Density of a point on a directional light's start disk.
+fn disk_pdf(radius: f32) -> f32 {
+    1.0 / (PI * radius * radius)
 }
 
 /// A point chosen on an emitter.
@@ -112,7 +129,7 @@ impl Lights {
         let mut emitters = Vec::new();
         let mut power = Vec::new();
         let mut emitter_of_prim = vec![u32::MAX; g.triangle_count()];
-        let mut warnings = Vec::new();
+        let warnings = Vec::new();
         let tex_means: Vec<Option<Vec3>> = scene
             .materials
             .iter()
@@ -169,10 +186,24 @@ impl Lights {
                     }
                 }
                 PunctualKind::Directional => {
-                    let w =
-                        "directional lights are not implemented yet and are ignored".to_string();
-                    if !warnings.contains(&w) {
-                        warnings.push(w);
+                    let b = g.bounds();
+                    // Just outside the bounding sphere, so the disk lies outside every
+                    // surface; any disk will do for a scene without extent.
+                    let r = 0.5 * (b.max - b.min).length() * 1.01;
+                    let (centre, radius) = if b.min.cmple(b.max).all() && r > 0.0 && r.is_finite() {
+                        (0.5 * (b.min + b.max), r)
+                    } else {
+                        (Vec3::ZERO, 1.0)
+                    };
+                    let phi = PI * radius * radius * luminance(l.intensity);
+                    if phi > 0.0 && phi.is_finite() && l.direction.is_finite() {
+                        emitters.push(Emitter::Directional {
+                            irradiance: l.intensity,
+                            frame: Frame::from_normal(l.direction.normalize()),
+                            centre,
+                            radius,
+                        });
+                        power.push(phi);
                     }
                 }
             }
@@ -231,7 +262,42 @@ impl Lights {
                 intensity,
                 emitter: k as u32,
             },
+            Emitter::Directional {
+                irradiance,
+                frame,
+                centre,
+                radius,
+            } => {
+                // A point of the start disk; next-event estimation moves it behind
+                // the point it lights (`directional_origin`).
+                let d = crate::sampling::concentric_disk(u) * radius;
+                LightSample {
+                    p: centre - frame.n * radius + frame.s * d.x + frame.t * d.y,
+                    n: Vec3::ZERO,
+                    prim: u32::MAX,
+                    b: Vec2::ZERO,
+                    pdf_pos: pmf,
+                    delta_pos: true,
+                    intensity: irradiance,
+                    emitter: k as u32,
+                }
+            }
         })
+    }
+
+    /// For a directional emitter `k`: the travel direction and where a light point for
+    /// `p` sits, beyond the scene against that direction. None for other emitters.
+    pub fn directional_origin(&self, k: u32, p: Vec3) -> Option<(Vec3, Vec3)> {
+        match &self.emitters[k as usize] {
+            Emitter::Directional { frame, radius, .. } => {
+                Some((frame.n, p - frame.n * (4.0 * radius)))
+            }
+            _ => None,
+        }
+    }
+
+    pub fn is_directional(&self, k: u32) -> bool {
+        matches!(self.emitters[k as usize], Emitter::Directional { .. })
     }
 
     /// Radiant intensity (W/sr) of punctual emitter `k` in the unit direction `w`
@@ -246,6 +312,8 @@ impl Lights {
                 cos_outer,
                 ..
             } => *intensity * spot_falloff(frame.n.dot(w), *cos_inner, *cos_outer),
+            // A delta direction: every direction the walks use is its own.
+            Emitter::Directional { irradiance, .. } => *irradiance,
             Emitter::Triangle { .. } => Vec3::ZERO,
         }
     }
@@ -264,6 +332,7 @@ impl Lights {
                     crate::sampling::uniform_cone_pdf(*cos_outer),
                 )
             }
+            Emitter::Directional { frame, radius, .. } => (frame.n, disk_pdf(*radius)),
             _ => (
                 crate::sampling::uniform_sphere(u),
                 crate::sampling::UNIFORM_SPHERE_PDF,
@@ -283,6 +352,7 @@ impl Lights {
                     0.0
                 }
             }
+            Emitter::Directional { radius, .. } => disk_pdf(*radius),
             _ => crate::sampling::UNIFORM_SPHERE_PDF,
         }
     }
@@ -295,7 +365,7 @@ impl Lights {
         }
         match self.emitters[k as usize] {
             Emitter::Triangle { area, .. } => self.table.pmf(k as usize) / area,
-            Emitter::Point { .. } | Emitter::Spot { .. } => 0.0,
+            Emitter::Point { .. } | Emitter::Spot { .. } | Emitter::Directional { .. } => 0.0,
         }
     }
 

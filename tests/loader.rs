@@ -486,3 +486,112 @@ fn a_normal_map_moves_the_shading_normal() {
     eprintln!("{moved} of {n} shading normals moved by more than 1°");
     assert!(moved > n / 10, "{moved} of {n}");
 }
+
+/// A URI into the parent folder loads once the user allows it (`--allow-outside-uris`).
+#[test]
+fn uri_outside_the_scene_folder_loads_when_allowed() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut doc = triangle_doc();
+    let data = doc["buffers"][0]["uri"].as_str().unwrap().to_string();
+    let bytes = base64_payload(&data);
+    std::fs::write(dir.path().join("triangle.bin"), bytes).unwrap();
+    std::fs::create_dir(dir.path().join("scene")).unwrap();
+    doc["buffers"][0]["uri"] = json!("../triangle.bin");
+    let p = write(&dir.path().join("scene"), "up.gltf", &doc);
+    let e = load(&p, &LoadOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("outside the scene's folder"), "{e}");
+    let options = LoadOptions {
+        allow_outside_uris: true,
+    };
+    let s = load(&p, &options).unwrap();
+    assert_eq!(s.geometry.triangle_count(), 1);
+}
+
+fn base64_payload(uri: &str) -> Vec<u8> {
+    use base64::Engine;
+    let b64 = uri.split_once(',').unwrap().1;
+    base64::engine::general_purpose::STANDARD
+        .decode(b64)
+        .unwrap()
+}
+
+/// A complete PNG of 65 bytes whose header claims 100000 × 100000 texels (40 GB decoded) is
+/// refused from the header, before anything is allocated.
+#[test]
+fn error_texture_of_absurd_dimensions() {
+    let png = png_header(100_000, 100_000);
+    assert_eq!(png.len(), 65);
+    let e = textured_load_err(&png, "image/png");
+    assert!(
+        e.contains("images[0]") && e.contains("100000×100000"),
+        "{e}"
+    );
+}
+
+/// Images other than PNG and JPEG (the formats glTF core allows) are refused by name,
+/// whether declared by MIME type or found by their bytes.
+#[test]
+fn error_texture_of_unsupported_format() {
+    let gif = b"GIF89a\x01\x00\x01\x00\x00\x00\x00;".to_vec();
+    let e = textured_load_err(&gif, "image/gif");
+    assert!(e.contains("images[0]") && e.contains("image/gif"), "{e}");
+    // A file URI has no MIME type: the bytes say GIF.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("texture.gif"), &gif).unwrap();
+    let p = write(dir.path(), "gif.gltf", &textured_doc("texture.gif"));
+    let e = load(&p, &LoadOptions::default()).unwrap_err().to_string();
+    assert!(
+        e.contains("gif.gltf") && e.contains("images[0]") && e.contains("Gif"),
+        "{e}"
+    );
+}
+
+fn textured_load_err(image: &[u8], mime: &str) -> String {
+    use base64::Engine;
+    let b64 = base64::engine::general_purpose::STANDARD.encode(image);
+    load_err(&textured_doc(&format!("data:{mime};base64,{b64}")))
+}
+
+/// The triangle with a base-colour texture whose image is at `uri`.
+fn textured_doc(uri: &str) -> Value {
+    let mut doc = triangle_doc();
+    doc["images"] = json!([{ "uri": uri }]);
+    doc["textures"] = json!([{"source": 0}]);
+    doc["materials"] = json!([{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}]);
+    doc["meshes"][0]["primitives"][0]["material"] = json!(0);
+    doc
+}
+
+/// The PNG signature and an IHDR chunk (with its CRC) for a w × h RGBA image.
+fn png_header(w: u32, h: u32) -> Vec<u8> {
+    let mut ihdr = b"IHDR".to_vec();
+    ihdr.extend(w.to_be_bytes());
+    ihdr.extend(h.to_be_bytes());
+    ihdr.extend([8, 6, 0, 0, 0]);
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut chunk = |data: &[u8]| {
+        png.extend((data.len() as u32 - 4).to_be_bytes());
+        png.extend(data);
+        png.extend(crc32(data).to_be_bytes());
+    };
+    chunk(&ihdr);
+    // An empty zlib stream, then the end.
+    chunk(b"IDAT\x78\x9c\x03\x00\x00\x00\x00\x01");
+    chunk(b"IEND");
+    png
+}
+
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut c = !0u32;
+    for &b in bytes {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
+        }
+    }
+    !c
+}

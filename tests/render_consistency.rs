@@ -167,6 +167,25 @@ fn estimators_agree_on_a_normal_mapped_cornell_box() {
     check("normal-mapped cornell-box", &scene);
 }
 
+/// The Cornell box without its front wall, lit by its ceiling light and by a
+/// directional light shining in through the opening (a delta direction: next-event
+/// estimation along it, light walks from a disk covering the scene).
+#[test]
+fn estimators_agree_on_a_room_lit_by_a_directional_light() {
+    let mut scene = common::load("scenes/cornell-box/cornell-box.gltf");
+    scene.instances.retain(|i| i.node_name != "wall_front");
+    scene.geometry = halfway::scene::flatten(&scene.meshes, &scene.instances);
+    scene.punctual_lights.push(halfway::scene::PunctualLight {
+        name: "sun".into(),
+        kind: halfway::scene::PunctualKind::Directional,
+        position: glam::Vec3::ZERO,
+        direction: glam::Vec3::new(0.25, -0.45, -1.0).normalize(),
+        intensity: glam::Vec3::new(1.2, 1.0, 0.8),
+        range: None,
+    });
+    check("cornell-box, open, directional light", &scene);
+}
+
 /// Light tracing gives every path weight one whatever the weighting: the images are
 /// identical, sample for sample.
 #[test]

@@ -732,3 +732,90 @@ fn near_touching_connections_are_bounded_by_the_weights() {
         }
     }
 }
+
+/// A closed box of perfect mirrors that also emit (radiance Le, metallic 1, base colour
+/// 1, roughness 0: Fresnel exactly 1), the camera inside: every walk bounces until the
+/// depth cap, gathering Le at every surface it hits, so with a cap of d scattering
+/// events every `pt` sample is exactly (d + 1)·Le, up to the rounding of the mirror's
+/// throughput. Without a cap the walks stop at the renderer's 1024-bounce limit.
+/// `bdpt` adds the light walks' joins from the emitting surface to the camera (the
+/// mirrors are deltas, so nothing else joins): its mean is the same, within noise.
+#[test]
+fn a_closed_box_of_emitting_mirrors_counts_every_bounce() {
+    let le = 0.25f32;
+    let mut s = Scene::empty("mirror box");
+    let m = add_material(
+        &mut s,
+        Material {
+            name: "emitting mirror".into(),
+            base_color: Vec4::ONE,
+            metallic: 1.0,
+            roughness: 0.0,
+            emissive: Vec3::splat(le),
+            ..Default::default()
+        },
+    );
+    add_box(&mut s, Vec3::splat(-1.0), Vec3::new(1.3, 1.1, 0.9), m);
+    // Faces inwards: the mirrors reflect and emit towards the inside.
+    for mesh in &mut s.meshes {
+        for t in &mut mesh.indices {
+            t.swap(1, 2);
+        }
+    }
+    s.geometry = halfway::scene::flatten(&s.meshes, &s.instances);
+    s.cameras.push(halfway::scene::CameraDesc {
+        name: "inside".into(),
+        projection: halfway::scene::Projection::Perspective {
+            yfov: 1.0,
+            aspect: Some(1.0),
+        },
+        transform: Mat4::from_translation(Vec3::new(0.1, 0.05, 0.0)) * Mat4::from_rotation_y(0.4),
+    });
+    for (depth, expected) in [(Some(7u32), 8.0f32), (None, 1025.0)] {
+        let settings = RenderSettings {
+            spp: Some(2),
+            integrator: IntegratorKind::Pt,
+            max_depth: depth,
+            seed: 3,
+            ..Default::default()
+        };
+        let r = common::render_scene(&s, 16, 16, &settings, Backend::Bvh);
+        let worst = r
+            .pixels
+            .iter()
+            .flatten()
+            .map(|&v| (v / (expected * le) - 1.0).abs())
+            .fold(0.0f32, f32::max);
+        eprintln!(
+            "mirror box, pt, depth {depth:?}: worst relative deviation {worst:e}, {} rays",
+            r.rays.total()
+        );
+        // A few ulps of throughput per bounce at most.
+        assert!(worst < 1e-4, "depth {depth:?}: {worst:e}");
+        assert_eq!(r.rays.total(), 16 * 16 * 2 * expected as u64);
+    }
+    // bdpt, depth 7: K renders' image means against 8·Le by Student's t.
+    const K: u32 = 8;
+    let means: Vec<f64> = (0..K)
+        .map(|k| {
+            let settings = RenderSettings {
+                spp: Some(2),
+                integrator: IntegratorKind::Bdpt,
+                max_depth: Some(7),
+                seed: 10 + k,
+                ..Default::default()
+            };
+            let r = common::render_scene(&s, 16, 16, &settings, Backend::Bvh);
+            r.pixels.iter().flatten().map(|&v| v as f64).sum::<f64>() / (3 * r.pixels.len()) as f64
+        })
+        .collect();
+    let (m, se) = common::mean_se(&means);
+    let t = (m - 8.0 * le as f64) / se.max(1e-12);
+    let limit = halfway::stats::student_t_quantile(1e-3, (K - 1) as f64);
+    eprintln!(
+        "mirror box, bdpt, depth 7: mean {m:.5} ± {se:.5} against {}: |t| {:.2} (limit {limit:.2})",
+        8.0 * le,
+        t.abs()
+    );
+    assert!(t.abs() < limit, "bdpt: |t| {:.2}", t.abs());
+}

@@ -49,16 +49,24 @@ pub struct Strategies {
 /// The full path of strategy (s, t) as weights need it. `light_end` replaces
 /// light[s−1] for s = 1 (a freshly sampled light point); the four densities that the
 /// join changes are computed here.
+/// Specularities are filled in only when `paper_weights` (the only weights that read
+/// them; computing one costs a Fresnel evaluation per vertex and strategy).
 fn build_path(
     ctx: &RenderContext,
     eye: &[Vertex],
     light: &[Vertex],
-    s: usize,
-    t: usize,
+    (s, t): (usize, usize),
+    paper_weights: bool,
     out: &mut Vec<PathVertex>,
 ) -> PathEnds {
     out.clear();
-    let spec = |v: &Vertex| v.bsdf.map(|b| b.specularity()).unwrap_or(0.0);
+    let spec = |v: &Vertex| {
+        if paper_weights {
+            v.bsdf.map(|b| b.specularity()).unwrap_or(0.0)
+        } else {
+            0.0
+        }
+    };
     for v in &eye[..t] {
         out.push(PathVertex {
             pdf_cam: v.pdf_fwd,
@@ -257,7 +265,8 @@ pub fn sample(
                     Some(v) => std::slice::from_ref(v),
                     None => &light[..],
                 };
-                let ends = build_path(ctx, eye, light_side, s, t, path);
+                let paper = strategies.weights == Weights::Paper;
+                let ends = build_path(ctx, eye, light_side, (s, t), paper, path);
                 mis::weight(path, ends, s, t, strategies.weights, integrator)
             };
             // The heuristics never give a feasible strategy zero weight: trace first and
@@ -335,13 +344,22 @@ fn next_event(
     sampler.set_dimension(dims::bounce(t as u32 - 2) + dims::LIGHT_SELECT);
     let u_sel = sampler.next_1d();
     let u_pos = sampler.next_2d();
-    let ls = ctx.lights.sample(ctx.scene, u_sel, u_pos)?;
+    let mut ls = ctx.lights.sample(ctx.scene, u_sel, u_pos)?;
+    // A directional light arrives along its one direction, from a point beyond the
+    // scene; no 1/r² (its radiant quantity is irradiance).
+    let directional = ctx.lights.directional_origin(ls.emitter, v.p);
+    if let Some((_, origin)) = directional {
+        ls.p = origin;
+    }
     let d = ls.p - v.p;
     let d2 = d.length_squared();
     if d2 == 0.0 || !d2.is_finite() {
         return None;
     }
-    let wi = d / d2.sqrt();
+    let wi = match directional {
+        Some((travel, _)) => -travel,
+        None => d / d2.sqrt(),
+    };
     let (le, cos_l, hit) = if ls.delta_pos {
         (ctx.lights.punctual_intensity(ls.emitter, -wi), 1.0, None)
     } else {
@@ -360,7 +378,7 @@ fn next_event(
         return None;
     }
     let light_vertex = Vertex::at_light_sample(&ls, hit, le);
-    let g = wi.dot(v.ns).abs() * cos_l / d2;
+    let g = wi.dot(v.ns).abs() * cos_l / if directional.is_some() { 1.0 } else { d2 };
     Some(Candidate {
         value: v.beta * f * le * (g / ls.pdf_pos),
         shadow: Some(shadow_ray(
@@ -599,7 +617,7 @@ mod tests {
                             continue;
                         }
                     }
-                    let ends = build_path(&ctx, &eye, light_side, s, t, &mut built);
+                    let ends = build_path(&ctx, &eye, light_side, (s, t), true, &mut built);
                     let mut z: Vec<Vertex> = eye[..t].to_vec();
                     z.extend(light_side[..s].iter().rev());
                     let mut delta: Vec<bool> = z.iter().map(|v| v.delta).collect();

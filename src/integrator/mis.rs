@@ -66,11 +66,22 @@ fn remap0(p: f32) -> f32 {
 
 /// Ratios p(s′, t′) / p(s, t) for every strategy of the path, by the running products of
 /// pbrt-v4 and Veach (O(n)); `f` receives (s′, t′, ratio).
-fn for_each_ratio(path: &[PathVertex], t: usize, mut f: impl FnMut(usize, usize, f64)) {
+/// Only strategies with s′ ≤ `s_max` are visited: path tracing (s ≤ 1) needs one step
+/// each way, not the O(n) walk to the camera that would make a long specular chain's
+/// emitter hits O(n²).
+fn for_each_ratio(
+    path: &[PathVertex],
+    t: usize,
+    s_max: usize,
+    mut f: impl FnMut(usize, usize, f64),
+) {
     let n = path.len();
     // Moving the join towards the camera: vertex i passes from the eye to the light side.
     let mut ri = 1.0f64;
     for i in (1..t).rev() {
+        if n - i > s_max {
+            break;
+        }
         ri *= remap0(path[i].pdf_light) as f64 / remap0(path[i].pdf_cam) as f64;
         f(n - i, i, ri);
     }
@@ -136,7 +147,11 @@ pub fn weight(
     let ok = |s2: usize, t2: usize| exists(integrator, s2, t2) && feasible(path, ends, s2, t2);
     let heuristic = |beta: i32| -> f32 {
         let mut sum = 1.0f64;
-        for_each_ratio(path, t, |s2, t2, r| {
+        let s_max = match integrator {
+            IntegratorKind::Pt => 1,
+            _ => path.len(),
+        };
+        for_each_ratio(path, t, s_max, |s2, t2, r| {
             if ok(s2, t2) {
                 sum += r.powi(beta);
             }

@@ -233,6 +233,16 @@ pub fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, nex
         return 0.0;
     }
     let w = d / d2.sqrt();
+    if cur.kind == VertexKind::Light && cur.hit.is_none() && ctx.lights.is_directional(cur.emitter)
+    {
+        // Parallel rays from the start disk: its density projected onto `next`.
+        let pdf_disk = ctx.lights.punctual_pdf_dir(cur.emitter, w);
+        return if next.is_on_surface() {
+            pdf_disk * next.ng.dot(w).abs()
+        } else {
+            pdf_disk
+        };
+    }
     let pdf_dir = match cur.kind {
         VertexKind::Surface => {
             let Some(prev) = prev else { return 0.0 };
