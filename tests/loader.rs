@@ -595,3 +595,60 @@ fn crc32(bytes: &[u8]) -> u32 {
     }
     !c
 }
+
+/// COLOR_0 multiplies the base colour: Blender's triangle with green, blue and red
+/// corners, lit by a white point light beside the camera, renders each corner in its own colour (its
+/// channel at least five times the others); with the attribute ignored every pixel
+/// would be grey.
+#[test]
+fn vertex_colours_colour_the_render() {
+    use glam::Vec3;
+    let path = common::root()
+        .join("tests/corpus/blender-roundtrip/01_color_attribute/01_color_attribute.gltf");
+    let mut scene = load(&path, &LoadOptions::default()).unwrap();
+    let colors = scene.meshes[0].colors.clone().expect("COLOR_0");
+    let b = scene.geometry.bounds();
+    let centre = 0.5 * (b.min + b.max);
+    let size = (b.max - b.min).length();
+    // The triangle lies in y = 0 (its material is the default rough metal, whose
+    // colour is the base colour): look down on it.
+    scene.cameras = vec![halfway::scene::CameraDesc {
+        name: "above".into(),
+        projection: halfway::scene::Projection::Perspective {
+            yfov: 0.9,
+            aspect: Some(1.0),
+        },
+        transform: glam::Mat4::look_at_rh(centre + Vec3::Y * 2.0 * size, centre, Vec3::Z).inverse(),
+    }];
+    let camera = common::camera(&scene, 64, 64);
+    scene.punctual_lights.push(halfway::scene::PunctualLight {
+        name: "white".into(),
+        kind: halfway::scene::PunctualKind::Point,
+        position: camera.origin,
+        direction: -Vec3::Z,
+        intensity: Vec3::splat(size * size),
+        range: None,
+    });
+    let settings = halfway::render::RenderSettings {
+        spp: Some(16),
+        ..Default::default()
+    };
+    let r = common::render_scene(&scene, 64, 64, &settings, halfway::accel::Backend::Bvh);
+    let g = &scene.geometry;
+    for (k, c) in colors.iter().enumerate() {
+        // A point near corner k, inside the triangle.
+        let p = 0.8 * g.positions[g.indices[0][k] as usize] + 0.2 * centre;
+        let raster = camera.raster_of(p).expect("corner in view");
+        let px = r.pixels[raster.y as usize * 64 + raster.x as usize];
+        let want = c.truncate().max_position();
+        let got = Vec3::from(px);
+        let others = (0..3)
+            .filter(|&i| i != want)
+            .map(|i| got[i])
+            .fold(0.0, f32::max);
+        assert!(
+            got[want] > 5.0 * others && got[want] > 0.0,
+            "corner {k}: pixel {got} for vertex colour {c}"
+        );
+    }
+}
