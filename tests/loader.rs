@@ -652,3 +652,71 @@ fn vertex_colours_colour_the_render() {
         );
     }
 }
+
+/// KHR_texture_transform on the rendered result: Blender's plane with its 8×8 grid
+/// texture under the transform of the file (offset, rotation 0.3, scale 4 × 5),
+/// made to emit its base-colour texture and seen from above with the camera rays'
+/// first hit only, renders the pixel averages of the transformed texture: its squared
+/// error against that prediction is under a tenth of its error against the texture
+/// without the transform (the image a loader ignoring the extension would give).
+#[test]
+fn texture_transform_moves_the_rendered_texture() {
+    use glam::{Vec2, Vec3};
+    let path = common::root()
+        .join("tests/corpus/blender-roundtrip/09_texture_transform/09_texture_transform.gltf");
+    let mut scene = load(&path, &LoadOptions::default()).unwrap();
+    let tex = scene.materials[0]
+        .base_color_tex
+        .expect("base colour texture");
+    assert!(tex.transform.is_some(), "the transform was not read");
+    scene.materials[0].emissive = Vec3::ONE;
+    scene.materials[0].emissive_tex = Some(tex);
+    scene.cameras = vec![halfway::scene::CameraDesc {
+        name: "above".into(),
+        projection: halfway::scene::Projection::Perspective {
+            yfov: 0.8,
+            aspect: Some(1.0),
+        },
+        transform: glam::Mat4::look_at_rh(Vec3::new(0.0, 2.0, 0.0), Vec3::ZERO, Vec3::Z).inverse(),
+    }];
+    const N: u32 = 48;
+    let settings = halfway::render::RenderSettings {
+        spp: Some(64),
+        max_depth: Some(0),
+        ..Default::default()
+    };
+    let r = common::render_scene(&scene, N, N, &settings, halfway::accel::Backend::Bvh);
+    // The predictions: each pixel's mean over an 8×8 grid of camera rays.
+    let camera = common::camera(&scene, N, N);
+    let accel = halfway::accel::build(&scene.geometry, halfway::accel::Backend::Bvh).unwrap();
+    let texture = &scene.textures[tex.texture as usize];
+    let (mut err_t, mut err_i, mut signal) = (0.0f64, 0.0f64, 0.0f64);
+    for y in 0..N {
+        for x in 0..N {
+            let (mut with, mut without) = (Vec3::ZERO, Vec3::ZERO);
+            for j in 0..8 {
+                for i in 0..8 {
+                    let raster = Vec2::new(x as f32, y as f32)
+                        + Vec2::new(i as f32 + 0.5, j as f32 + 0.5) / 8.0;
+                    let ray = camera.generate_ray(raster);
+                    let Some(hit) = accel.query.intersect(&ray, f32::INFINITY) else {
+                        continue;
+                    };
+                    let uv = halfway::shading::surface_hit(&scene, &hit).uv[0];
+                    with += texture.lookup(tex.apply(uv)).truncate();
+                    without += texture.lookup(uv).truncate();
+                }
+            }
+            let px = Vec3::from(r.pixels[(y * N + x) as usize]);
+            let (with, without) = (with / 64.0, without / 64.0);
+            err_t += (px - with).length_squared() as f64;
+            err_i += (px - without).length_squared() as f64;
+            signal += with.length_squared() as f64;
+        }
+    }
+    eprintln!(
+        "texture transform: squared error {err_t:.4} against the transformed texture, {err_i:.4} against the untransformed one (signal {signal:.1})"
+    );
+    assert!(signal > 0.0);
+    assert!(err_t < 0.1 * err_i, "{err_t} vs {err_i}");
+}
