@@ -6,15 +6,18 @@
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
-use crate::sampling::{uniform_triangle, AliasTable, Frame};
+use crate::sampling::{uniform_triangle, AliasTable, Frame, TriangleGrid};
 use crate::scene::{PunctualKind, Scene};
 use crate::shading::{emission, surface_point};
 
 #[derive(Clone, Debug)]
 pub enum Emitter {
+    /// `grid`: for textured emitters large enough in texels, the index of the table
+    /// (`Lights::grids`) that samples its [`GRID`] sub-triangles by radiance.
     Triangle {
         prim: u32,
         area: f32,
+        grid: Option<u32>,
     },
     Point {
         position: Vec3,
@@ -73,6 +76,64 @@ pub fn spot_solid_angle(cos_inner: f32, cos_outer: f32) -> f32 {
     2.0 * PI * ((1.0 - cos_inner) + (cos_inner - cos_outer) / 3.0)
 }
 
+/// How many sub-triangles `GRID` has (each 1/this of the triangle's area).
+fn grid_cells() -> f32 {
+    (GRID.n * GRID.n) as f32
+}
+
+/// For a textured emissive triangle whose texture footprint is large enough: the mean
+/// luminance of its radiance and the alias table over `GRID`'s slots, each weighted by
+/// its luminance at four points (the sub-triangle's centroid and the midpoints from it
+/// to the corners) plus `GRID_FLOOR` of the mean.
+fn radiance_grid(scene: &Scene, prim: u32) -> Option<(f32, AliasTable)> {
+    let g = &scene.geometry;
+    let m = &scene.materials[g.triangle_material[prim as usize] as usize];
+    let tex = m.emissive_tex?;
+    let t = &scene.textures[tex.texture as usize];
+    let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
+    let uvs = if tex.texcoord == 0 { &g.uv0 } else { &g.uv1 };
+    if uvs.is_empty() {
+        return None;
+    }
+    let (a, b, c) = (tex.apply(uvs[i0]), tex.apply(uvs[i1]), tex.apply(uvs[i2]));
+    let texels = 0.5 * (b - a).perp_dot(c - a).abs() * t.width as f32 * t.height as f32;
+    if !(texels >= TEXELS_PER_CELL * grid_cells()) {
+        return None;
+    }
+    let mut weights = vec![0.0f32; GRID.slots()];
+    let (mut sum, mut cells) = (0.0f32, 0);
+    for (slot, w) in weights.iter_mut().enumerate() {
+        if !GRID.valid(slot) {
+            continue;
+        }
+        let [p, q, r] = GRID.corners(slot);
+        let centre = (p + q + r) / 3.0;
+        let mut lum = 0.0;
+        for point in [
+            centre,
+            0.5 * (centre + p),
+            0.5 * (centre + q),
+            0.5 * (centre + r),
+        ] {
+            let hit = surface_point(scene, prim, point.x, point.y);
+            lum += 0.25 * luminance(emission(scene, &hit, hit.ng));
+        }
+        *w = lum.max(0.0);
+        sum += *w;
+        cells += 1;
+    }
+    let mean = sum / cells as f32;
+    if !(mean > 0.0 && mean.is_finite()) {
+        return None;
+    }
+    for (slot, w) in weights.iter_mut().enumerate() {
+        if GRID.valid(slot) {
+            *w += GRID_FLOOR * mean;
+        }
+    }
+    Some((mean, AliasTable::new(&weights)))
+}
+
 /// Density of a point on a directional light's start disk.
 fn disk_pdf(radius: f32) -> f32 {
     1.0 / (PI * radius * radius)
@@ -95,8 +156,24 @@ pub struct LightSample {
     pub emitter: u32,
 }
 
+/// Textured emitters are sampled in proportion to their radiance, piecewise constant
+/// over this grid of sub-triangles (ALGORITHM.md §1: "∝ radiance for textured
+/// emitters").
+pub const GRID: TriangleGrid = TriangleGrid { n: 8 };
+
+/// A textured emitter gets a radiance grid when its texture footprint holds at least
+/// this many texels per sub-triangle; below, its radiance is close enough to flat.
+const TEXELS_PER_CELL: f32 = 4.0;
+
+/// Every sub-triangle keeps at least this share of the mean radiance as its weight,
+/// so that radiance the grid's few lookups miss can still be sampled (no zero pdf
+/// where there is light).
+const GRID_FLOOR: f32 = 0.1;
+
 pub struct Lights {
     pub emitters: Vec<Emitter>,
+    /// Per gridded emitter: the alias table over `GRID`'s slots.
+    grids: Vec<AliasTable>,
     table: AliasTable,
     /// Triangle id → emitter index (u32::MAX: not an emitter).
     emitter_of_prim: Vec<u32>,
@@ -129,6 +206,7 @@ impl Lights {
         let mut emitters = Vec::new();
         let mut power = Vec::new();
         let mut emitter_of_prim = vec![u32::MAX; g.triangle_count()];
+        let mut grids = Vec::new();
         let warnings = Vec::new();
         let tex_means: Vec<Option<Vec3>> = scene
             .materials
@@ -143,14 +221,26 @@ impl Lights {
             }
             let [a, b, c] = g.triangle(prim);
             let area = triangle_area(a, b, c);
-            let le = m.emissive * tex_means[mid].unwrap_or(Vec3::ONE);
             let sides = if m.double_sided { 2.0 } else { 1.0 };
-            let phi = PI * area * luminance(le) * sides;
+            let (lum, grid) = match radiance_grid(scene, prim) {
+                Some((lum, table)) => {
+                    grids.push(table);
+                    (lum, Some(grids.len() as u32 - 1))
+                }
+                None => (
+                    luminance(m.emissive * tex_means[mid].unwrap_or(Vec3::ONE)),
+                    None,
+                ),
+            };
+            let phi = PI * area * lum * sides;
             if !(phi > 0.0 && phi.is_finite()) {
+                if grid.is_some() {
+                    grids.pop();
+                }
                 continue;
             }
             emitter_of_prim[prim as usize] = emitters.len() as u32;
-            emitters.push(Emitter::Triangle { prim, area });
+            emitters.push(Emitter::Triangle { prim, area, grid });
             power.push(phi);
         }
         for l in &scene.punctual_lights {
@@ -210,6 +300,7 @@ impl Lights {
         }
         let total_power = power.iter().map(|&p| p as f64).sum();
         Lights {
+            grids,
             table: AliasTable::new(&power),
             emitters,
             emitter_of_prim,
@@ -230,15 +321,29 @@ impl Lights {
     pub fn sample(&self, scene: &Scene, u_select: f32, u: Vec2) -> Option<LightSample> {
         let (k, pmf) = self.table.sample(u_select)?;
         Some(match self.emitters[k] {
-            Emitter::Triangle { prim, area } => {
-                let (b1, b2) = uniform_triangle(u);
+            Emitter::Triangle { prim, area, grid } => {
+                let (b1, b2, pdf_pos) = match grid {
+                    None => {
+                        let (b1, b2) = uniform_triangle(u);
+                        (b1, b2, pmf / area)
+                    }
+                    Some(gi) => {
+                        let table = &self.grids[gi as usize];
+                        let (slot, _, ux) = table.sample_remap(u.x)?;
+                        let b = GRID.sample(slot, Vec2::new(ux, u.y));
+                        // The density of the slot the point falls in, as `pdf_pos`
+                        // finds it: a point rounded onto a neighbour's side of an edge
+                        // gets the same density from every strategy.
+                        (b.x, b.y, self.pdf_pos(prim, b))
+                    }
+                };
                 let [p0, p1, p2] = scene.geometry.triangle(prim);
                 LightSample {
                     p: (1.0 - b1 - b2) * p0 + b1 * p1 + b2 * p2,
                     n: crate::shading::face_normal(p0, p1, p2),
                     prim,
                     b: Vec2::new(b1, b2),
-                    pdf_pos: pmf / area,
+                    pdf_pos,
                     delta_pos: false,
                     intensity: Vec3::ZERO,
                     emitter: k as u32,
@@ -357,14 +462,25 @@ impl Lights {
         }
     }
 
-    /// Area pdf with which `sample` picks a point on emissive triangle `prim`.
-    pub fn pdf_pos(&self, prim: u32) -> f32 {
+    /// Area pdf with which `sample` picks the point at barycentrics `b` of emissive
+    /// triangle `prim`.
+    pub fn pdf_pos(&self, prim: u32, b: Vec2) -> f32 {
         let k = self.emitter_of_prim[prim as usize];
         if k == u32::MAX {
             return 0.0;
         }
         match self.emitters[k as usize] {
-            Emitter::Triangle { area, .. } => self.table.pmf(k as usize) / area,
+            Emitter::Triangle {
+                area, grid: None, ..
+            } => self.table.pmf(k as usize) / area,
+            Emitter::Triangle {
+                area,
+                grid: Some(gi),
+                ..
+            } => {
+                let pmf_slot = self.grids[gi as usize].pmf(GRID.slot_of(b));
+                self.table.pmf(k as usize) * pmf_slot * grid_cells() / area
+            }
             Emitter::Point { .. } | Emitter::Spot { .. } | Emitter::Directional { .. } => 0.0,
         }
     }

@@ -219,9 +219,93 @@ impl AliasTable {
         Some((k, self.pmf[k]))
     }
 
+    /// Like `sample`, and also a uniform number in [0, 1) for further use, independent
+    /// of the index chosen (the position within the chosen column's part).
+    #[inline]
+    pub fn sample_remap(&self, u: f32) -> Option<(usize, f32, f32)> {
+        if self.prob.is_empty() {
+            return None;
+        }
+        let n = self.prob.len();
+        let x = u * n as f32;
+        let i = (x as usize).min(n - 1);
+        let frac = x - i as f32;
+        let p = self.prob[i];
+        let (k, r) = if frac < p {
+            (i, frac / p)
+        } else {
+            (self.alias[i] as usize, (frac - p) / (1.0 - p))
+        };
+        Some((k, self.pmf[k], r.clamp(0.0, 1.0 - f32::EPSILON / 2.0)))
+    }
+
     #[inline]
     pub fn pmf(&self, i: usize) -> f32 {
         self.pmf[i]
+    }
+}
+
+/// A triangle cut into n² equal sub-triangles in barycentric coordinates (n per edge):
+/// slot 2·(i·n + j) + upper for the cell (i, j) of (b1·n, b2·n), its lower triangle
+/// (corners (i, j), (i+1, j), (i, j+1)) or, where i + j ≤ n − 2, its upper one
+/// (corners (i+1, j+1), (i, j+1), (i+1, j)). The other slots are empty.
+pub struct TriangleGrid {
+    pub n: u32,
+}
+
+impl TriangleGrid {
+    pub fn slots(&self) -> usize {
+        2 * (self.n * self.n) as usize
+    }
+
+    /// Whether `slot` is one of the n² sub-triangles.
+    pub fn valid(&self, slot: usize) -> bool {
+        let (cell, upper) = (slot / 2, slot % 2 == 1);
+        let (i, j) = (cell as u32 / self.n, cell as u32 % self.n);
+        if upper {
+            i + j + 2 <= self.n
+        } else {
+            i + j < self.n
+        }
+    }
+
+    /// The corners of sub-triangle `slot` as (b1, b2).
+    pub fn corners(&self, slot: usize) -> [Vec2; 3] {
+        let (cell, upper) = (slot / 2, slot % 2 == 1);
+        let (i, j) = ((cell as u32 / self.n) as f32, (cell as u32 % self.n) as f32);
+        let s = 1.0 / self.n as f32;
+        let v = |a: f32, b: f32| Vec2::new(a * s, b * s);
+        if upper {
+            [v(i + 1.0, j + 1.0), v(i, j + 1.0), v(i + 1.0, j)]
+        } else {
+            [v(i, j), v(i + 1.0, j), v(i, j + 1.0)]
+        }
+    }
+
+    /// A point of sub-triangle `slot`, uniform in it.
+    pub fn sample(&self, slot: usize, u: Vec2) -> Vec2 {
+        let [a, b, c] = self.corners(slot);
+        let (w1, w2) = uniform_triangle(u);
+        a + w1 * (b - a) + w2 * (c - a)
+    }
+
+    /// The slot whose sub-triangle holds barycentrics `b` (points on shared edges go
+    /// to either side; outside the triangle, the nearest cell's).
+    pub fn slot_of(&self, b: Vec2) -> usize {
+        let n = self.n as f32;
+        let (u, v) = ((b.x * n).clamp(0.0, n), (b.y * n).clamp(0.0, n));
+        let mut i = (u.floor() as u32).min(self.n - 1);
+        let mut j = (v.floor() as u32).min(self.n - 1);
+        while i + j > self.n - 1 {
+            // On the hypotenuse at a cell corner: the cell below it.
+            if i > j {
+                i -= 1;
+            } else {
+                j -= 1;
+            }
+        }
+        let upper = (u - i as f32) + (v - j as f32) > 1.0 && i + j + 2 <= self.n;
+        2 * (i * self.n + j) as usize + upper as usize
     }
 }
 
@@ -351,6 +435,64 @@ mod tests {
             assert!((f.s.length() - 1.0).abs() < 1e-5 && (f.t.length() - 1.0).abs() < 1e-5);
             let v = Vec3::new(0.3, -0.4, 0.5);
             assert!((f.to_local(f.to_world(v)) - v).length() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn triangle_grid_tiles_the_triangle() {
+        for n in [1u32, 2, 5, 8] {
+            let grid = TriangleGrid { n };
+            let valid: Vec<usize> = (0..grid.slots()).filter(|&k| grid.valid(k)).collect();
+            assert_eq!(valid.len(), (n * n) as usize);
+            let mut next = rng(n as u64);
+            for &slot in &valid {
+                let [a, b, c] = grid.corners(slot);
+                // Equal areas, inside the parent triangle.
+                let area = 0.5 * (b - a).perp_dot(c - a).abs();
+                assert!(
+                    (area * (n * n) as f32 - 0.5).abs() < 1e-5,
+                    "n {n} slot {slot}"
+                );
+                for _ in 0..50 {
+                    let p = grid.sample(slot, Vec2::new(next(), next()));
+                    assert!(p.x >= -1e-6 && p.y >= -1e-6 && p.x + p.y <= 1.0 + 1e-6);
+                    // Interior points map back to their own slot.
+                    let centre = (a + b + c) / 3.0;
+                    let q = centre + 0.98 * (p - centre);
+                    assert_eq!(grid.slot_of(q), slot, "n {n} point {q}");
+                }
+            }
+            // Corners and edges of the parent map to valid slots.
+            for p in [
+                Vec2::ZERO,
+                Vec2::X,
+                Vec2::Y,
+                Vec2::splat(0.5),
+                Vec2::new(0.3, 0.7),
+            ] {
+                assert!(grid.valid(grid.slot_of(p)), "n {n} point {p}");
+            }
+        }
+    }
+
+    #[test]
+    fn alias_remap_is_uniform_within_the_chosen_index() {
+        let table = AliasTable::new(&[1.0, 3.0, 0.0, 2.0]);
+        let mut next = rng(9);
+        let (n, bins) = (200_000, 10);
+        let mut hist = vec![vec![0.0f64; bins]; 4];
+        for _ in 0..n {
+            let (k, _, r) = table.sample_remap(next()).unwrap();
+            assert!((0.0..1.0).contains(&r));
+            hist[k][(r * bins as f32) as usize] += 1.0;
+        }
+        assert!(hist[2].iter().all(|&c| c == 0.0));
+        for k in [0, 1, 3] {
+            let total: f64 = hist[k].iter().sum();
+            assert!((total / n as f64 - table.pmf(k) as f64).abs() < 0.01);
+            let expected = vec![total / bins as f64; bins];
+            let p = chi_square_test(&hist[k], &expected, 5.0);
+            assert!(p > 1e-4, "index {k}: p = {p}");
         }
     }
 }

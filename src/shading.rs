@@ -19,6 +19,8 @@ pub struct SurfaceHit {
     pub uv: [Vec2; 2],
     pub color: Vec4,
     pub prim: u32,
+    /// Barycentrics (b1, b2) of the point in its triangle.
+    pub b: Vec2,
     pub material: u32,
     /// The largest coordinate magnitude of the triangle's vertices: what the rounding
     /// error of the point and of a ray's intersection with the triangle scale with.
@@ -88,6 +90,7 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
         uv: [uv0, uv1],
         color,
         prim,
+        b: Vec2::new(b1, b2),
         material,
         scale,
     }

@@ -186,6 +186,17 @@ fn estimators_agree_on_a_room_lit_by_a_directional_light() {
     check("cornell-box, open, directional light", &scene);
 }
 
+/// The Cornell box whose ceiling light is textured (a bright disc on a dim ground):
+/// light points are sampled by radiance, and every strategy must find the same
+/// density for them (`Lights::pdf_pos`) for the weights to sum to one.
+#[test]
+fn estimators_agree_under_a_textured_emitter() {
+    check(
+        "cornell-box, textured light",
+        &common::cornell_with_textured_light(),
+    );
+}
+
 /// Light tracing gives every path weight one whatever the weighting: the images are
 /// identical, sample for sample.
 #[test]

@@ -98,7 +98,7 @@ fn build_path(
         // there by `pdf_pos` and emitted towards z_{t−2}.
         let end = &eye[t - 1];
         let hit = end.hit.expect("surface vertex");
-        out[t - 1].pdf_light = ctx.lights.pdf_pos(hit.prim);
+        out[t - 1].pdf_light = ctx.lights.pdf_pos(hit.prim, hit.b);
         if t >= 2 {
             let prev = &eye[t - 2];
             let light_vertex =
@@ -499,7 +499,7 @@ mod tests {
                     // the eye walk: the density of choosing that point).
                     match (light_end.kind, light_end.hit) {
                         (VertexKind::Light, _) => light_end.pdf_fwd,
-                        (_, Some(h)) => ctx.lights.pdf_pos(h.prim),
+                        (_, Some(h)) => ctx.lights.pdf_pos(h.prim, h.b),
                         _ => 0.0,
                     }
                 } else if k == n - 2 {

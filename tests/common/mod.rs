@@ -300,3 +300,59 @@ pub fn encode_normal(n: glam::Vec3) -> [u8; 4] {
     let e = |x: f32| ((x.clamp(-1.0, 1.0) * 0.5 + 0.5) * 255.0).round() as u8;
     [e(n.x), e(n.y), e(n.z), 255]
 }
+
+/// The Cornell box with its ceiling light's emission textured: a 64² map, dim (0.15)
+/// but for a bright disc (1.0) near one corner, over texture coordinates spanning the
+/// light.
+pub fn cornell_with_textured_light() -> Scene {
+    use glam::Vec2;
+    use halfway::scene::texture::{Texels, Texture, TextureRef, Wrap};
+    let mut scene = load("scenes/cornell-box/cornell-box.gltf");
+    let n = 64u32;
+    let texels = (0..n * n)
+        .map(|i| {
+            let (x, y) = ((i % n) as f32 / n as f32, (i / n) as f32 / n as f32);
+            let bright = (x - 0.25).powi(2) + (y - 0.3).powi(2) < 0.15f32.powi(2);
+            let v = if bright { 255 } else { 99 }; // sRGB 99 ≈ 0.125 linear
+            [v, v, v, 255]
+        })
+        .collect();
+    scene.textures.push(Texture {
+        name: "light pattern".into(),
+        width: n,
+        height: n,
+        srgb: true,
+        texels: Texels::Rgba8(texels),
+        wrap_s: Wrap::Clamp,
+        wrap_t: Wrap::Clamp,
+        nearest: false,
+    });
+    let texture = scene.textures.len() as u32 - 1;
+    let inst = scene
+        .instances
+        .iter()
+        .find(|i| i.node_name == "ceiling_light_emit")
+        .expect("ceiling light");
+    let mesh = &mut scene.meshes[inst.mesh as usize];
+    let (lo, hi) = mesh.positions.iter().fold(
+        (
+            glam::Vec3::splat(f32::INFINITY),
+            glam::Vec3::splat(f32::NEG_INFINITY),
+        ),
+        |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+    );
+    mesh.uv0 = Some(
+        mesh.positions
+            .iter()
+            .map(|p| Vec2::new((p.x - lo.x) / (hi.x - lo.x), (p.z - lo.z) / (hi.z - lo.z)))
+            .collect(),
+    );
+    let material = mesh.triangle_material[0] as usize;
+    scene.materials[material].emissive_tex = Some(TextureRef {
+        texture,
+        texcoord: 0,
+        transform: None,
+    });
+    scene.geometry = halfway::scene::flatten(&scene.meshes, &scene.instances);
+    scene
+}
