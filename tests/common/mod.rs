@@ -301,10 +301,15 @@ pub fn encode_normal(n: glam::Vec3) -> [u8; 4] {
     [e(n.x), e(n.y), e(n.z), 255]
 }
 
-/// The Cornell box with its ceiling light's emission textured: a 64² map, dim (0.15)
-/// but for a bright disc (1.0) near one corner, over texture coordinates spanning the
-/// light.
+/// The Cornell box with its ceiling light's emission textured: a 64² map, dim (sRGB
+/// 99, 0.125 linear) but for a bright disc (1.0) near one corner, over texture
+/// coordinates spanning the light.
 pub fn cornell_with_textured_light() -> Scene {
+    cornell_with_light_texture(99)
+}
+
+/// The same with the dim part's sRGB byte `dim`.
+pub fn cornell_with_light_texture(dim: u8) -> Scene {
     use glam::Vec2;
     use halfway::scene::texture::{Texels, Texture, TextureRef, Wrap};
     let mut scene = load("scenes/cornell-box/cornell-box.gltf");
@@ -313,7 +318,7 @@ pub fn cornell_with_textured_light() -> Scene {
         .map(|i| {
             let (x, y) = ((i % n) as f32 / n as f32, (i / n) as f32 / n as f32);
             let bright = (x - 0.25).powi(2) + (y - 0.3).powi(2) < 0.15f32.powi(2);
-            let v = if bright { 255 } else { 99 }; // sRGB 99 ≈ 0.125 linear
+            let v = if bright { 255 } else { dim };
             [v, v, v, 255]
         })
         .collect();
