@@ -97,7 +97,7 @@ fn radiance_grid(scene: &Scene, prim: u32) -> Option<(f32, AliasTable)> {
     }
     let (a, b, c) = (tex.apply(uvs[i0]), tex.apply(uvs[i1]), tex.apply(uvs[i2]));
     let texels = 0.5 * (b - a).perp_dot(c - a).abs() * t.width as f32 * t.height as f32;
-    if !(texels >= TEXELS_PER_CELL * grid_cells()) {
+    if texels.is_nan() || texels < TEXELS_PER_CELL * grid_cells() {
         return None;
     }
     let mut weights = vec![0.0f32; GRID.slots()];
