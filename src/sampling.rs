@@ -204,19 +204,7 @@ impl AliasTable {
     /// Samples an index with one uniform number (its fractional part is reused).
     #[inline]
     pub fn sample(&self, u: f32) -> Option<(usize, f32)> {
-        if self.prob.is_empty() {
-            return None;
-        }
-        let n = self.prob.len();
-        let x = u * n as f32;
-        let i = (x as usize).min(n - 1);
-        let frac = x - i as f32;
-        let k = if frac < self.prob[i] {
-            i
-        } else {
-            self.alias[i] as usize
-        };
-        Some((k, self.pmf[k]))
+        self.sample_remap(u).map(|(k, pmf, _)| (k, pmf))
     }
 
     /// Like `sample`, and also a uniform number in [0, 1) for further use, independent

@@ -79,30 +79,16 @@ fn directional_light_matches_its_closed_form_with_every_integrator() {
             })
             .collect();
         let mut worst = 0.0f64;
-        for by in 0..n / block {
-            for bx in 0..n / block {
-                let mean_of = |img: &dyn Fn(usize) -> f64| {
-                    let mut s = 0.0;
-                    for y in by * block..(by + 1) * block {
-                        for x in bx * block..(bx + 1) * block {
-                            s += img(y * n + x);
-                        }
-                    }
-                    s / (block * block) as f64
-                };
-                let exact = mean_of(&|i| expected[i]);
-                let v: Vec<f64> = runs.iter().map(|r| mean_of(&|i| r[i][0] as f64)).collect();
-                let (m, se) = common::mean_se(&v);
-                if exact == 0.0 {
-                    // Off the floor nothing is lit, exactly.
-                    assert_eq!(m, 0.0, "{integrator:?}: light off the floor");
-                    continue;
-                }
-                // Pixels wholly on the floor have no variance for pt (the light is one
-                // direction): the rounding of the estimate is its error there.
-                let t = (m - exact) / se.max(1e-5 * exact);
-                worst = worst.max(t.abs());
+        for (exact, m, se) in common::blocks_against_exact(&runs, &expected, n, block) {
+            if exact == 0.0 {
+                // Off the floor nothing is lit, exactly.
+                assert_eq!(m, 0.0, "{integrator:?}: light off the floor");
+                continue;
             }
+            // Pixels wholly on the floor have no variance for pt (the light is one
+            // direction): the rounding of the estimate is its error there.
+            let t = (m - exact) / se.max(1e-5 * exact);
+            worst = worst.max(t.abs());
         }
         eprintln!(
             "directional: {}/{}: max |t| {worst:.2} (limit {limit:.2})",

@@ -104,33 +104,22 @@ fn spot_light_matches_its_closed_form_with_every_integrator() {
             .collect();
         let mut worst = 0.0f64;
         let mut tested = 0;
-        for by in 0..n / block {
-            for bx in 0..n / block {
-                let mean_of = |img: &dyn Fn(usize) -> f64| {
-                    let mut s = 0.0;
-                    for y in by * block..(by + 1) * block {
-                        for x in bx * block..(bx + 1) * block {
-                            s += img(y * n + x);
-                        }
-                    }
-                    s / (block * block) as f64
-                };
-                let exact = mean_of(&|i| expected[i]);
-                let v: Vec<f64> = runs.iter().map(|r| mean_of(&|i| r[i][0] as f64)).collect();
-                let (m, se) = common::mean_se(&v);
-                // Blocks that the cone barely grazes (a few lit pixels at its edge) have
-                // a skewed distribution that K renders cannot estimate; they hold under
-                // 0.1% of the brightest block's light and are left out.
-                if exact < 1e-3 * brightest {
-                    continue;
-                }
-                tested += 1;
-                let t = (m - exact) / se.max(1e-4 * exact);
-                if t.abs() > worst && std::env::var_os("HALFWAY_TEST_VERBOSE").is_some() {
-                    eprintln!("  block ({bx},{by}): {m:.6} ± {se:.6}, exact {exact:.6}");
-                }
-                worst = worst.max(t.abs());
+        for (b, (exact, m, se)) in common::blocks_against_exact(&runs, &expected, n, block)
+            .into_iter()
+            .enumerate()
+        {
+            // Blocks that the cone barely grazes (a few lit pixels at its edge) have
+            // a skewed distribution that K renders cannot estimate; they hold under
+            // 0.1% of the brightest block's light and are left out.
+            if exact < 1e-3 * brightest {
+                continue;
             }
+            tested += 1;
+            let t = (m - exact) / se.max(1e-4 * exact);
+            if t.abs() > worst && std::env::var_os("HALFWAY_TEST_VERBOSE").is_some() {
+                eprintln!("  block {b}: {m:.6} ± {se:.6}, exact {exact:.6}");
+            }
+            worst = worst.max(t.abs());
         }
         eprintln!(
             "spot: {}/{}: max |t| {worst:.2} over {tested} blocks (limit {limit:.2})",

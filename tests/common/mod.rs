@@ -361,3 +361,33 @@ pub fn cornell_with_light_texture(dim: u8) -> Scene {
     scene.geometry = halfway::scene::flatten(&scene.meshes, &scene.instances);
     scene
 }
+
+/// Per block of `block`² pixels of an n × n image (row by row): the mean of
+/// `expected` over the block, and the mean and standard error over the K `runs` of
+/// their red channel's block means.
+pub fn blocks_against_exact(
+    runs: &[Vec<[f32; 3]>],
+    expected: &[f64],
+    n: usize,
+    block: usize,
+) -> Vec<(f64, f64, f64)> {
+    let mut out = Vec::new();
+    for by in 0..n / block {
+        for bx in 0..n / block {
+            let mean_of = |img: &dyn Fn(usize) -> f64| {
+                let mut s = 0.0;
+                for y in by * block..(by + 1) * block {
+                    for x in bx * block..(bx + 1) * block {
+                        s += img(y * n + x);
+                    }
+                }
+                s / (block * block) as f64
+            };
+            let exact = mean_of(&|i| expected[i]);
+            let v: Vec<f64> = runs.iter().map(|r| mean_of(&|i| r[i][0] as f64)).collect();
+            let (m, se) = mean_se(&v);
+            out.push((exact, m, se));
+        }
+    }
+    out
+}
