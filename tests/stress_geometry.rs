@@ -278,7 +278,7 @@ fn hostile_scenes() -> Vec<(&'static str, Scene)> {
     let sheet = add_material(&mut s, glass_material(1.5, false));
     for k in 0..12 {
         let z = 0.6 - 0.08 * k as f32;
-        add_box(
+        common::add_box(
             &mut s,
             Vec3::new(-0.5, 0.4, z - 0.03),
             Vec3::new(0.5, 1.4, z),
@@ -318,31 +318,6 @@ fn quad_z(x0: f32, y0: f32, x1: f32, y1: f32, z: f32) -> [[Vec3; 3]; 2] {
         [v(x0, y0), v(x1, y0), v(x1, y1)],
         [v(x0, y0), v(x1, y1), v(x0, y1)],
     ]
-}
-
-/// A closed axis-aligned box, faces wound outwards.
-fn add_box(scene: &mut Scene, lo: Vec3, hi: Vec3, material: u32) {
-    let c = |i: u32| {
-        Vec3::new(
-            if i & 1 == 0 { lo.x } else { hi.x },
-            if i & 2 == 0 { lo.y } else { hi.y },
-            if i & 4 == 0 { lo.z } else { hi.z },
-        )
-    };
-    // Each face as four corners counter-clockwise seen from outside.
-    let faces = [
-        [0, 2, 3, 1], // −z
-        [4, 5, 7, 6], // +z
-        [0, 1, 5, 4], // −y
-        [2, 6, 7, 3], // +y
-        [0, 4, 6, 2], // −x
-        [1, 3, 7, 5], // +x
-    ];
-    let tris: Vec<[Vec3; 3]> = faces
-        .iter()
-        .flat_map(|f| [[c(f[0]), c(f[1]), c(f[2])], [c(f[0]), c(f[2]), c(f[3])]])
-        .collect();
-    add_triangles(scene, "box", &tris, material);
 }
 
 #[test]
@@ -561,7 +536,7 @@ fn a_camera_inside_glass() {
     let inside = |ior: f32| {
         let mut s = cornell();
         let g = add_material(&mut s, glass_material(ior, true));
-        add_box(&mut s, eye - Vec3::splat(0.2), eye + Vec3::splat(0.2), g);
+        common::add_box(&mut s, eye - Vec3::splat(0.2), eye + Vec3::splat(0.2), g);
         s
     };
     let clear = inside(1.0);
@@ -755,7 +730,7 @@ fn a_closed_box_of_emitting_mirrors_counts_every_bounce() {
             ..Default::default()
         },
     );
-    add_box(&mut s, Vec3::splat(-1.0), Vec3::new(1.3, 1.1, 0.9), m);
+    common::add_box(&mut s, Vec3::splat(-1.0), Vec3::new(1.3, 1.1, 0.9), m);
     // Faces inwards: the mirrors reflect and emit towards the inside.
     for mesh in &mut s.meshes {
         for t in &mut mesh.indices {

@@ -6,7 +6,7 @@
 use glam::{Vec2, Vec3};
 
 use super::mis::{self, PathEnds, PathVertex};
-use super::vertex::{Vertex, VertexKind};
+use super::vertex::{transmittance, Vertex, VertexKind};
 use super::walk::{light_walk, pdf_towards, random_walk, WalkStart};
 use super::{dims, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::accel::Ray;
@@ -249,7 +249,7 @@ pub fn sample(
                     c
                 })
             } else {
-                join(eye, light, s, t)
+                join(ctx, eye, light, s, t)
             };
             let Some(c) = candidate else { continue };
             if !c.value.is_finite() {
@@ -379,8 +379,9 @@ fn next_event(
     }
     let light_vertex = Vertex::at_light_sample(&ls, hit, le);
     let g = wi.dot(v.ns).abs() * cos_l / if directional.is_some() { 1.0 } else { d2 };
+    let tr = transmittance(ctx.scene, v.medium, d2.sqrt());
     Some(Candidate {
-        value: v.beta * f * le * (g / ls.pdf_pos),
+        value: v.beta * f * le * tr * (g / ls.pdf_pos),
         shadow: Some(shadow_ray(
             v.ray_end(ls.p - v.p),
             light_vertex.ray_end(v.p - ls.p),
@@ -390,7 +391,13 @@ fn next_event(
 }
 
 /// s ≥ 2, t ≥ 2: light vertex x_{s−1} joined to eye vertex z_{t−1}.
-fn join(eye: &[Vertex], light: &[Vertex], s: usize, t: usize) -> Option<Candidate> {
+fn join(
+    ctx: &RenderContext,
+    eye: &[Vertex],
+    light: &[Vertex],
+    s: usize,
+    t: usize,
+) -> Option<Candidate> {
     let (le, ee) = (&light[s - 1], &eye[t - 1]);
     let (bl, be) = (le.bsdf?, ee.bsdf?);
     if bl.is_delta() || be.is_delta() {
@@ -408,7 +415,10 @@ fn join(eye: &[Vertex], light: &[Vertex], s: usize, t: usize) -> Option<Candidat
         return None;
     }
     let g = w_el.dot(ee.ns).abs() * w_el.dot(le.ns).abs() / d2;
-    let value = ee.beta * fe * fl * le.beta * g;
+    // Opaque ends join on the side they were reached from: inside the eye vertex's
+    // volume, if any (a join across a boundary is blocked by it).
+    let tr = transmittance(ctx.scene, ee.medium, d2.sqrt());
+    let value = ee.beta * fe * fl * le.beta * tr * g;
     if value == Vec3::ZERO {
         return None;
     }
@@ -456,9 +466,10 @@ fn camera_join(ctx: &RenderContext, light: &[Vertex], s: usize) -> Option<(Candi
         return None;
     }
     let pixel = raster.y as u32 * cam.width + raster.x as u32;
+    let tr = transmittance(ctx.scene, v.medium, d2.sqrt());
     Some((
         Candidate {
-            value: throughput * (we * cos_cam / d2),
+            value: throughput * tr * (we * cos_cam / d2),
             shadow: Some(shadow_ray(
                 v.ray_end(cam.origin - v.p),
                 RayEnd::exact(cam.origin),

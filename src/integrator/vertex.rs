@@ -36,6 +36,26 @@ pub struct Vertex {
     pub delta: bool,
     /// Light vertices of punctual lights: the emitter (`Lights::emitters` index).
     pub emitter: u32,
+    /// The absorbing volume (its material's index) that the segment arriving here ran
+    /// through, on the side of `wo`; [`NO_MEDIUM`] outside every volume.
+    pub medium: u32,
+}
+
+/// No volume: light travels unattenuated.
+pub const NO_MEDIUM: u32 = u32::MAX;
+
+/// The fraction of light that crosses `distance` inside the volume `medium`
+/// (Beer–Lambert).
+pub fn transmittance(scene: &crate::scene::Scene, medium: u32, distance: f32) -> Vec3 {
+    if medium == NO_MEDIUM {
+        return Vec3::ONE;
+    }
+    let sigma = scene.materials[medium as usize].absorption();
+    if sigma == Vec3::ZERO {
+        return Vec3::ONE;
+    }
+    let x = -sigma * distance;
+    Vec3::new(x.x.exp(), x.y.exp(), x.z.exp())
 }
 
 impl Vertex {
@@ -53,6 +73,7 @@ impl Vertex {
             pdf_rev: 0.0,
             delta: false,
             emitter: u32::MAX,
+            medium: NO_MEDIUM,
         }
     }
 
@@ -82,6 +103,7 @@ impl Vertex {
             pdf_rev: 0.0,
             delta: delta_pos,
             emitter,
+            medium: NO_MEDIUM,
         }
     }
 

@@ -5,7 +5,7 @@
 use glam::Vec3;
 
 use super::dims;
-use super::vertex::{Vertex, VertexKind};
+use super::vertex::{transmittance, Vertex, VertexKind, NO_MEDIUM};
 use super::{RayStats, RenderContext};
 use crate::accel::Ray;
 use crate::bsdf::TransportMode;
@@ -53,6 +53,9 @@ pub fn random_walk(
     } = start;
     let beta0 = beta.max_element();
     let mut bounces = 0u32;
+    // Walks start outside every volume (a camera or emitter inside one is not
+    // detected).
+    let mut medium = NO_MEDIUM;
     loop {
         let hit = ctx.accel.intersect(&ray, f32::INFINITY);
         if path.len() == 1 && mode == TransportMode::Radiance {
@@ -63,6 +66,9 @@ pub fn random_walk(
         let Some(hit) = hit else { break };
         let sh = surface_hit(ctx.scene, &hit);
         let bsdf = bsdf_at(ctx.scene, &sh);
+        if medium != NO_MEDIUM {
+            beta *= transmittance(ctx.scene, medium, hit.t * ray.dir.length());
+        }
         let prev = path.last().expect("start vertex");
         let mut v = Vertex {
             kind: VertexKind::Surface,
@@ -77,6 +83,7 @@ pub fn random_walk(
             pdf_rev: 0.0,
             delta: false,
             emitter: u32::MAX,
+            medium,
         };
         // Densities from the stored points, not the sampled direction (which left an
         // offset origin): every strategy then computes a path's densities from the
@@ -121,6 +128,14 @@ pub fn random_walk(
         // a delta event both stay zero.
         path[n - 2].pdf_rev = 0.0;
         pdf_dir = if s.delta { 0.0 } else { s.pdf };
+        if s.transmitted && ctx.scene.materials[sh.material as usize].thickness > 0.0 {
+            // Through a volume's boundary: into it from the front, out from the back.
+            medium = if wo.dot(sh.ng) > 0.0 {
+                sh.material
+            } else {
+                NO_MEDIUM
+            };
+        }
         bounces += 1;
         if bounces >= ROULETTE_DEPTH {
             let q = (beta.max_element() / beta0).min(1.0);

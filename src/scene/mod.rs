@@ -95,6 +95,20 @@ impl Material {
         self.emissive.max_element() > 0.0
     }
 
+    /// The absorption coefficient (per unit of length) inside the volume this material
+    /// bounds (`KHR_materials_volume`): light keeps `attenuationColor` of itself over
+    /// `attenuationDistance`, so σ = −ln(colour) / distance per channel. Zero for thin
+    /// walls and clear volumes.
+    pub fn absorption(&self) -> Vec3 {
+        if self.thickness <= 0.0
+            || !(self.attenuation_distance > 0.0 && self.attenuation_distance.is_finite())
+        {
+            return Vec3::ZERO;
+        }
+        let c = self.attenuation_color.clamp(Vec3::splat(1e-30), Vec3::ONE);
+        Vec3::new(-c.x.ln(), -c.y.ln(), -c.z.ln()) / self.attenuation_distance
+    }
+
     /// A coarse classification for `halfway info`.
     pub fn kind(&self) -> &'static str {
         if self.transmission > 0.0 {

@@ -391,3 +391,38 @@ pub fn blocks_against_exact(
     }
     out
 }
+
+/// A closed axis-aligned box, faces wound outwards, as one new mesh instance.
+pub fn add_box(scene: &mut Scene, lo: glam::Vec3, hi: glam::Vec3, material: u32) {
+    use glam::Vec3;
+    let c = |i: u32| {
+        Vec3::new(
+            if i & 1 == 0 { lo.x } else { hi.x },
+            if i & 2 == 0 { lo.y } else { hi.y },
+            if i & 4 == 0 { lo.z } else { hi.z },
+        )
+    };
+    // Each face's corners counter-clockwise seen from outside: −z, +z, −y, +y, −x, +x.
+    let faces = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    let positions: Vec<Vec3> = faces
+        .iter()
+        .flat_map(|f| [c(f[0]), c(f[1]), c(f[2]), c(f[0]), c(f[2]), c(f[3])])
+        .collect();
+    let n = positions.len() as u32 / 3;
+    let mesh = halfway::scene::Mesh {
+        name: "box".into(),
+        positions,
+        indices: (0..n).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect(),
+        triangle_material: vec![material; n as usize],
+        triangle_smooth: vec![false; n as usize],
+        ..Default::default()
+    };
+    scene.add_mesh_instance(mesh, glam::Mat4::IDENTITY);
+}
