@@ -154,7 +154,7 @@ pub fn report(
         "loading      {:.3} s",
         scene.stats.load_time.as_secs_f64()
     );
-    for w in scene.warnings.iter().chain(&lights.warnings) {
+    for w in &scene.warnings {
         let _ = writeln!(s, "warning      {w}");
     }
     s

@@ -8,7 +8,7 @@ use std::f32::consts::PI;
 
 use crate::sampling::{uniform_triangle, AliasTable, Frame, TriangleGrid};
 use crate::scene::{PunctualKind, Scene};
-use crate::shading::{emission, surface_point};
+use crate::shading::{emission, surface_point, triangle_area};
 
 #[derive(Clone, Debug)]
 pub enum Emitter {
@@ -48,18 +48,6 @@ pub enum Emitter {
 /// KHR_lights_punctual's spot falloff: 0 outside the outer cone, 1 inside the inner
 /// one, and between them the square of the linear ramp in cos θ (the specification's
 /// reference implementation).
-/// Half the cross product's length, scaled before squaring: a triangle of area 10⁻³⁰
-/// (edges 10⁻¹⁵) has a squared cross product below f32's range, and an emitter that
-/// small but bright enough still carries power.
-pub fn triangle_area(a: Vec3, b: Vec3, c: Vec3) -> f32 {
-    let n = (b - a).cross(c - a);
-    let m = n.abs().max_element();
-    if m == 0.0 || !m.is_finite() {
-        return if m.is_finite() { 0.0 } else { m };
-    }
-    0.5 * m * (n / m).length()
-}
-
 pub fn spot_falloff(cos_theta: f32, cos_inner: f32, cos_outer: f32) -> f32 {
     if cos_theta < cos_outer {
         return 0.0;
@@ -178,7 +166,6 @@ pub struct Lights {
     /// Triangle id → emitter index (u32::MAX: not an emitter).
     emitter_of_prim: Vec<u32>,
     pub total_power: f64,
-    pub warnings: Vec<String>,
 }
 
 #[inline]
@@ -207,7 +194,6 @@ impl Lights {
         let mut power = Vec::new();
         let mut emitter_of_prim = vec![u32::MAX; g.triangle_count()];
         let mut grids = Vec::new();
-        let warnings = Vec::new();
         let tex_means: Vec<Option<Vec3>> = scene
             .materials
             .iter()
@@ -222,23 +208,19 @@ impl Lights {
             let [a, b, c] = g.triangle(prim);
             let area = triangle_area(a, b, c);
             let sides = if m.double_sided { 2.0 } else { 1.0 };
-            let (lum, grid) = match radiance_grid(scene, prim) {
-                Some((lum, table)) => {
-                    grids.push(table);
-                    (lum, Some(grids.len() as u32 - 1))
-                }
-                None => (
-                    luminance(m.emissive * tex_means[mid].unwrap_or(Vec3::ONE)),
-                    None,
-                ),
+            let grid_table = radiance_grid(scene, prim);
+            let lum = match &grid_table {
+                Some((lum, _)) => *lum,
+                None => luminance(m.emissive * tex_means[mid].unwrap_or(Vec3::ONE)),
             };
             let phi = PI * area * lum * sides;
             if !(phi > 0.0 && phi.is_finite()) {
-                if grid.is_some() {
-                    grids.pop();
-                }
                 continue;
             }
+            let grid = grid_table.map(|(_, table)| {
+                grids.push(table);
+                grids.len() as u32 - 1
+            });
             emitter_of_prim[prim as usize] = emitters.len() as u32;
             emitters.push(Emitter::Triangle { prim, area, grid });
             power.push(phi);
@@ -305,7 +287,6 @@ impl Lights {
             emitters,
             emitter_of_prim,
             total_power,
-            warnings,
         }
     }
 

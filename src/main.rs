@@ -339,11 +339,6 @@ fn render_cmd(
         }
     };
     let lights = Lights::build(&scene);
-    for w in &lights.warnings {
-        if verbose {
-            eprintln!("halfway: warning: {}: {w}", scene.source.display());
-        }
-    }
     let accel = accel::build(&scene.geometry, backend)?;
     let timed = accel::timed::TimedQuery(accel.query.as_ref());
     let ctx = RenderContext {

@@ -27,17 +27,34 @@ pub struct SurfaceHit {
     pub scale: f32,
 }
 
-/// The unit normal of triangle (a, b, c), counter-clockwise front. The cross product
-/// is scaled before normalising: for edges below about 10⁻¹⁰ its squared length
-/// underflows f32 and a plain `normalize` gives NaN. Zero for a degenerate triangle.
+/// The cross product of triangle (a, b, c)'s edges as `n / m` and `m`, its largest
+/// component's magnitude: for edges below about 10⁻¹⁰ the product's squared length
+/// underflows f32 (a plain `normalize` gives NaN, a plain `length` 0), the scaled one's
+/// does not. None when the product is zero or not finite.
 #[inline]
-pub fn face_normal(a: Vec3, b: Vec3, c: Vec3) -> Vec3 {
+fn scaled_cross(a: Vec3, b: Vec3, c: Vec3) -> Option<(Vec3, f32)> {
     let n = (b - a).cross(c - a);
     let m = n.abs().max_element();
-    if m > 0.0 && m.is_finite() {
-        (n / m).normalize()
-    } else {
-        n.normalize_or_zero()
+    (m > 0.0 && m.is_finite()).then(|| (n / m, m))
+}
+
+/// The unit normal of triangle (a, b, c), counter-clockwise front; zero for a
+/// degenerate triangle.
+#[inline]
+pub fn face_normal(a: Vec3, b: Vec3, c: Vec3) -> Vec3 {
+    match scaled_cross(a, b, c) {
+        Some((n, _)) => n.normalize(),
+        None => (b - a).cross(c - a).normalize_or_zero(),
+    }
+}
+
+/// The area of triangle (a, b, c): an emitter of area 10⁻³⁰ (edges 10⁻¹⁵) that is
+/// bright enough still carries power.
+pub fn triangle_area(a: Vec3, b: Vec3, c: Vec3) -> f32 {
+    match scaled_cross(a, b, c) {
+        Some((n, m)) => 0.5 * m * n.length(),
+        // Zero, or the infinite/NaN area of a triangle with such coordinates.
+        None => (b - a).cross(c - a).abs().max_element(),
     }
 }
 
@@ -65,15 +82,10 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
     };
     let material = g.triangle_material[prim as usize];
     if g.has_tangents {
-        if let Some(r) = &scene.materials[material as usize].normal_tex {
+        let m = &scene.materials[material as usize];
+        if let Some(texel) = lookup_uv(scene, &m.normal_tex, &[uv0, uv1]) {
             let t = b0 * g.tangents[i0] + b1 * g.tangents[i1] + b2 * g.tangents[i2];
-            let texel = scene.textures[r.texture as usize].lookup(r.apply(if r.texcoord == 0 {
-                uv0
-            } else {
-                uv1
-            }));
-            let scale = scene.materials[material as usize].normal_scale;
-            n = normal_mapped(n, ng, t, g.tangents[i0].w, texel, scale);
+            n = normal_mapped(n, ng, t, g.tangents[i0].w, texel, m.normal_scale);
         }
     }
     // Vertex normals may disagree with the winding; keep them on its side.
@@ -136,8 +148,14 @@ pub fn surface_hit(scene: &Scene, hit: &Hit) -> SurfaceHit {
 
 #[inline]
 fn lookup(scene: &Scene, r: &Option<TextureRef>, hit: &SurfaceHit) -> Option<Vec4> {
+    lookup_uv(scene, r, &hit.uv)
+}
+
+/// The texture `r` names, looked up at its texture coordinates among `uv`.
+#[inline]
+fn lookup_uv(scene: &Scene, r: &Option<TextureRef>, uv: &[Vec2; 2]) -> Option<Vec4> {
     r.as_ref().map(|r| {
-        let uv = hit.uv[(r.texcoord as usize).min(1)];
+        let uv = uv[(r.texcoord as usize).min(1)];
         scene.textures[r.texture as usize].lookup(r.apply(uv))
     })
 }

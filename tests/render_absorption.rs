@@ -11,27 +11,12 @@
 mod common;
 
 use glam::{Mat4, Vec2, Vec3, Vec4};
-use halfway::accel::Backend;
 use halfway::integrator::IntegratorKind;
 use halfway::render::RenderSettings;
-use halfway::scene::{CameraDesc, Material, Mesh, Projection, Scene};
+use halfway::scene::{CameraDesc, Material, Projection, Scene};
 use halfway::stats::student_t_quantile;
 
 const SIZE: u32 = 16;
-
-fn add_triangles(scene: &mut Scene, tris: &[[Vec3; 3]], material: u32) {
-    let mesh = Mesh {
-        name: "part".into(),
-        positions: tris.iter().flatten().copied().collect(),
-        indices: (0..tris.len() as u32)
-            .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
-            .collect(),
-        triangle_material: vec![material; tris.len()],
-        triangle_smooth: vec![false; tris.len()],
-        ..Default::default()
-    };
-    scene.add_mesh_instance(mesh, Mat4::IDENTITY);
-}
 
 #[test]
 fn a_glass_slab_absorbs_the_analytic_fraction() {
@@ -57,8 +42,9 @@ fn a_glass_slab_absorbs_the_analytic_fraction() {
         ..Default::default()
     });
     let v = Vec3::new;
-    add_triangles(
+    common::add_triangles(
         &mut s,
+        "emitter",
         &[
             [v(-3.0, -3.0, -2.0), v(3.0, -3.0, -2.0), v(3.0, 3.0, -2.0)],
             [v(-3.0, -3.0, -2.0), v(3.0, 3.0, -2.0), v(-3.0, 3.0, -2.0)],
@@ -103,25 +89,16 @@ fn a_glass_slab_absorbs_the_analytic_fraction() {
     let tests = integrators.len() * 3 * (n / block) * (n / block);
     let limit = student_t_quantile(1e-3 / tests as f64, (k - 1) as f64);
     for (ii, integrator) in integrators.into_iter().enumerate() {
-        let runs: Vec<Vec<[f32; 3]>> = (0..k)
-            .map(|i| {
-                let settings = RenderSettings {
-                    spp: Some(64),
-                    integrator,
-                    seed: 100 * ii as u32 + i,
-                    ..Default::default()
-                };
-                common::render_scene(&s, SIZE, SIZE, &settings, Backend::Bvh).pixels
-            })
-            .collect();
+        let runs = common::render_runs(&s, SIZE, k, |i| RenderSettings {
+            spp: Some(64),
+            integrator,
+            seed: 100 * ii as u32 + i,
+            ..Default::default()
+        });
         let mut worst = 0.0f64;
         for c in 0..3 {
-            let channel: Vec<Vec<[f32; 3]>> = runs
-                .iter()
-                .map(|r| r.iter().map(|p| [p[c], 0.0, 0.0]).collect())
-                .collect();
             let exact: Vec<f64> = expected.iter().map(|e| e[c] as f64).collect();
-            for (e, m, se) in common::blocks_against_exact(&channel, &exact, n, block) {
+            for (e, m, se) in common::blocks_against_exact(&runs, c, &exact, n, block) {
                 worst = worst.max(((m - e) / se.max(1e-6)).abs());
             }
         }

@@ -12,7 +12,6 @@
 mod common;
 
 use glam::{Vec2, Vec3};
-use halfway::accel::Backend;
 use halfway::integrator::{IntegratorKind, Weights};
 use halfway::render::RenderSettings;
 use halfway::scene::PunctualKind;
@@ -66,20 +65,15 @@ fn directional_light_matches_its_closed_form_with_every_integrator() {
     let blocks = (n / block) * (n / block);
     let limit = student_t_quantile(1e-3 / (blocks * configs.len()) as f64, (k - 1) as f64);
     for (ci, &(integrator, weights)) in configs.iter().enumerate() {
-        let runs: Vec<Vec<[f32; 3]>> = (0..k)
-            .map(|i| {
-                let s = RenderSettings {
-                    spp: Some(128),
-                    integrator,
-                    weights,
-                    seed: 500 * ci as u32 + i,
-                    ..Default::default()
-                };
-                common::render_scene(&scene, SIZE, SIZE, &s, Backend::Bvh).pixels
-            })
-            .collect();
+        let runs = common::render_runs(&scene, SIZE, k, |i| RenderSettings {
+            spp: Some(128),
+            integrator,
+            weights,
+            seed: 500 * ci as u32 + i,
+            ..Default::default()
+        });
         let mut worst = 0.0f64;
-        for (exact, m, se) in common::blocks_against_exact(&runs, &expected, n, block) {
+        for (exact, m, se) in common::blocks_against_exact(&runs, 0, &expected, n, block) {
             if exact == 0.0 {
                 // Off the floor nothing is lit, exactly.
                 assert_eq!(m, 0.0, "{integrator:?}: light off the floor");

@@ -11,7 +11,6 @@
 mod common;
 
 use glam::{Vec2, Vec3};
-use halfway::accel::Backend;
 use halfway::integrator::{IntegratorKind, Weights};
 use halfway::lights::spot_falloff;
 use halfway::render::RenderSettings;
@@ -90,21 +89,16 @@ fn spot_light_matches_its_closed_form_with_every_integrator() {
         .fold(0.0f64, f64::max);
     let limit = student_t_quantile(1e-3 / (blocks * configs.len()) as f64, (k - 1) as f64);
     for (ci, &(integrator, weights)) in configs.iter().enumerate() {
-        let runs: Vec<Vec<[f32; 3]>> = (0..k)
-            .map(|i| {
-                let s = RenderSettings {
-                    spp: Some(32),
-                    integrator,
-                    weights,
-                    seed: 300 * ci as u32 + i,
-                    ..Default::default()
-                };
-                common::render_scene(&scene, SIZE, SIZE, &s, Backend::Bvh).pixels
-            })
-            .collect();
+        let runs = common::render_runs(&scene, SIZE, k, |i| RenderSettings {
+            spp: Some(32),
+            integrator,
+            weights,
+            seed: 300 * ci as u32 + i,
+            ..Default::default()
+        });
         let mut worst = 0.0f64;
         let mut tested = 0;
-        for (b, (exact, m, se)) in common::blocks_against_exact(&runs, &expected, n, block)
+        for (b, (exact, m, se)) in common::blocks_against_exact(&runs, 0, &expected, n, block)
             .into_iter()
             .enumerate()
         {

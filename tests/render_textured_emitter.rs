@@ -32,7 +32,7 @@ fn textured_emitter_samples_follow_their_pdf() {
     let mut pdfs = Vec::new();
     for &prim in &light_prims {
         let [a, b, c] = g.triangle(prim);
-        let area = halfway::lights::triangle_area(a, b, c) as f64;
+        let area = halfway::shading::triangle_area(a, b, c) as f64;
         for slot in (0..fine.slots()).filter(|&s| fine.valid(s)) {
             let [p, q, r] = fine.corners(slot);
             let pdf = lights.pdf_pos(prim, (p + q + r) / 3.0) as f64;

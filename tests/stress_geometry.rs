@@ -17,7 +17,7 @@ use glam::{Mat4, Vec3, Vec4};
 use halfway::accel::Backend;
 use halfway::integrator::IntegratorKind;
 use halfway::render::{RenderResult, RenderSettings};
-use halfway::scene::{Material, Mesh, PunctualKind, PunctualLight, Scene};
+use halfway::scene::{Material, PunctualKind, PunctualLight, Scene};
 
 const SIZE: u32 = 32;
 const INTEGRATORS: [IntegratorKind; 3] =
@@ -40,21 +40,6 @@ fn render(scene: &Scene, integrator: IntegratorKind, spp: u32) -> RenderResult {
 fn add_material(scene: &mut Scene, m: Material) -> u32 {
     scene.materials.push(m);
     scene.materials.len() as u32 - 1
-}
-
-/// Adds flat-shaded triangles (each three points) with one material.
-fn add_triangles(scene: &mut Scene, name: &str, tris: &[[Vec3; 3]], material: u32) {
-    let mesh = Mesh {
-        name: name.into(),
-        positions: tris.iter().flatten().copied().collect(),
-        indices: (0..tris.len() as u32)
-            .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
-            .collect(),
-        triangle_material: vec![material; tris.len()],
-        triangle_smooth: vec![false; tris.len()],
-        ..Default::default()
-    };
-    scene.add_mesh_instance(mesh, Mat4::IDENTITY);
 }
 
 fn diffuse(c: f32) -> Material {
@@ -93,7 +78,7 @@ fn hostile_scenes() -> Vec<(&'static str, Scene)> {
             [a, a + dir, a + dir + Vec3::new(1e-6, 0.0, 1e-6)]
         })
         .collect();
-    add_triangles(&mut s, "slivers", &tris, m);
+    common::add_triangles(&mut s, "slivers", &tris, m);
     out.push(("sliver triangles", s));
 
     // Emitters of near-zero area, one extremely bright, next to a very dim large one.
@@ -102,7 +87,7 @@ fn hostile_scenes() -> Vec<(&'static str, Scene)> {
     let dim = add_material(&mut s, emitter(1e-8));
     // Over the open floor, facing down: 1.6 W against the ceiling light's 7.8 W.
     let c = Vec3::new(-0.3, 1.5, 0.5);
-    add_triangles(
+    common::add_triangles(
         &mut s,
         "tiny bright emitter",
         &[[
@@ -113,7 +98,7 @@ fn hostile_scenes() -> Vec<(&'static str, Scene)> {
         bright,
     );
     let d = Vec3::new(-0.8, 0.2, -0.5);
-    add_triangles(
+    common::add_triangles(
         &mut s,
         "huge dim emitter",
         &[[
@@ -136,9 +121,9 @@ fn hostile_scenes() -> Vec<(&'static str, Scene)> {
         Vec3::new(1.0, y, 1.0),
         Vec3::new(-1.0, y, 1.0),
     );
-    add_triangles(&mut s, "coincident floor", &[[a, c2, b], [a, e, c2]], m);
+    common::add_triangles(&mut s, "coincident floor", &[[a, c2, b], [a, e, c2]], m);
     let (p, q) = (Vec3::new(0.0, 0.0, -0.2), Vec3::new(0.8, 0.9, 0.6));
-    add_triangles(
+    common::add_triangles(
         &mut s,
         "overlapping quad",
         &[
@@ -215,7 +200,7 @@ fn hostile_scenes() -> Vec<(&'static str, Scene)> {
                 ],
             ]
         };
-        add_triangles(&mut s, "facing mirror", &quad(-0.9, 0.9), mirror);
+        common::add_triangles(&mut s, "facing mirror", &quad(-0.9, 0.9), mirror);
     }
     out.push(("facing mirrors (chains of dozens of bounces)", s));
 
@@ -241,7 +226,7 @@ fn hostile_scenes() -> Vec<(&'static str, Scene)> {
     let near_point = add_material(&mut s, emitter(1e30));
     let denormal = add_material(&mut s, emitter(1e38));
     let a = Vec3::new(0.0, 1.5, 0.0);
-    add_triangles(
+    common::add_triangles(
         &mut s,
         "zero-area emitters",
         &[
@@ -255,7 +240,7 @@ fn hostile_scenes() -> Vec<(&'static str, Scene)> {
         zero,
     );
     for (size, m) in [(1e-15f32, near_point), (1e-20, denormal)] {
-        add_triangles(
+        common::add_triangles(
             &mut s,
             "near-zero-area emitter",
             &[[
@@ -287,7 +272,7 @@ fn hostile_scenes() -> Vec<(&'static str, Scene)> {
     }
     for k in 0..6 {
         let z = -0.45 - 0.06 * k as f32;
-        add_triangles(
+        common::add_triangles(
             &mut s,
             "glass sheet",
             &quad_z(-0.45, 0.3, 0.45, 1.5, z),
@@ -447,18 +432,6 @@ fn a_normal_map_below_the_surface_renders_as_its_mirror_image() {
     }
 }
 
-/// Worst |t| over blocks and channels between two sets of K-render block estimates.
-fn worst_t(a: &[Vec<(f64, f64)>], b: &[Vec<(f64, f64)>]) -> f64 {
-    let mut worst = 0.0f64;
-    for (x, y) in a.iter().zip(b) {
-        let (m0, se0) = common::mean_se_pooled(x);
-        let (m, se) = common::mean_se_pooled(y);
-        let (k0, k) = (x.len(), y.len());
-        worst = worst.max(common::welch(m, se, k, m0, se0, k0).0.abs());
-    }
-    worst
-}
-
 /// K renders of SIZE² at 16 spp, as 8×8-block estimates.
 fn block_estimates(
     scene: &Scene,
@@ -487,7 +460,7 @@ fn a_near_zero_area_emitter_renders_as_a_small_one() {
         let mut s = cornell();
         let m = add_material(&mut s, emitter(1e30 * (1e-15 / size) * (1e-15 / size)));
         let a = Vec3::new(0.0, 1.5, 0.0);
-        add_triangles(
+        common::add_triangles(
             &mut s,
             "small emitter",
             &[[
@@ -514,7 +487,7 @@ fn a_near_zero_area_emitter_renders_as_a_small_one() {
     let limit = halfway::stats::student_t_quantile(1e-3 / tests as f64, (K - 1) as f64);
     for (ii, integrator) in INTEGRATORS.into_iter().enumerate() {
         let seed = 1000 * ii as u32;
-        let t = worst_t(
+        let t = common::worst_welch_t(
             &block_estimates(&small, integrator, seed, K),
             &block_estimates(&tiny, integrator, seed + 100, K),
         );
@@ -552,7 +525,7 @@ fn a_camera_inside_glass() {
     let tests = 2 * 3 * (SIZE as usize / 8).pow(2);
     let limit = halfway::stats::student_t_quantile(1e-3 / tests as f64, (K - 1) as f64);
     for integrator in [IntegratorKind::Pt, IntegratorKind::Bdpt] {
-        let worst = worst_t(
+        let worst = common::worst_welch_t(
             &block_estimates(&base, integrator, 100, K),
             &block_estimates(&clear, integrator, 200, K),
         );
@@ -593,7 +566,7 @@ fn near_touching_connections_are_bounded_by_the_weights() {
         );
         let light = add_material(&mut s, emitter(le));
         let v = Vec3::new;
-        add_triangles(
+        common::add_triangles(
             &mut s,
             "floor",
             &[
@@ -605,7 +578,7 @@ fn near_touching_connections_are_bounded_by_the_weights() {
         // In the plane x = 0, facing +x.
         // A strip ten gaps high and one unit long: every join to it nearly touches.
         let (y0, y1) = (gap, 11.0 * gap);
-        add_triangles(
+        common::add_triangles(
             &mut s,
             "standing emitter",
             &[

@@ -88,13 +88,7 @@ fn scaled_and_distant_copies_render_the_same_image() {
     let mut failures = Vec::new();
     for (ci, (name, _)) in cases.iter().enumerate().skip(1) {
         for (ii, integrator) in integrators.iter().enumerate() {
-            let mut worst = 0.0f64;
-            for (base, this) in estimates[0][ii].iter().zip(&estimates[ci][ii]) {
-                let (m0, se0) = common::mean_se_pooled(base);
-                let (m, se) = common::mean_se_pooled(this);
-                let (t, _) = common::welch(m, se, K as usize, m0, se0, K as usize);
-                worst = worst.max(t.abs());
-            }
+            let worst = common::worst_welch_t(&estimates[0][ii], &estimates[ci][ii]);
             eprintln!("{name}, {integrator:?}: worst |t| {worst:.2} (limit {limit:.2})");
             if worst > limit {
                 failures.push(format!("{name} {integrator:?}: |t| {worst:.2}"));

@@ -364,9 +364,10 @@ pub fn cornell_with_light_texture(dim: u8) -> Scene {
 
 /// Per block of `block`² pixels of an n × n image (row by row): the mean of
 /// `expected` over the block, and the mean and standard error over the K `runs` of
-/// their red channel's block means.
+/// their block means in `channel`.
 pub fn blocks_against_exact(
     runs: &[Vec<[f32; 3]>],
+    channel: usize,
     expected: &[f64],
     n: usize,
     block: usize,
@@ -384,12 +385,31 @@ pub fn blocks_against_exact(
                 s / (block * block) as f64
             };
             let exact = mean_of(&|i| expected[i]);
-            let v: Vec<f64> = runs.iter().map(|r| mean_of(&|i| r[i][0] as f64)).collect();
+            let v: Vec<f64> = runs
+                .iter()
+                .map(|r| mean_of(&|i| r[i][channel] as f64))
+                .collect();
             let (m, se) = mean_se(&v);
             out.push((exact, m, se));
         }
     }
     out
+}
+
+/// Flat-shaded triangles (each three points) with one material, as one new mesh
+/// instance.
+pub fn add_triangles(scene: &mut Scene, name: &str, tris: &[[glam::Vec3; 3]], material: u32) {
+    let mesh = halfway::scene::Mesh {
+        name: name.into(),
+        positions: tris.iter().flatten().copied().collect(),
+        indices: (0..tris.len() as u32)
+            .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+            .collect(),
+        triangle_material: vec![material; tris.len()],
+        triangle_smooth: vec![false; tris.len()],
+        ..Default::default()
+    };
+    scene.add_mesh_instance(mesh, glam::Mat4::IDENTITY);
 }
 
 /// A closed axis-aligned box, faces wound outwards, as one new mesh instance.
@@ -411,18 +431,33 @@ pub fn add_box(scene: &mut Scene, lo: glam::Vec3, hi: glam::Vec3, material: u32)
         [0, 4, 6, 2],
         [1, 3, 7, 5],
     ];
-    let positions: Vec<Vec3> = faces
+    let tris: Vec<[Vec3; 3]> = faces
         .iter()
-        .flat_map(|f| [c(f[0]), c(f[1]), c(f[2]), c(f[0]), c(f[2]), c(f[3])])
+        .flat_map(|f| [[c(f[0]), c(f[1]), c(f[2])], [c(f[0]), c(f[2]), c(f[3])]])
         .collect();
-    let n = positions.len() as u32 / 3;
-    let mesh = halfway::scene::Mesh {
-        name: "box".into(),
-        positions,
-        indices: (0..n).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect(),
-        triangle_material: vec![material; n as usize],
-        triangle_smooth: vec![false; n as usize],
-        ..Default::default()
-    };
-    scene.add_mesh_instance(mesh, glam::Mat4::IDENTITY);
+    add_triangles(scene, "box", &tris, material);
+}
+
+/// The worst |t| of Welch's test over the block·channels of two sets of K-render
+/// block estimates (`block_estimates`), standard errors by `mean_se_pooled`.
+pub fn worst_welch_t(a: &[Vec<(f64, f64)>], b: &[Vec<(f64, f64)>]) -> f64 {
+    let mut worst = 0.0f64;
+    for (x, y) in a.iter().zip(b) {
+        let (ma, sa) = mean_se_pooled(x);
+        let (mb, sb) = mean_se_pooled(y);
+        worst = worst.max(welch(mb, sb, y.len(), ma, sa, x.len()).0.abs());
+    }
+    worst
+}
+
+/// The pixels of K renders of `size`² (`settings(k)` for k = 0 … K−1).
+pub fn render_runs(
+    scene: &Scene,
+    size: u32,
+    k: u32,
+    settings: impl Fn(u32) -> RenderSettings,
+) -> Vec<Vec<[f32; 3]>> {
+    (0..k)
+        .map(|i| render_scene(scene, size, size, &settings(i), Backend::Bvh).pixels)
+        .collect()
 }
