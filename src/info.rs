@@ -61,9 +61,26 @@ pub fn report(
         }
     }
     let kinds: Vec<String> = kinds.iter().map(|(k, n)| format!("{n} {k}")).collect();
+    let alpha_count = |mode| {
+        scene
+            .materials
+            .iter()
+            .enumerate()
+            .filter(|(i, m)| m.alpha_mode == mode && used.contains(&(*i as u32)))
+            .count()
+    };
+    let (mask, blend) = (
+        alpha_count(crate::scene::AlphaMode::Mask),
+        alpha_count(crate::scene::AlphaMode::Blend),
+    );
+    let alpha = if mask + blend > 0 {
+        format!("; alpha: {mask} mask, {blend} blend (hit filter installed)")
+    } else {
+        String::new()
+    };
     let _ = writeln!(
         s,
-        "materials    {}",
+        "materials    {}{alpha}",
         if kinds.is_empty() {
             "none".into()
         } else {

@@ -5,6 +5,7 @@
 //! strategies), `render.rs` (the image loop), `film.rs` (accumulation and image files).
 
 pub mod accel;
+pub mod alpha;
 pub mod bsdf;
 pub mod camera;
 pub mod error;

@@ -7,8 +7,8 @@ use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
 use crate::sampling::{uniform_triangle, AliasTable, Frame, TriangleGrid};
-use crate::scene::{PunctualKind, Scene};
-use crate::shading::{emission, surface_point, triangle_area};
+use crate::scene::{AlphaMode, PunctualKind, Scene};
+use crate::shading::{sampled_emission, surface_point, triangle_area};
 
 #[derive(Clone, Debug)]
 pub enum Emitter {
@@ -104,7 +104,7 @@ fn radiance_grid(scene: &Scene, prim: u32) -> Option<(f32, AliasTable)> {
             0.5 * (centre + r),
         ] {
             let hit = surface_point(scene, prim, point.x, point.y);
-            lum += 0.25 * luminance(emission(scene, &hit, hit.ng));
+            lum += 0.25 * luminance(sampled_emission(scene, &hit, hit.ng));
         }
         *w = lum.max(0.0);
         sum += *w;
@@ -472,7 +472,7 @@ impl Lights {
             return Vec3::ZERO;
         }
         let m = &scene.materials[scene.geometry.triangle_material[s.prim as usize] as usize];
-        if m.emissive_tex.is_none() {
+        if m.emissive_tex.is_none() && m.alpha_mode == AlphaMode::Opaque {
             // Untextured: no need to interpolate the surface point's attributes.
             return if m.double_sided || w.dot(s.n) > 0.0 {
                 m.emissive
@@ -481,6 +481,6 @@ impl Lights {
             };
         }
         let hit = surface_point(scene, s.prim, s.b.x, s.b.y);
-        emission(scene, &hit, w)
+        sampled_emission(scene, &hit, w)
     }
 }

@@ -244,7 +244,7 @@ fn info(args: &SceneArgs) -> Result<()> {
     let backend = backend(args.accel)?;
     let scene = load(args)?;
     let lights = Lights::build(&scene);
-    let accel = accel::build(&scene.geometry, backend)?;
+    let accel = accel::build(&scene, backend)?;
     emit(&halfway::info::report(
         &scene,
         &lights,
@@ -339,7 +339,7 @@ fn render_cmd(
         }
     };
     let lights = Lights::build(&scene);
-    let accel = accel::build(&scene.geometry, backend)?;
+    let accel = accel::build(&scene, backend)?;
     let timed = accel::timed::TimedQuery(accel.query.as_ref());
     let ctx = RenderContext {
         scene: &scene,

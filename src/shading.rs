@@ -213,6 +213,17 @@ pub fn emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3) -> Vec3 {
     le
 }
 
+/// Radiance emitted towards `wo` from a point chosen on an emitter by light sampling
+/// rather than reached by a ray: weighted by its alpha coverage, since a ray would
+/// have stopped there only with that probability (see `crate::alpha`).
+pub fn sampled_emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3) -> Vec3 {
+    let le = emission(scene, hit, wo);
+    if le == Vec3::ZERO {
+        return le;
+    }
+    le * crate::alpha::coverage(scene, hit)
+}
+
 /// Origin for a ray leaving `p` towards `dir`: offset along the geometric normal by a
 /// few ulps of the coordinates (Wächter & Binder, Ray Tracing Gems ch. 6), which scales
 /// with the magnitude of the point instead of a fixed epsilon. Coordinates near zero

@@ -8,10 +8,11 @@ use halfway::accel::bench::bumpy_sphere;
 use halfway::accel::bvh::Bvh;
 use halfway::accel::embree::{Device, EmbreeError, EmbreeOptions, EmbreeScene};
 use halfway::accel::triangle::{self, RayShear};
-use halfway::accel::{Backend, Ray, RayQuery};
+use halfway::accel::{Backend, HitFilter, Ray, RayQuery};
 use halfway::render::RenderSettings;
 use halfway::sampling::uniform_sphere;
 use halfway::scene::Geometry;
+use std::sync::Arc;
 
 struct Rng(u64);
 impl Rng {
@@ -31,8 +32,22 @@ fn edge_distance(u: f32, v: f32) -> f32 {
 }
 
 fn compare_backends(name: &str, g: &Geometry, rays: usize, seed: u64) {
-    let bvh = Bvh::build(g);
-    let embree = EmbreeScene::build(Device::new().unwrap(), g, EmbreeOptions::default()).unwrap();
+    compare_filtered(name, g, rays, seed, None);
+}
+
+/// Both backends with the same hit filter (or none) on the same random rays.
+fn compare_filtered(
+    name: &str,
+    g: &Geometry,
+    rays: usize,
+    seed: u64,
+    filter: Option<Arc<dyn HitFilter>>,
+) -> Vec<(Ray, f32)> {
+    let bvh = Bvh::build(g).with_filter(filter.clone());
+    let embree =
+        EmbreeScene::build_filtered(Device::new().unwrap(), g, EmbreeOptions::default(), filter)
+            .unwrap();
+    let mut shadow_rays = Vec::new();
     let b = g.bounds();
     let mut r = Rng(seed);
     let (mut hits, mut edge_ties, mut any_checked) = (0usize, 0usize, 0usize);
@@ -84,10 +99,22 @@ fn compare_backends(name: &str, g: &Geometry, rays: usize, seed: u64) {
                 "{name}: ray {i}: any-hit differs"
             );
             any_checked += 1;
+            shadow_rays.push((ray, t_max));
         }
     }
+    // The packet query (8 lanes per filter call) answers as the single rays do.
+    let occluded = shadow_rays
+        .iter()
+        .filter(|(r, t)| bvh.occluded(r, *t))
+        .count();
+    assert_eq!(
+        embree.occluded8(&shadow_rays) as usize,
+        occluded,
+        "{name}: rtcOccluded8 differs"
+    );
     eprintln!("{name}: {rays} rays, {hits} hits, {edge_ties} ties, {any_checked} any-hit checks");
     assert!(hits > rays / 10, "{name}: too few hits to mean anything");
+    shadow_rays
 }
 
 #[test]
@@ -97,6 +124,37 @@ fn backends_agree_on_a_million_rays() {
     compare_backends("cornell box", &cornell, 400_000, 1);
     compare_backends("furnace", &furnace, 200_000, 2);
     compare_backends("bumpy sphere 200k", &bumpy_sphere(200_000), 400_000, 3);
+}
+
+/// With the alpha test installed (a BLEND box and a MASK quad of checker holes in the
+/// Cornell box) both backends make the same decisions: the stochastic one is a hash
+/// of the ray and the triangle, so the answers must agree as without alpha. And the
+/// filter does act: some rays that the unfiltered scene stops pass.
+#[test]
+fn backends_agree_with_the_alpha_test() {
+    let scene = common::cornell_with_alpha();
+    let filter: Arc<dyn HitFilter> =
+        Arc::new(halfway::alpha::AlphaTest::from_scene(&scene).expect("alpha materials"));
+    let shadow = compare_filtered(
+        "cornell box with alpha",
+        &scene.geometry,
+        300_000,
+        4,
+        Some(filter),
+    );
+    let plain = Bvh::build(&scene.geometry);
+    let filtered = halfway::accel::build(&scene, Backend::Bvh).unwrap();
+    let passed = shadow
+        .iter()
+        .filter(|(r, t)| plain.occluded(r, *t) && !filtered.query.occluded(r, *t))
+        .count();
+    eprintln!(
+        "{passed} of {} shadow rays pass only through alpha",
+        shadow.len()
+    );
+    // The rays start anywhere in (and around) the closed room, with random lengths:
+    // only a few cross the box or the quad's holes before anything else (576 here).
+    assert!(passed > shadow.len() / 500);
 }
 
 #[test]

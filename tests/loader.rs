@@ -688,7 +688,7 @@ fn texture_transform_moves_the_rendered_texture() {
     let r = common::render_scene(&scene, N, N, &settings, halfway::accel::Backend::Bvh);
     // The predictions: each pixel's mean over an 8×8 grid of camera rays.
     let camera = common::camera(&scene, N, N);
-    let accel = halfway::accel::build(&scene.geometry, halfway::accel::Backend::Bvh).unwrap();
+    let accel = halfway::accel::build(&scene, halfway::accel::Backend::Bvh).unwrap();
     let texture = &scene.textures[tex.texture as usize];
     let (mut err_t, mut err_i, mut signal) = (0.0f64, 0.0f64, 0.0f64);
     for y in 0..N {

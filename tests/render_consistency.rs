@@ -217,3 +217,11 @@ fn light_tracing_ignores_the_weighting() {
         assert_eq!(render(*w), base, "{w:?}");
     }
 }
+
+/// Alpha: a BLEND box (α = 0.5) and a MASK quad of checker holes in the Cornell box.
+/// Walks reach blended vertices with probability α and shadow rays pass them with
+/// 1 − α, so every strategy and weighting must still give the same image.
+#[test]
+fn estimators_agree_with_alpha_blend_and_mask() {
+    check("cornell-box with alpha", &common::cornell_with_alpha());
+}

@@ -603,7 +603,7 @@ fn near_touching_connections_are_bounded_by_the_weights() {
         });
         let camera = common::camera(&s, SIZE, SIZE);
         let lights = halfway::lights::Lights::build(&s);
-        let accel = halfway::accel::build(&s.geometry, Backend::Bvh).unwrap();
+        let accel = halfway::accel::build(&s, Backend::Bvh).unwrap();
         let ctx = RenderContext {
             scene: &s,
             accel: accel.query.as_ref(),

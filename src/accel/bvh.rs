@@ -12,8 +12,9 @@ use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 use super::triangle::{self, RayShear, Tri4};
-use super::{Hit, Ray, RayQuery};
+use super::{Hit, HitFilter, Ray, RayQuery};
 use crate::scene::{Bounds, Geometry};
+use std::sync::Arc;
 
 const BINS: usize = 16;
 /// Triangles tested by one SIMD pack: a leaf of up to this many costs one test.
@@ -65,6 +66,8 @@ pub struct Bvh {
     wide: Vec<WideNode>,
     /// Leaf triangles, in packs of four, in leaf order.
     packs: Vec<Tri4>,
+    /// The alpha test, when the scene has one: every candidate hit goes through it.
+    filter: Option<Arc<dyn HitFilter>>,
     pub build_time: std::time::Duration,
 }
 
@@ -519,8 +522,15 @@ impl Bvh {
         Bvh {
             wide,
             packs,
+            filter: None,
             build_time: start.elapsed(),
         }
+    }
+
+    /// Installs a hit filter (the alpha test), or removes it with None.
+    pub fn with_filter(mut self, filter: Option<Arc<dyn HitFilter>>) -> Bvh {
+        self.filter = filter;
+        self
     }
 
     pub fn node_count(&self) -> usize {
@@ -621,13 +631,19 @@ impl Bvh {
                         let lane = mask.trailing_zeros() as usize;
                         mask &= mask - 1;
                         if hits.t[lane] < closest {
-                            closest = hits.t[lane];
-                            best = Some(Hit {
-                                t: closest,
+                            let hit = Hit {
+                                t: hits.t[lane],
                                 prim: pack.prim[lane],
                                 u: hits.b1[lane],
                                 v: hits.b2[lane],
-                            });
+                            };
+                            if let Some(f) = &self.filter {
+                                if !f.accepts(ray, &hit) {
+                                    continue;
+                                }
+                            }
+                            closest = hit.t;
+                            best = Some(hit);
                             if any {
                                 return best;
                             }

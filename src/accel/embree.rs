@@ -6,7 +6,7 @@ use std::sync::{Arc, Mutex};
 
 use embree_sys as sys;
 
-use super::{Hit, Ray, RayQuery};
+use super::{Hit, HitFilter, Ray, RayQuery};
 use crate::scene::Geometry;
 
 #[derive(Debug, thiserror::Error)]
@@ -133,6 +133,9 @@ pub struct EmbreeScene {
     // Shared with Embree: must not move or be freed before the scene.
     _vertices: Vec<f32>,
     _indices: Vec<u32>,
+    // The hit filter the callbacks reach through the geometry's user pointer (a thin
+    // pointer to this box's `Arc`): must live as long as the scene.
+    _filter: Option<Box<Arc<dyn HitFilter>>>,
     pub build_time: std::time::Duration,
 }
 
@@ -147,6 +150,17 @@ impl EmbreeScene {
         device: Arc<Device>,
         geometry: &Geometry,
         options: EmbreeOptions,
+    ) -> Result<EmbreeScene, EmbreeError> {
+        Self::build_filtered(device, geometry, options, None)
+    }
+
+    /// As `build`, with `filter` installed as the geometry's intersection and occlusion
+    /// filter callbacks when given.
+    pub fn build_filtered(
+        device: Arc<Device>,
+        geometry: &Geometry,
+        options: EmbreeOptions,
+        filter: Option<Arc<dyn HitFilter>>,
     ) -> Result<EmbreeScene, EmbreeError> {
         let start = std::time::Instant::now();
         let n = geometry.positions.len();
@@ -182,6 +196,7 @@ impl EmbreeScene {
             invalid_id,
             _vertices: vertices,
             _indices: indices,
+            _filter: filter.map(Box::new),
             build_time: std::time::Duration::ZERO,
         };
         let flags = if options.robust {
@@ -224,6 +239,12 @@ impl EmbreeScene {
                     12,
                     out._indices.len() / 3,
                 );
+                if let Some(f) = &out._filter {
+                    let user: *const Arc<dyn HitFilter> = &**f;
+                    sys::rtcSetGeometryUserData(geom, user as *mut c_void);
+                    sys::rtcSetGeometryIntersectFilterFunction(geom, Some(filter_callback));
+                    sys::rtcSetGeometryOccludedFilterFunction(geom, Some(filter_callback));
+                }
                 sys::rtcCommitGeometry(geom);
                 sys::rtcAttachGeometry(scene, geom);
                 sys::rtcReleaseGeometry(geom);
@@ -342,6 +363,47 @@ impl EmbreeScene {
 
 #[repr(C, align(32))]
 struct Aligned32([i32; 8]);
+
+/// Embree's filter callback for both query kinds: asks the scene's `HitFilter` about
+/// each valid lane's candidate and clears the lane's valid flag to reject it (Embree
+/// then goes on looking). The ray's `tfar` holds the candidate's distance meanwhile.
+///
+/// The lanes are read as `rtcore_ray.h` (Embree 3.13) lays out `RTCRayN` and
+/// `RTCHitN` for its `RTCRayN_*`/`RTCHitN_*` accessors: field k of lane i is element
+/// k·N + i, ray fields org_x, org_y, org_z, tnear, dir_x, dir_y, dir_z, time, tfar, …
+/// and hit fields Ng_x, Ng_y, Ng_z, u, v, primID, ….
+unsafe extern "C" fn filter_callback(args: *const sys::RTCFilterFunctionNArguments) {
+    // SAFETY: Embree passes valid arguments for the call's duration: `valid` has N
+    // ints, `ray` and `hit` hold N lanes in the layout above, and the user pointer is
+    // the `Arc` that `build_filtered` set, owned by the scene being traversed.
+    unsafe {
+        let args = &*args;
+        let filter = &*(args.geometryUserPtr as *const Arc<dyn HitFilter>);
+        let n = args.N as usize;
+        let ray = args.ray as *const f32;
+        let hit = args.hit as *const f32;
+        for i in 0..n {
+            let valid = args.valid.add(i);
+            if *valid == 0 {
+                continue;
+            }
+            let r = |k: usize| *ray.add(k * n + i);
+            let query = Ray::new(
+                glam::Vec3::new(r(0), r(1), r(2)),
+                glam::Vec3::new(r(4), r(5), r(6)),
+            );
+            let candidate = Hit {
+                t: r(8),
+                prim: *(hit as *const u32).add(5 * n + i),
+                u: *hit.add(3 * n + i),
+                v: *hit.add(4 * n + i),
+            };
+            if !filter.accepts(&query, &candidate) {
+                *valid = 0;
+            }
+        }
+    }
+}
 
 impl Drop for EmbreeScene {
     fn drop(&mut self) {

@@ -10,7 +10,9 @@ pub mod triangle;
 
 use glam::Vec3;
 
-use crate::scene::Geometry;
+use std::sync::Arc;
+
+use crate::scene::{Geometry, Scene};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ray {
@@ -37,6 +39,13 @@ pub struct Hit {
     pub prim: u32,
     pub u: f32,
     pub v: f32,
+}
+
+/// Decides whether a candidate hit stops the ray (true) or lets it pass (false): the
+/// alpha test (`crate::alpha`). Backends call it on every candidate of every query,
+/// closest-hit and any-hit alike, and only when a scene installs one.
+pub trait HitFilter: Send + Sync {
+    fn accepts(&self, ray: &Ray, hit: &Hit) -> bool;
 }
 
 /// What every backend answers: closest hit and any hit in `(0, t_max)`.
@@ -86,11 +95,23 @@ pub struct Accel {
     pub memory_bytes: Option<usize>,
 }
 
-/// Builds the chosen backend over the world geometry.
-pub fn build(geometry: &Geometry, backend: Backend) -> Result<Accel, AccelError> {
+/// Builds the chosen backend over the scene's world geometry, with the scene's alpha
+/// test installed when it has one.
+pub fn build(scene: &Scene, backend: Backend) -> Result<Accel, AccelError> {
+    let filter =
+        crate::alpha::AlphaTest::from_scene(scene).map(|a| Arc::new(a) as Arc<dyn HitFilter>);
+    build_geometry(&scene.geometry, backend, filter)
+}
+
+/// Builds the chosen backend over `geometry`, with an optional hit filter.
+pub fn build_geometry(
+    geometry: &Geometry,
+    backend: Backend,
+    filter: Option<Arc<dyn HitFilter>>,
+) -> Result<Accel, AccelError> {
     match backend {
         Backend::Bvh => {
-            let bvh = bvh::Bvh::build(geometry);
+            let bvh = bvh::Bvh::build(geometry).with_filter(filter);
             Ok(Accel {
                 build_time: bvh.build_time,
                 memory_bytes: Some(bvh.memory_bytes()),
@@ -100,8 +121,12 @@ pub fn build(geometry: &Geometry, backend: Backend) -> Result<Accel, AccelError>
         #[cfg(feature = "embree")]
         Backend::Embree => {
             let device = embree::Device::new()?;
-            let scene =
-                embree::EmbreeScene::build(device, geometry, embree::EmbreeOptions::default())?;
+            let scene = embree::EmbreeScene::build_filtered(
+                device,
+                geometry,
+                embree::EmbreeOptions::default(),
+                filter,
+            )?;
             Ok(Accel {
                 build_time: scene.build_time,
                 memory_bytes: None,

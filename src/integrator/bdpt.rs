@@ -12,7 +12,7 @@ use super::{dims, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::accel::Ray;
 use crate::bsdf::TransportMode;
 use crate::sampler::Sampler;
-use crate::shading::{emission, shadow_ray, RayEnd, SHADOW_T_MAX};
+use crate::shading::{emission, sampled_emission, shadow_ray, RayEnd, SHADOW_T_MAX};
 
 /// A contribution to a pixel other than the one whose sample produced it (t = 1).
 #[derive(Clone, Copy, Debug)]
@@ -365,7 +365,7 @@ fn next_event(
     } else {
         let hit = crate::shading::surface_point(ctx.scene, ls.prim, ls.b.x, ls.b.y);
         (
-            emission(ctx.scene, &hit, -wi),
+            sampled_emission(ctx.scene, &hit, -wi),
             ls.n.dot(-wi).abs(),
             Some(hit),
         )
@@ -451,7 +451,7 @@ fn camera_join(ctx: &RenderContext, light: &[Vertex], s: usize) -> Option<(Candi
     let throughput = match v.kind {
         VertexKind::Light => {
             let hit = v.hit?; // a pinhole never sees a point light
-            emission(ctx.scene, &hit, w) / v.pdf_fwd * w.dot(v.ng).abs()
+            sampled_emission(ctx.scene, &hit, w) / v.pdf_fwd * w.dot(v.ng).abs()
         }
         VertexKind::Surface => {
             let bsdf = v.bsdf.expect("surface vertex");
@@ -557,7 +557,7 @@ mod tests {
         let (w, h) = image_size(desc, Some(32), Some(32));
         let camera = Camera::from_desc(desc.unwrap(), w, h);
         let lights = Lights::build(&scene);
-        let accel = crate::accel::build(&scene.geometry, crate::accel::Backend::Bvh).unwrap();
+        let accel = crate::accel::build(&scene, crate::accel::Backend::Bvh).unwrap();
         let ctx = RenderContext {
             scene: &scene,
             accel: accel.query.as_ref(),

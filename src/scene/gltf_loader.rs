@@ -514,9 +514,6 @@ impl<'a> Loader<'a> {
         if out.transmission > 0.0 && out.roughness > 0.0 {
             self.warn("rough transmission is rendered as smooth glass (the GGX BTDF is not implemented yet)");
         }
-        if out.alpha_mode != AlphaMode::Opaque {
-            self.warn("alphaMode MASK/BLEND is not implemented yet: surfaces render opaque");
-        }
         Ok(out)
     }
 

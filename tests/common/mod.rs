@@ -40,7 +40,7 @@ pub fn render_scene(
 ) -> RenderResult {
     let camera = camera(scene, width, height);
     let lights = Lights::build(scene);
-    let accel = accel::build(&scene.geometry, backend).expect("backend");
+    let accel = accel::build(scene, backend).expect("backend");
     let ctx = RenderContext {
         scene,
         accel: accel.query.as_ref(),
@@ -129,7 +129,7 @@ fn erfc(x: f64) -> f64 {
 pub fn sees_delta_surface(scene: &Scene, width: u32, height: u32) -> Vec<bool> {
     use glam::Vec2;
     let camera = camera(scene, width, height);
-    let accel = accel::build(&scene.geometry, Backend::Bvh).expect("backend");
+    let accel = accel::build(scene, Backend::Bvh).expect("backend");
     let mut out = Vec::with_capacity((width * height) as usize);
     for y in 0..height {
         for x in 0..width {
@@ -460,4 +460,94 @@ pub fn render_runs(
     (0..k)
         .map(|i| render_scene(scene, size, size, &settings(i), Backend::Bvh).pixels)
         .collect()
+}
+
+/// A texture of `checks`² squares whose alpha alternates between 0 and 255 (colour
+/// white), nearest-neighbour so the edges stay sharp.
+pub fn checker_alpha_texture(scene: &mut Scene, checks: u32) -> u32 {
+    use halfway::scene::texture::{Texels, Texture, Wrap};
+    let n = 8 * checks;
+    let texels = (0..n * n)
+        .map(|i| {
+            let (x, y) = ((i % n) / 8, (i / n) / 8);
+            [255, 255, 255, if (x + y) % 2 == 0 { 255 } else { 0 }]
+        })
+        .collect();
+    scene.textures.push(Texture {
+        name: "alpha checker".into(),
+        width: n,
+        height: n,
+        srgb: true,
+        texels: Texels::Rgba8(texels),
+        wrap_s: Wrap::Clamp,
+        wrap_t: Wrap::Clamp,
+        nearest: true,
+    });
+    scene.textures.len() as u32 - 1
+}
+
+/// The Cornell box with alpha: the tall box made a white diffuse BLEND material of
+/// α = 0.5, and a double-sided MASK quad (a 4 × 4 checker of holes, cutoff 0.5)
+/// standing across the room in front of the boxes.
+pub fn cornell_with_alpha() -> Scene {
+    use glam::{Vec2, Vec3, Vec4};
+    use halfway::scene::{AlphaMode, Material, Mesh, TextureRef};
+    let mut scene = load("scenes/cornell-box/cornell-box.gltf");
+    scene.materials.push(Material {
+        name: "blend white".into(),
+        base_color: Vec4::new(0.8, 0.8, 0.8, 0.5),
+        metallic: 0.0,
+        specular: 0.0,
+        alpha_mode: AlphaMode::Blend,
+        ..Default::default()
+    });
+    let blend = scene.materials.len() as u32 - 1;
+    let tall = scene
+        .instances
+        .iter()
+        .find(|i| i.node_name == "tall_box")
+        .expect("tall box")
+        .mesh;
+    for m in &mut scene.meshes[tall as usize].triangle_material {
+        *m = blend;
+    }
+    let texture = checker_alpha_texture(&mut scene, 4);
+    scene.materials.push(Material {
+        name: "mask".into(),
+        base_color: Vec4::new(0.3, 0.7, 0.9, 1.0),
+        base_color_tex: Some(TextureRef {
+            texture,
+            texcoord: 0,
+            transform: None,
+        }),
+        metallic: 0.0,
+        specular: 0.0,
+        alpha_mode: AlphaMode::Mask,
+        alpha_cutoff: 0.5,
+        double_sided: true,
+        ..Default::default()
+    });
+    let mask = scene.materials.len() as u32 - 1;
+    let (lo, hi, z) = (Vec2::new(-0.7, 0.1), Vec2::new(0.7, 1.5), 0.6);
+    let quad = Mesh {
+        name: "mask quad".into(),
+        positions: vec![
+            Vec3::new(lo.x, lo.y, z),
+            Vec3::new(hi.x, lo.y, z),
+            Vec3::new(hi.x, hi.y, z),
+            Vec3::new(lo.x, hi.y, z),
+        ],
+        uv0: Some(vec![
+            Vec2::new(0.0, 1.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(0.0, 0.0),
+        ]),
+        indices: vec![[0, 1, 2], [0, 2, 3]],
+        triangle_material: vec![mask; 2],
+        triangle_smooth: vec![false; 2],
+        ..Default::default()
+    };
+    scene.add_mesh_instance(quad, glam::Mat4::IDENTITY);
+    scene
 }
