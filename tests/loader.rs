@@ -720,3 +720,46 @@ fn texture_transform_moves_the_rendered_texture() {
     assert!(signal > 0.0);
     assert!(err_t < 0.1 * err_i, "{err_t} vs {err_i}");
 }
+
+/// Blender's transmission and ior files use rough transmission (roughness 1 and 0.4):
+/// they render through the GGX BTDF with every integrator, without NaN, Inf or a
+/// rejected sample, lit by a point light at the camera.
+#[test]
+fn rough_transmission_corpus_files_render() {
+    use glam::Vec3;
+    for name in ["15_transmission", "17_ior"] {
+        let path =
+            common::root().join(format!("tests/corpus/blender-roundtrip/{name}/{name}.gltf"));
+        let mut scene = load(&path, &LoadOptions::default()).unwrap();
+        let rough = scene
+            .materials
+            .iter()
+            .filter(|m| m.transmission > 0.0 && m.roughness > 0.0)
+            .count();
+        assert!(rough > 0, "{name}: no rough transmitting material");
+        let camera = common::camera(&scene, 32, 32);
+        let size = scene.geometry.bounds().extent().length();
+        scene.punctual_lights.push(halfway::scene::PunctualLight {
+            name: "at the camera".into(),
+            kind: halfway::scene::PunctualKind::Point,
+            position: camera.origin,
+            direction: -Vec3::Z,
+            intensity: Vec3::splat(size * size),
+            range: None,
+        });
+        for integrator in [
+            halfway::integrator::IntegratorKind::Pt,
+            halfway::integrator::IntegratorKind::Lt,
+            halfway::integrator::IntegratorKind::Bdpt,
+        ] {
+            let settings = halfway::render::RenderSettings {
+                spp: Some(8),
+                integrator,
+                ..Default::default()
+            };
+            let r = common::render_scene(&scene, 32, 32, &settings, halfway::accel::Backend::Bvh);
+            let sum: f32 = r.pixels.iter().flatten().sum();
+            assert!(sum > 0.0, "{name} {integrator:?}: black");
+        }
+    }
+}

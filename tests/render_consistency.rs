@@ -49,6 +49,11 @@ fn check_scene(path: &str) {
 }
 
 fn check(path: &str, scene: &Scene) {
+    check_configs(path, scene, &[]);
+}
+
+/// As `check`, leaving out the configurations in `skip`.
+fn check_configs(path: &str, scene: &Scene, skip: &[(IntegratorKind, Weights)]) {
     let (size, spp, k, block) = (SIZE, SPP, K, BLOCK);
     let n = size as usize;
     let mut configs = vec![(IntegratorKind::Bdpt, Weights::Power)];
@@ -58,6 +63,7 @@ fn check(path: &str, scene: &Scene) {
     for w in &WEIGHTS[1..] {
         configs.push((IntegratorKind::Bdpt, *w));
     }
+    configs.retain(|c| !skip.contains(c));
     configs.push((IntegratorKind::Lt, Weights::Power));
     // Per configuration, per block·channel: the K estimates.
     let estimates: Vec<Vec<Vec<(f64, f64)>>> = configs
@@ -224,4 +230,55 @@ fn light_tracing_ignores_the_weighting() {
 #[test]
 fn estimators_agree_with_alpha_blend_and_mask() {
     check("cornell-box with alpha", &common::cornell_with_alpha());
+}
+
+/// Rough transmission (lobe G): the mirror sphere made rough glass bounding a volume
+/// (roughness 0.3, ior 1.5, lightly absorbing) and the tall box a rough thin wall
+/// (roughness 0.5). Joins now end on glass and pass through it, so every strategy
+/// takes part, and all must agree.
+///
+/// Except `bdpt/paper`, which is unbiased here but does not converge within this
+/// budget: the paper's weights give a join at a diffuse eye vertex its full weight
+/// whatever the light vertex is, so the caustic through the sphere comes from joining
+/// the floor to the point where the light left the glass, which lands in the narrow
+/// lobe only rarely and then with a huge value. Measured: 9% low in the block under
+/// the sphere at 16 and at 64 spp alike (|t| 11 and 20) while the seven others agreed;
+/// split by strategy, the joins from a light vertex that left the glass carried 1/200
+/// of the share light tracing gives those paths (23 of 6 735 such joins unoccluded).
+/// At roughness 0.6 it agrees (|t| 2.95), at 0.5 it is at 5.8 of a limit of 7.3.
+/// `pt/paper` has no joins and is judged.
+#[test]
+fn estimators_agree_with_rough_glass() {
+    let mut scene = common::load("scenes/cornell-box/cornell-box.gltf");
+    let mut glass = |node: &str, roughness: f32, volume: bool| {
+        let mesh = scene
+            .instances
+            .iter()
+            .find(|i| i.node_name == node)
+            .expect("node")
+            .mesh as usize;
+        scene.materials.push(halfway::scene::Material {
+            name: format!("rough glass {roughness}"),
+            base_color: glam::Vec4::new(0.95, 0.95, 0.9, 1.0),
+            metallic: 0.0,
+            roughness,
+            transmission: 1.0,
+            thickness: if volume { 1.0 } else { 0.0 },
+            attenuation_color: glam::Vec3::new(0.6, 0.8, 0.9),
+            attenuation_distance: 1.0,
+            ..Default::default()
+        });
+        let m = scene.materials.len() as u32 - 1;
+        for t in &mut scene.meshes[mesh].triangle_material {
+            *t = m;
+        }
+    };
+    glass("mirror_sphere", 0.3, true);
+    glass("tall_box", 0.5, false);
+    scene.geometry = halfway::scene::flatten(&scene.meshes, &scene.instances);
+    check_configs(
+        "cornell-box with rough glass",
+        &scene,
+        &[(IntegratorKind::Bdpt, Weights::Paper)],
+    );
 }

@@ -14,6 +14,11 @@ pub fn schlick(f0: Vec3, cos: f32) -> Vec3 {
 /// normal on the incident side's hemisphere when positive; `eta` = n_transmitted /
 /// n_incident for that orientation. Returns 1 under total internal reflection.
 pub fn dielectric(cos_i: f32, eta: f32) -> f32 {
+    dielectric_f64(cos_i as f64, eta as f64) as f32
+}
+
+/// `dielectric` in f64: near the critical angle cos θt = √(1 − sin²θt) cancels.
+pub fn dielectric_f64(cos_i: f64, eta: f64) -> f64 {
     let (cos_i, eta) = if cos_i < 0.0 {
         (-cos_i, 1.0 / eta)
     } else {

@@ -10,7 +10,12 @@
 //! - R: delta reflection: the same layers when α < [`DELTA_ALPHA`], plus the reflection
 //!   of the transmitting part (exact Fresnel);
 //! - T: delta transmission of the transmitting part (exact Fresnel, refraction when the
-//!   mesh bounds a volume, straight through when thin-walled).
+//!   mesh bounds a volume, straight through when thin-walled);
+//! - G: when α ≥ [`DELTA_ALPHA`], the transmitting part as a rough dielectric instead of
+//!   R and T: GGX reflection and transmission through the microfacets (Walter et al.
+//!   2007), exact Fresnel at the microfacet, refraction tinted by baseColor. A thin
+//!   wall transmits the reflection lobe mirrored to the other side, whose smooth
+//!   limit is straight through.
 //!
 //! Directions are world-space unit vectors pointing away from the surface; `wo` is the
 //! direction towards the previous vertex of the walk, `wi` the sampled or connecting
@@ -78,6 +83,8 @@ pub struct Bsdf {
     ior: f32,
     transmission: f32,
     volume: bool,
+    /// The transmitting part is a rough dielectric (lobe G).
+    rough_glass: bool,
     /// Only the diffuse lobe exists (metallic 0, specular 0, no transmission): the
     /// common case gets a short path through eval, pdf and sample.
     lambertian: bool,
@@ -88,10 +95,21 @@ fn mean(v: Vec3) -> f32 {
     (v.x + v.y + v.z) * (1.0 / 3.0)
 }
 
+/// A microfacet of lobe G that joins two directions (`Bsdf::glass_normal`).
+struct Facet {
+    h: Vec3,
+    oh: f32,
+    fresnel: f32,
+    /// Refraction only: |i·h| / (i·h + o·h/η)², the Jacobian dωh/dωi of the
+    /// generalised half vector (Walter et al. 2007, eq. 17).
+    dh_di: f32,
+}
+
 #[derive(Clone, Copy, Debug, Default)]
 struct LobeProbs {
     d: f32,
     s: f32,
+    g: f32,
     r: f32,
     t: f32,
 }
@@ -115,6 +133,7 @@ impl Bsdf {
             ior: p.ior,
             transmission: p.transmission,
             volume: p.volume,
+            rough_glass: alpha >= DELTA_ALPHA && p.transmission > 0.0 && p.metallic < 1.0,
             lambertian: p.metallic == 0.0 && p.specular == 0.0 && p.transmission == 0.0,
         }
     }
@@ -126,7 +145,7 @@ impl Bsdf {
     pub fn specularity(&self) -> f32 {
         let p = self.probs(1.0, self.ior);
         let glossy = (1.0 - self.ggx.alpha).clamp(0.0, 1.0).powi(4);
-        (p.r + p.t + p.s * glossy).clamp(0.0, 1.0)
+        (p.r + p.t + (p.s + p.g) * glossy).clamp(0.0, 1.0)
     }
 
     /// Whether light can pass to the other side (any transmission).
@@ -138,7 +157,8 @@ impl Bsdf {
     pub fn is_delta(&self) -> bool {
         let opaque = (1.0 - self.metallic) * (1.0 - self.transmission);
         let diffuse = opaque > 0.0 && self.base.max_element() > 0.0;
-        let glossy = self.rough && (self.metallic > 0.0 || opaque * self.specular > 0.0);
+        let glossy =
+            self.rough && (self.metallic > 0.0 || opaque * self.specular > 0.0 || self.rough_glass);
         !(diffuse || glossy)
     }
 
@@ -175,17 +195,27 @@ impl Bsdf {
         } else {
             0.0
         };
+        let glass_r = (1.0 - m) * t * fe;
+        let glass_t = (1.0 - m) * t * (1.0 - fe) * mean(self.base);
         let mut p = LobeProbs {
             d: opaque * (1.0 - self.specular * fs.max_element()) * mean(self.base),
             s: if self.rough { spec } else { 0.0 },
-            r: if self.rough { 0.0 } else { spec } + (1.0 - m) * t * fe,
-            t: (1.0 - m) * t * (1.0 - fe) * mean(self.base),
+            g: 0.0,
+            r: if self.rough { 0.0 } else { spec },
+            t: 0.0,
         };
-        let sum = p.d + p.s + p.r + p.t;
+        if self.rough_glass {
+            p.g = glass_r + glass_t;
+        } else {
+            p.r += glass_r;
+            p.t = glass_t;
+        }
+        let sum = p.d + p.s + p.g + p.r + p.t;
         if sum > 0.0 && sum.is_finite() {
             let inv = 1.0 / sum;
             p.d *= inv;
             p.s *= inv;
+            p.g *= inv;
             p.r *= inv;
             p.t *= inv;
         } else {
@@ -207,10 +237,13 @@ impl Bsdf {
     }
 
     /// Geometric and shading hemispheres must agree, or the BSDF is zero: a shading
-    /// normal never moves a direction to the other side of the real surface.
+    /// normal never moves a direction to the other side of the real surface. Both
+    /// directions on one side is a reflection; on opposite sides, a transmission
+    /// through the rough dielectric (the only non-delta lobe that transmits).
     #[inline]
-    fn consistent_reflection(&self, wo: Vec3, wi: Vec3, o: Vec3, i: Vec3) -> bool {
-        wo.dot(self.ng) * wi.dot(self.ng) > 0.0 && o.z > 0.0 && i.z > 0.0
+    fn consistent(&self, wo: Vec3, wi: Vec3, o: Vec3, i: Vec3) -> bool {
+        let side = wo.dot(self.ng) * wi.dot(self.ng);
+        o.z > 0.0 && ((side > 0.0 && i.z > 0.0) || (self.rough_glass && side < 0.0 && i.z < 0.0))
     }
 
     /// Veach's adjoint correction for shading normals, applied to importance transport.
@@ -236,7 +269,7 @@ impl Bsdf {
     /// Solid-angle pdf with which `sample` produces `wi` from `wo` (non-delta lobes).
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         let (o, i) = self.oriented(wo, wi);
-        if !self.consistent_reflection(wo, wi, o, i) {
+        if !self.consistent(wo, wi, o, i) {
             return 0.0;
         }
         self.pdf_local(o, i, self.eta_for(wo))
@@ -245,7 +278,7 @@ impl Bsdf {
     /// `pdf(wo, wi)` and `pdf(wi, wo)` in one pass.
     pub fn pdf_pair(&self, wo: Vec3, wi: Vec3) -> (f32, f32) {
         let (o, i) = self.oriented(wo, wi);
-        if !self.consistent_reflection(wo, wi, o, i) {
+        if !self.consistent(wo, wi, o, i) {
             return (0.0, 0.0);
         }
         (
@@ -254,20 +287,132 @@ impl Bsdf {
         )
     }
 
-    fn pdf_local(&self, o: Vec3, i: Vec3, eta: f32) -> f32 {
+    /// The pdf of sampling local direction `i` from `o`; either may be below the
+    /// shading plane (both are flipped so that `o` is above).
+    fn pdf_local(&self, mut o: Vec3, mut i: Vec3, eta: f32) -> f32 {
+        if o.z < 0.0 {
+            o.z = -o.z;
+            i.z = -i.z;
+        }
         let p = self.probs(o.z, eta);
-        let mut pdf = p.d * i.z * FRAC_1_PI;
-        if p.s > 0.0 {
-            pdf += p.s * self.ggx.pdf_reflect(o, i);
+        let mut pdf = 0.0;
+        if i.z > 0.0 {
+            pdf += p.d * i.z * FRAC_1_PI;
+            if p.s > 0.0 {
+                pdf += p.s * self.ggx.pdf_reflect(o, i);
+            }
+        }
+        if p.g > 0.0 {
+            pdf += p.g * self.glass_pdf(o, i, eta);
         }
         pdf
+    }
+
+    /// The microfacet normal that takes `o` to `i` through the rough dielectric
+    /// (o.z > 0), with cos θ at it for both and the Fresnel reflectance there; None
+    /// where no facet facing `o` does. In f64: at a facet that one direction grazes,
+    /// the other lies near the critical angle, where 1 − F is ill-conditioned, and both
+    /// orders of the same pair must give the same value.
+    #[inline]
+    fn glass_normal(&self, o: Vec3, i: Vec3, eta: f32) -> Option<Facet> {
+        let refracts = i.z < 0.0 && self.volume;
+        // Renormalised: an f32 unit vector's length is off by ~10⁻⁷, which moves a
+        // cosine near the critical angle as much as a 10⁻² error in the angle would.
+        let (o, i) = (o.as_dvec3().normalize(), i.as_dvec3().normalize());
+        let eta64 = eta as f64;
+        // A thin wall's transmission is its reflection mirrored below.
+        let up = glam::DVec3::new(i.x, i.y, i.z.abs());
+        // Refraction's generalised half vector (Walter et al. 2007, eq. 16).
+        let h = if refracts { o + eta64 * i } else { o + up };
+        let mut h = h.normalize_or_zero();
+        if h.z < 0.0 {
+            h = -h;
+        }
+        let oh = o.dot(h);
+        // Reflection needs both directions in front of the facet, refraction needs
+        // `i` behind it.
+        let ok = h != glam::DVec3::ZERO
+            && oh > 0.0
+            && if refracts {
+                i.dot(h) < 0.0
+            } else {
+                up.dot(h) > 0.0
+            };
+        ok.then(|| {
+            let ih = i.dot(h);
+            // In f64 too: the denominator cancels where the two terms meet.
+            let denom = ih + oh / eta64;
+            Facet {
+                h: h.as_vec3(),
+                oh: oh as f32,
+                fresnel: fresnel::dielectric_f64(oh, eta64) as f32,
+                dh_di: if refracts {
+                    (ih.abs() / (denom * denom)) as f32
+                } else {
+                    0.0
+                },
+            }
+        })
+    }
+
+    /// Lobe G's pdf (within the lobe) of `i` from `o` (o.z > 0): a visible normal, then
+    /// reflection with probability F at it, refraction otherwise.
+    fn glass_pdf(&self, o: Vec3, i: Vec3, eta: f32) -> f32 {
+        let Some(m) = self.glass_normal(o, i, eta) else {
+            return 0.0;
+        };
+        let (h, oh, f) = (m.h, m.oh, m.fresnel);
+        let visible = self.ggx.g1(o) * self.ggx.d(h) * oh / o.z;
+        if i.z > 0.0 {
+            visible / (4.0 * oh) * f
+        } else if self.volume {
+            visible * m.dh_di * (1.0 - f)
+        } else {
+            visible / (4.0 * oh) * (1.0 - f)
+        }
+    }
+
+    /// Lobe G's value (o.z > 0), the adjoint factor excluded.
+    fn glass_eval(&self, o: Vec3, i: Vec3, eta: f32, mode: TransportMode) -> Vec3 {
+        let Some(m) = self.glass_normal(o, i, eta) else {
+            return Vec3::ZERO;
+        };
+        let (h, f) = (m.h, m.fresnel);
+        let weight = (1.0 - self.metallic) * self.transmission;
+        let dg = self.ggx.d(h) * self.ggx.g2(o, i);
+        let cos = o.z * i.z.abs();
+        if i.z > 0.0 {
+            return Vec3::splat(weight * f * dg / (4.0 * cos));
+        }
+        if !self.volume {
+            return self.base * (weight * (1.0 - f) * dg / (4.0 * cos));
+        }
+        let mut t = weight * (1.0 - f) * dg * m.oh * m.dh_di / cos;
+        if mode == TransportMode::Radiance {
+            // Radiance is compressed into the smaller solid angle of the denser side.
+            t /= eta * eta;
+        }
+        self.base * t
     }
 
     /// The value and both pdfs (`wo`→`wi` and `wi`→`wo`) in one pass.
     pub fn eval_pdfs(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Vec3, f32, f32) {
         let (o, i) = self.oriented(wo, wi);
-        if !self.consistent_reflection(wo, wi, o, i) {
+        if !self.consistent(wo, wi, o, i) {
             return (Vec3::ZERO, 0.0, 0.0);
+        }
+        let eta = self.eta_for(wo);
+        let pdfs = || {
+            (
+                self.pdf_local(o, i, eta),
+                self.pdf_local(i, o, self.eta_for(wi)),
+            )
+        };
+        if i.z < 0.0 {
+            // Transmission: lobe G only.
+            let f = self.glass_eval(o, i, eta, mode) * self.adjoint_factor(wo, wi, mode);
+            let (pdf, pdf_rev) = pdfs();
+            return (f, pdf, pdf_rev);
         }
         if self.lambertian {
             let f = self.base * (FRAC_1_PI * self.adjoint_factor(wo, wi, mode));
@@ -295,8 +440,10 @@ impl Bsdf {
             let dg = self.ggx.d(h) * self.ggx.g2(o, i) / (4.0 * o.z * i.z);
             f += dg * (opaque * self.specular * fs + m * fm);
         }
-        let pdf = self.pdf_local(o, i, self.eta_for(wo));
-        let pdf_rev = self.pdf_local(i, o, self.eta_for(wi));
+        if self.rough_glass {
+            f += self.glass_eval(o, i, eta, mode);
+        }
+        let (pdf, pdf_rev) = pdfs();
         (f * self.adjoint_factor(wo, wi, mode), pdf, pdf_rev)
     }
 
@@ -347,6 +494,38 @@ impl Bsdf {
                 transmitted: false,
             });
         }
+        if u_lobe < p.d + p.s + p.g {
+            // Lobe G: a visible facet, then reflection with its Fresnel probability.
+            let h = self.ggx.sample_visible_normal(o, u);
+            let oh = o.dot(h);
+            let u_rt = ((u_lobe - p.d - p.s) / p.g).clamp(0.0, 1.0);
+            let reflected = 2.0 * oh * h - o;
+            // A facet can send a direction to the wrong side of the macrosurface:
+            // no sample (the pdf counts only directions on their lobe's side).
+            let reflect = u_rt < fresnel::dielectric(oh, eta);
+            let i = if self.volume && !reflect {
+                fresnel::refract(o, h, eta).filter(|i| i.z < 0.0)?
+            } else if reflected.z <= 0.0 {
+                return None;
+            } else if reflect {
+                reflected
+            } else {
+                Vec3::new(reflected.x, reflected.y, -reflected.z)
+            };
+            let wi = unorient(i);
+            let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
+            if pdf <= 0.0 || f == Vec3::ZERO {
+                return None;
+            }
+            return Some(BsdfSample {
+                wi,
+                f,
+                pdf,
+                pdf_rev,
+                delta: false,
+                transmitted: i.z < 0.0,
+            });
+        }
         let m = self.metallic;
         let t = self.transmission;
         let fe = if t > 0.0 {
@@ -354,7 +533,7 @@ impl Bsdf {
         } else {
             0.0
         };
-        if u_lobe < p.d + p.s + p.r {
+        if u_lobe < p.d + p.s + p.g + p.r {
             let i = Vec3::new(-o.x, -o.y, o.z);
             let wi = unorient(i);
             if wo.dot(self.ng) * wi.dot(self.ng) <= 0.0 {

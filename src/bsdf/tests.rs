@@ -43,6 +43,25 @@ fn rough_materials() -> Vec<(&'static str, BsdfParams)> {
     ]
 }
 
+/// Rough transmitting materials (lobe G): glass bounding a volume, a thin wall, and
+/// a half-transmitting tinted plastic.
+fn rough_glass_materials() -> Vec<(&'static str, BsdfParams)> {
+    let glass = |roughness: f32, volume: bool, transmission: f32, base: f32| BsdfParams {
+        transmission,
+        volume,
+        ..params(base, 0.0, roughness, 1.0)
+    };
+    vec![
+        ("rough glass 0.5", glass(0.5, true, 1.0, 1.0)),
+        ("rough glass 0.3", glass(0.3, true, 1.0, 0.9)),
+        ("rough thin wall 0.4", glass(0.4, false, 1.0, 1.0)),
+        ("half-transmitting plastic 0.6", glass(0.6, true, 0.5, 0.7)),
+    ]
+}
+
+/// Outgoing cosines to test rough glass at: from outside and from inside.
+const GLASS_COS: [f32; 5] = [0.9, 0.4, 0.1, -0.5, -0.95];
+
 fn dir(cos_theta: f32, phi: f32) -> Vec3 {
     let s = (1.0 - cos_theta * cos_theta).max(0.0).sqrt();
     Vec3::new(s * phi.cos(), s * phi.sin(), cos_theta)
@@ -50,9 +69,20 @@ fn dir(cos_theta: f32, phi: f32) -> Vec3 {
 
 #[test]
 fn sampled_directions_follow_the_pdf_chi_square() {
-    let (nc, np) = (20usize, 40usize);
+    let mut cases: Vec<(&str, BsdfParams, f32)> = Vec::new();
     for (name, p) in rough_materials() {
         for cos_o in [0.9f32, 0.4, 0.1] {
+            cases.push((name, p, cos_o));
+        }
+    }
+    for (name, p) in rough_glass_materials() {
+        for cos_o in GLASS_COS {
+            cases.push((name, p, cos_o));
+        }
+    }
+    let (nc, np) = (20usize, 40usize);
+    for (name, p, cos_o) in cases {
+        {
             let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
             let wo = dir(cos_o, 0.7);
             let mut rng = Lcg(17);
@@ -99,19 +129,32 @@ fn sampled_directions_follow_the_pdf_chi_square() {
 #[test]
 fn pdfs_integrate_to_at_most_one() {
     let mut rng = Lcg(5);
-    for (name, p) in rough_materials() {
+    let glass = rough_glass_materials();
+    for (name, p) in rough_materials().into_iter().chain(glass) {
         let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
-        for cos_o in [0.95f32, 0.5, 0.05] {
+        let cosines: &[f32] = if p.transmission > 0.0 {
+            &[0.95, 0.5, 0.05, -0.5, -0.95]
+        } else {
+            &[0.95, 0.5, 0.05]
+        };
+        for &cos_o in cosines {
             let wo = dir(cos_o, 0.0);
             // Uniform sphere sampling estimate of ∫ pdf dω.
             let n = 400_000;
-            let mut sum = 0.0f64;
+            let (mut sum, mut sum2) = (0.0f64, 0.0f64);
             for _ in 0..n {
                 let w = crate::sampling::uniform_sphere(rng.v2());
-                sum += bsdf.pdf(wo, w) as f64 * 4.0 * std::f64::consts::PI;
+                let x = bsdf.pdf(wo, w) as f64 * 4.0 * std::f64::consts::PI;
+                sum += x;
+                sum2 += x * x;
             }
             let integral = sum / n as f64;
-            assert!(integral <= 1.0 + 0.02, "{name}: ∫pdf = {integral}");
+            // Narrow lobes make the uniform estimate noisy: judge it by its own error.
+            let se = ((sum2 / n as f64 - integral * integral).max(0.0) / n as f64).sqrt();
+            assert!(
+                integral <= 1.0 + 4.0 * se + 1e-3,
+                "{name}: ∫pdf = {integral} ± {se}"
+            );
             assert!(
                 integral > 0.5,
                 "{name}: ∫pdf = {integral}, sampling loses too much"
@@ -134,6 +177,73 @@ fn reciprocity() {
                 (fab - fba).abs().max_element() <= 1e-4 * fab.max_element().max(1e-3),
                 "{name}: {fab} vs {fba}"
             );
+        }
+    }
+}
+
+/// The adjoint BSDF: what a light walk evaluates from `a` to `b` is what an eye walk
+/// evaluates from `b` to `a`. For reflection that is plain reciprocity; for rough
+/// refraction it checks the 1/η² of radiance against Walter's generalised half vector
+/// (f_t(a→b)/η_b² = f_t(b→a)/η_a²).
+#[test]
+fn importance_transport_is_the_adjoint_of_radiance_transport() {
+    let mut rng = Lcg(19);
+    let glass = rough_glass_materials();
+    for (name, p) in rough_materials().into_iter().chain(glass) {
+        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        let mut transmitted = 0;
+        for _ in 0..20_000 {
+            let a = crate::sampling::uniform_sphere(rng.v2());
+            let b = crate::sampling::uniform_sphere(rng.v2());
+            let fab = bsdf.eval(a, b, TransportMode::Importance);
+            let fba = bsdf.eval(b, a, TransportMode::Radiance);
+            assert!(
+                (fab - fba).abs().max_element() <= 1e-4 * fab.max_element().max(1e-3),
+                "{name}: {a} → {b}: {fab} vs {fba}"
+            );
+            if a.z * b.z < 0.0 && fab != Vec3::ZERO {
+                transmitted += 1;
+            }
+        }
+        if p.transmission > 0.0 {
+            assert!(
+                transmitted > 1000,
+                "{name}: {transmitted} transmitting pairs"
+            );
+        }
+    }
+}
+
+/// Rough glass keeps R + T ≤ 1 (importance transport, which carries no 1/η²), and
+/// loses little: single scattering misses only the light that would bounce between
+/// facets, a few percent at these roughnesses.
+#[test]
+fn rough_glass_albedo_is_at_most_one() {
+    let mut rng = Lcg(23);
+    for (name, p) in rough_glass_materials() {
+        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        for cos_o in GLASS_COS {
+            let wo = dir(cos_o, 0.3);
+            let n = 200_000;
+            let (mut s, mut s2) = (0.0f64, 0.0f64);
+            for _ in 0..n {
+                let w = match bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Importance) {
+                    Some(smp) => (smp.f * smp.wi.z.abs() / smp.pdf).max_element() as f64,
+                    None => 0.0,
+                };
+                s += w;
+                s2 += w * w;
+            }
+            let mean = s / n as f64;
+            let se = ((s2 / n as f64 - mean * mean).max(0.0) / n as f64).sqrt();
+            eprintln!("{name} cos {cos_o}: albedo {mean:.4} ± {se:.4}");
+            assert!(
+                mean <= 1.0 + 4.0 * se + 1e-6,
+                "{name} cos {cos_o}: albedo {mean} ± {se}"
+            );
+            if p.base_color.x == 1.0 && p.transmission == 1.0 && cos_o > 0.3 {
+                assert!(mean > 0.85, "{name} cos {cos_o}: albedo {mean} ± {se}");
+            }
         }
     }
 }

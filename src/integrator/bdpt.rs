@@ -379,7 +379,7 @@ fn next_event(
     }
     let light_vertex = Vertex::at_light_sample(&ls, hit, le);
     let g = wi.dot(v.ns).abs() * cos_l / if directional.is_some() { 1.0 } else { d2 };
-    let tr = transmittance(ctx.scene, v.medium, d2.sqrt());
+    let tr = transmittance(ctx.scene, v.medium_towards(ctx.scene, wi), d2.sqrt());
     Some(Candidate {
         value: v.beta * f * le * tr * (g / ls.pdf_pos),
         shadow: Some(shadow_ray(
@@ -415,9 +415,9 @@ fn join(
         return None;
     }
     let g = w_el.dot(ee.ns).abs() * w_el.dot(le.ns).abs() / d2;
-    // Opaque ends join on the side they were reached from: inside the eye vertex's
-    // volume, if any (a join across a boundary is blocked by it).
-    let tr = transmittance(ctx.scene, ee.medium, d2.sqrt());
+    // The segment runs through the eye vertex's volume, or the one it crosses into
+    // at a rough boundary.
+    let tr = transmittance(ctx.scene, ee.medium_towards(ctx.scene, w_el), d2.sqrt());
     let value = ee.beta * fe * fl * le.beta * tr * g;
     if value == Vec3::ZERO {
         return None;
@@ -466,7 +466,7 @@ fn camera_join(ctx: &RenderContext, light: &[Vertex], s: usize) -> Option<(Candi
         return None;
     }
     let pixel = raster.y as u32 * cam.width + raster.x as u32;
-    let tr = transmittance(ctx.scene, v.medium, d2.sqrt());
+    let tr = transmittance(ctx.scene, v.medium_towards(ctx.scene, w), d2.sqrt());
     Some((
         Candidate {
             value: throughput * tr * (we * cos_cam / d2),

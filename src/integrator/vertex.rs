@@ -59,6 +59,27 @@ pub fn transmittance(scene: &crate::scene::Scene, medium: u32, distance: f32) ->
 }
 
 impl Vertex {
+    /// The volume a segment leaving this vertex along `w` runs through: the one the
+    /// walk arrived through, unless `w` crosses the surface of a volume (rough glass
+    /// transmits into or out of it there).
+    pub fn medium_towards(&self, scene: &crate::scene::Scene, w: Vec3) -> u32 {
+        let Some(hit) = &self.hit else {
+            return self.medium;
+        };
+        if self.kind != VertexKind::Surface || w.dot(self.ng) * self.wo.dot(self.ng) >= 0.0 {
+            return self.medium;
+        }
+        if scene.materials[hit.material as usize].thickness <= 0.0 {
+            return self.medium;
+        }
+        // Across the boundary: inside when leaving through the back.
+        if w.dot(self.ng) < 0.0 {
+            hit.material
+        } else {
+            NO_MEDIUM
+        }
+    }
+
     pub fn camera(p: Vec3, forward: Vec3) -> Vertex {
         Vertex {
             kind: VertexKind::Camera,

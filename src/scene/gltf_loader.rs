@@ -511,9 +511,6 @@ impl<'a> Loader<'a> {
                 }
             }
         }
-        if out.transmission > 0.0 && out.roughness > 0.0 {
-            self.warn("rough transmission is rendered as smooth glass (the GGX BTDF is not implemented yet)");
-        }
         Ok(out)
     }
 
