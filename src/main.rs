@@ -12,6 +12,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 
 use halfway::accel::{self, Backend};
+use halfway::bsdf::BrdfModel;
 use halfway::camera::{image_size, Camera};
 use halfway::film::{self, AttrValue, ImageInfo};
 use halfway::integrator::{IntegratorKind, RenderContext, Weights};
@@ -56,6 +57,10 @@ struct SceneArgs {
     /// Let buffer and image URIs point outside the scene's folder.
     #[arg(long)]
     allow_outside_uris: bool,
+    /// Reflection model: glTF's metallic-roughness, or the paper's modified Phong
+    /// model mapped from the same parameters (README: "The paper's Phong BRDF").
+    #[arg(long, value_enum, default_value_t = BrdfModel::Gltf)]
+    brdf: BrdfModel,
 }
 
 #[derive(Subcommand)]
@@ -169,7 +174,9 @@ fn load(args: &SceneArgs) -> Result<scene::Scene> {
     let opts = LoadOptions {
         allow_outside_uris: args.allow_outside_uris,
     };
-    Ok(scene::load(&args.scene, &opts)?)
+    let mut scene = scene::load(&args.scene, &opts)?;
+    scene.brdf = args.brdf;
+    Ok(scene)
 }
 
 /// Writes to standard output; a closed pipe (`halfway info … | head`) is not an error.
@@ -403,6 +410,10 @@ fn render_cmd(
     a.push((
         "halfway/weights".into(),
         AttrValue::Text(settings.weights.name().into()),
+    ));
+    a.push((
+        "halfway/brdf".into(),
+        AttrValue::Text(scene.brdf.name().into()),
     ));
     a.push((
         "halfway/sampler".into(),

@@ -193,6 +193,7 @@ pub fn material_params(scene: &Scene, hit: &SurfaceHit) -> BsdfParams {
         ior: m.ior,
         transmission: transmission.clamp(0.0, 1.0),
         volume: m.thickness > 0.0,
+        phong: scene.brdf == crate::bsdf::BrdfModel::Phong,
     }
 }
 

@@ -45,6 +45,8 @@ fn render_writes_exr_and_png_with_attributes() {
         "sobol",
         "--seed",
         "9",
+        "--brdf",
+        "phong",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("2 spp"), "summary line: {}", stderr(&o));
@@ -57,6 +59,7 @@ fn render_writes_exr_and_png_with_attributes() {
     assert_eq!(get("halfway/integrator").as_deref(), Some("pt"));
     assert_eq!(get("halfway/weights").as_deref(), Some("power"));
     assert_eq!(get("halfway/sampler").as_deref(), Some("sobol"));
+    assert_eq!(get("halfway/brdf").as_deref(), Some("phong"));
     assert_eq!(get("halfway/seed").as_deref(), Some("9"));
     assert!(get("halfway/renderTime").is_some() && get("halfway/version").is_some());
     let img = image::open(&png).unwrap();
@@ -156,6 +159,7 @@ fn usage_errors_exit_2() {
     for args in [
         vec!["render", CORNELL, "-o", "x.exr", "--spp", "zero"],
         vec!["render", CORNELL, "-o", "x.exr", "--integrator", "magic"],
+        vec!["render", CORNELL, "-o", "x.exr", "--brdf", "blinn"],
         vec!["render", CORNELL],
         vec!["frobnicate"],
         vec!["render", CORNELL, "-o", "x.exr", "--time", "-3"],

@@ -232,6 +232,15 @@ fn estimators_agree_with_alpha_blend_and_mask() {
     check("cornell-box with alpha", &common::cornell_with_alpha());
 }
 
+/// The paper's BRDF (`--brdf phong`): the glossy scene's metals and plastics as
+/// modified Phong lobes, joined, sampled and weighted by every strategy.
+#[test]
+fn estimators_agree_under_the_phong_brdf() {
+    let mut scene = common::load("scenes/glossy/glossy.gltf");
+    scene.brdf = halfway::bsdf::BrdfModel::Phong;
+    check("glossy, phong", &scene);
+}
+
 /// Rough transmission (lobe G): the mirror sphere made rough glass bounding a volume
 /// (roughness 0.3, ior 1.5, lightly absorbing) and the tall box a rough thin wall
 /// (roughness 0.5). Joins now end on glass and pass through it, so every strategy

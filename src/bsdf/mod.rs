@@ -17,18 +17,23 @@
 //!   wall transmits the reflection lobe mirrored to the other side, whose smooth
 //!   limit is straight through.
 //!
+//! With `--brdf phong` (`phong.rs`), D and S are the paper's modified Phong terms
+//! instead, mapped from the same parameters, and R's opaque part reflects their ks.
+//!
 //! Directions are world-space unit vectors pointing away from the surface; `wo` is the
 //! direction towards the previous vertex of the walk, `wi` the sampled or connecting
 //! one. The cosine the integrators multiply by is `|wi · ns|`.
 
 pub mod fresnel;
 pub mod microfacet;
+pub mod phong;
 
 use glam::{Vec2, Vec3};
 use std::f32::consts::FRAC_1_PI;
 
 use crate::sampling::{cosine_hemisphere, Frame};
 use microfacet::Ggx;
+pub use phong::{BrdfModel, Phong};
 
 /// Below this GGX α (roughness ≈ 0.03) the specular lobes are treated as deltas.
 pub const DELTA_ALPHA: f32 = 1e-3;
@@ -54,6 +59,8 @@ pub struct BsdfParams {
     pub transmission: f32,
     /// True when the mesh bounds a refracting volume (`KHR_materials_volume`).
     pub volume: bool,
+    /// Reflect by the paper's modified Phong model instead (`--brdf phong`).
+    pub phong: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -85,6 +92,9 @@ pub struct Bsdf {
     volume: bool,
     /// The transmitting part is a rough dielectric (lobe G).
     rough_glass: bool,
+    /// `--brdf phong`: lobes D and S (and R's opaque part) are the modified Phong
+    /// model's diffuse and glossy terms.
+    phong: Option<Phong>,
     /// Only the diffuse lobe exists (metallic 0, specular 0, no transmission): the
     /// common case gets a short path through eval, pdf and sample.
     lambertian: bool,
@@ -134,6 +144,16 @@ impl Bsdf {
             transmission: p.transmission,
             volume: p.volume,
             rough_glass: alpha >= DELTA_ALPHA && p.transmission > 0.0 && p.metallic < 1.0,
+            phong: p.phong.then(|| {
+                Phong::from_gltf(
+                    p.base_color,
+                    p.metallic,
+                    p.transmission,
+                    p.specular,
+                    (r * r * p.specular_color).min(Vec3::ONE),
+                    alpha.max(DELTA_ALPHA),
+                )
+            }),
             lambertian: p.metallic == 0.0 && p.specular == 0.0 && p.transmission == 0.0,
         }
     }
@@ -189,7 +209,13 @@ impl Bsdf {
         let fs = fresnel::schlick(self.f0, cos_o);
         let fm = fresnel::schlick(self.base, cos_o);
         let opaque = (1.0 - m) * (1.0 - t);
-        let spec = opaque * self.specular * mean(fs) + m * mean(fm);
+        let (diffuse, spec) = match &self.phong {
+            Some(ph) => (mean(ph.kd), mean(ph.ks)),
+            None => (
+                opaque * (1.0 - self.specular * fs.max_element()) * mean(self.base),
+                opaque * self.specular * mean(fs) + m * mean(fm),
+            ),
+        };
         let fe = if t > 0.0 {
             fresnel::dielectric(cos_o, eta)
         } else {
@@ -198,7 +224,7 @@ impl Bsdf {
         let glass_r = (1.0 - m) * t * fe;
         let glass_t = (1.0 - m) * t * (1.0 - fe) * mean(self.base);
         let mut p = LobeProbs {
-            d: opaque * (1.0 - self.specular * fs.max_element()) * mean(self.base),
+            d: diffuse,
             s: if self.rough { spec } else { 0.0 },
             g: 0.0,
             r: if self.rough { 0.0 } else { spec },
@@ -299,7 +325,11 @@ impl Bsdf {
         if i.z > 0.0 {
             pdf += p.d * i.z * FRAC_1_PI;
             if p.s > 0.0 {
-                pdf += p.s * self.ggx.pdf_reflect(o, i);
+                pdf += p.s
+                    * match &self.phong {
+                        Some(ph) => ph.pdf(o, i),
+                        None => self.ggx.pdf_reflect(o, i),
+                    };
             }
         }
         if p.g > 0.0 {
@@ -423,6 +453,17 @@ impl Bsdf {
             };
             return (f, i.z * on, o.z * on);
         }
+        if let Some(ph) = &self.phong {
+            let mut f = ph.kd * FRAC_1_PI;
+            if self.rough {
+                f += ph.glossy(o, i);
+            }
+            if self.rough_glass {
+                f += self.glass_eval(o, i, eta, mode);
+            }
+            let (pdf, pdf_rev) = pdfs();
+            return (f * self.adjoint_factor(wo, wi, mode), pdf, pdf_rev);
+        }
         let m = self.metallic;
         let opaque = (1.0 - m) * (1.0 - self.transmission);
         let h = (o + i).normalize();
@@ -473,6 +514,8 @@ impl Bsdf {
         if u_lobe < p.d + p.s {
             let i = if u_lobe < p.d {
                 cosine_hemisphere(u)
+            } else if let Some(ph) = &self.phong {
+                ph.sample(o, u)
             } else {
                 let h = self.ggx.sample_visible_normal(o, u);
                 2.0 * o.dot(h) * h - o
@@ -540,7 +583,10 @@ impl Bsdf {
                 return None;
             }
             let mut weight = (1.0 - m) * t * fe * Vec3::ONE;
-            if !self.rough {
+            if let (Some(ph), false) = (&self.phong, self.rough) {
+                // Phong's mirror limit: ks, without Fresnel.
+                weight += ph.ks;
+            } else if !self.rough {
                 let opaque = (1.0 - m) * (1.0 - t);
                 weight += opaque * self.specular * fresnel::schlick(self.f0, o.z)
                     + m * fresnel::schlick(self.base, o.z);

@@ -29,6 +29,7 @@ fn params(base: f32, metallic: f32, roughness: f32, specular: f32) -> BsdfParams
         ior: 1.5,
         transmission: 0.0,
         volume: false,
+        phong: false,
     }
 }
 
@@ -40,7 +41,18 @@ fn rough_materials() -> Vec<(&'static str, BsdfParams)> {
         ("plastic rough 0.7", params(0.9, 0.0, 0.7, 1.0)),
         ("metal rough 0.5", params(0.9, 1.0, 0.5, 1.0)),
         ("half metal rough 0.6", params(0.7, 0.5, 0.6, 1.0)),
+        ("phong plastic n = 30", phong(0.7, 0.0, 0.5)),
+        ("phong metal n = 10.5", phong(0.9, 1.0, 0.63)),
+        ("phong broad n = 1.05", phong(0.8, 0.3, 0.9)),
     ]
+}
+
+/// `--brdf phong` over the same glTF parameters (specular 1).
+fn phong(base: f32, metallic: f32, roughness: f32) -> BsdfParams {
+    BsdfParams {
+        phong: true,
+        ..params(base, metallic, roughness, 1.0)
+    }
 }
 
 /// Rough transmitting materials (lobe G): glass bounding a volume, a thin wall, and
@@ -365,4 +377,62 @@ fn shading_normal_never_leaks_through_the_geometric_surface() {
             );
         }
     }
+}
+
+/// The modified Phong model's value is kd/π + ks·(n + 2)/(2π)·cosⁿα with the mapping
+/// of `phong.rs`; its mirror limit reflects ks; a white metal's albedo at normal
+/// incidence is the lobe's (n + 2)/(2π)∫cosⁿα cos θ, close to 1 for a narrow lobe.
+#[test]
+fn phong_follows_its_formula() {
+    let p = BsdfParams {
+        base_color: Vec3::new(0.6, 0.4, 0.2),
+        metallic: 0.25,
+        ..phong(0.5, 0.25, 0.5)
+    };
+    let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+    let f0 = 0.04f32;
+    let kd = 0.75 * p.base_color * (1.0 - f0);
+    let ks = 0.25 * p.base_color + Vec3::splat(0.75 * f0);
+    let n = 2.0 / (0.25f32 * 0.25) - 2.0;
+    let (wo, wi) = (dir(0.8, 0.0), dir(0.7, 3.0));
+    let cos_a = Vec3::new(-wo.x, -wo.y, wo.z).dot(wi);
+    let want = kd / PI + ks * ((n + 2.0) / (2.0 * PI) * cos_a.max(0.0).powf(n));
+    let got = bsdf.eval(wo, wi, TransportMode::Radiance);
+    assert!((got - want).abs().max_element() < 1e-5, "{got} vs {want}");
+    // Near the mirror direction the glossy term dominates.
+    let r = Vec3::new(-wo.x, -wo.y, wo.z);
+    let peak = bsdf.eval(wo, r, TransportMode::Radiance);
+    let want = kd / PI + ks * ((n + 2.0) / (2.0 * PI));
+    assert!(
+        (peak - want).abs().max_element() < 1e-3 * want.max_element(),
+        "{peak}"
+    );
+    // Mirror limit: a delta of weight ks.
+    let mirror = Bsdf::new(&phong(0.8, 1.0, 0.0), Vec3::Z, Vec3::Z);
+    assert!(mirror.is_delta());
+    let s = mirror
+        .sample(wo, 0.5, Vec2::new(0.2, 0.7), TransportMode::Radiance)
+        .unwrap();
+    let w = s.f * s.wi.z.abs() / s.pdf;
+    assert!((w - Vec3::splat(0.8)).abs().max_element() < 1e-5, "{w}");
+    // White furnace at normal incidence: a white Phong metal reflects exactly all.
+    let white = Bsdf::new(&phong(1.0, 1.0, 0.5), Vec3::Z, Vec3::Z);
+    let mut rng = Lcg(29);
+    let n = 200_000;
+    let (mut sum, mut sum2) = (0.0f64, 0.0f64);
+    for _ in 0..n {
+        let w = match white.sample(Vec3::Z, rng.next(), rng.v2(), TransportMode::Radiance) {
+            Some(s) => (s.f * s.wi.z.abs() / s.pdf).x as f64,
+            None => 0.0,
+        };
+        sum += w;
+        sum2 += w * w;
+    }
+    let mean = sum / n as f64;
+    let se = ((sum2 / n as f64 - mean * mean).max(0.0) / n as f64).sqrt();
+    assert!((mean - 1.0).abs() < 4.0 * se + 1e-6, "albedo {mean} ± {se}");
+    // Its specularity is that of a GGX lobe of the same α.
+    let g = Bsdf::new(&params(0.9, 1.0, 0.5, 1.0), Vec3::Z, Vec3::Z);
+    let ph = Bsdf::new(&phong(0.9, 1.0, 0.5), Vec3::Z, Vec3::Z);
+    assert!((g.specularity() - ph.specularity()).abs() < 1e-6);
 }

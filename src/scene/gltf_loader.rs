@@ -751,6 +751,7 @@ impl<'a> Loader<'a> {
             extensions_used: doc.extensions_used().map(str::to_string).collect(),
             warnings: std::mem::take(&mut self.warnings).into_iter().collect(),
             stats: std::mem::take(&mut self.stats),
+            brdf: crate::bsdf::BrdfModel::Gltf,
         })
     }
 

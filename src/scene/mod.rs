@@ -296,6 +296,9 @@ pub struct Scene {
     pub extensions_used: Vec<String>,
     pub warnings: Vec<String>,
     pub stats: LoadStats,
+    /// The reflection model the materials are rendered with (`--brdf`); glTF's own
+    /// unless asked otherwise.
+    pub brdf: crate::bsdf::BrdfModel,
 }
 
 impl Scene {
@@ -314,6 +317,7 @@ impl Scene {
             extensions_used: Vec::new(),
             warnings: Vec::new(),
             stats: LoadStats::default(),
+            brdf: crate::bsdf::BrdfModel::Gltf,
         }
     }
 
