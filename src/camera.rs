@@ -1,5 +1,15 @@
-//! Cameras: the glTF perspective (pinhole) and orthographic projections, and what light
-//! tracing needs of them: importance, its pdf and world point → raster.
+//! Cameras: the glTF perspective (pinhole) and orthographic projections, an optional
+//! thin lens for depth of field (glTF has none: `--aperture`, `--focus-distance`), and
+//! what light tracing needs of them: importance, its pdf and world point → raster.
+//!
+//! The thin lens: a ray leaves a point uniformly chosen on the lens disk (area
+//! A_lens, in the plane through `origin` facing `forward`) towards the point of the
+//! focal plane (distance `focus_distance` along `forward`) that the pinhole ray of its
+//! raster position reaches, so what lies on the focal plane stays sharp. Its
+//! importance per lens area is the pinhole's divided by A_lens and its lens points have
+//! the density 1/A_lens, so wherever a lens point is sampled the two cancel: the
+//! functions here return the pinhole's importance and direction pdf for the ray's
+//! actual direction, evaluated from the lens point the caller gives.
 
 use glam::{Mat4, Vec2, Vec3};
 
@@ -14,9 +24,18 @@ pub enum CameraKind {
     Orthographic { half_x: f32, half_y: f32 },
 }
 
+/// A thin lens: radius (half the aperture) and focus distance, both in metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lens {
+    pub radius: f32,
+    pub focus_distance: f32,
+}
+
 #[derive(Clone, Debug)]
 pub struct Camera {
     pub kind: CameraKind,
+    /// None: a pinhole.
+    pub lens: Option<Lens>,
     pub origin: Vec3,
     pub right: Vec3,
     pub up: Vec3,
@@ -82,6 +101,7 @@ impl Camera {
         let up = right.cross(forward);
         Camera {
             kind,
+            lens: None,
             origin: m.transform_point3(Vec3::ZERO),
             right,
             up,
@@ -142,8 +162,71 @@ impl Camera {
         }
     }
 
-    pub fn is_pinhole(&self) -> bool {
+    /// A thin lens of diameter `aperture` focused at `focus_distance` (metres), for
+    /// a perspective camera; an aperture of 0 keeps the pinhole.
+    pub fn with_lens(mut self, aperture: f32, focus_distance: f32) -> Result<Camera, String> {
+        if !(aperture >= 0.0 && aperture.is_finite()) {
+            return Err(format!(
+                "--aperture {aperture}: must be a finite size ≥ 0 in metres"
+            ));
+        }
+        if !(focus_distance > 0.0 && focus_distance.is_finite()) {
+            return Err(format!(
+                "--focus-distance {focus_distance}: must be a positive distance in metres"
+            ));
+        }
+        if aperture > 0.0 && !self.is_perspective() {
+            return Err("--aperture: an orthographic camera has no lens".into());
+        }
+        self.lens = (aperture > 0.0).then_some(Lens {
+            radius: 0.5 * aperture,
+            focus_distance,
+        });
+        Ok(self)
+    }
+
+    /// Light can be joined to a perspective camera (pinhole or thin lens), not to an
+    /// orthographic one (a delta direction).
+    pub fn is_perspective(&self) -> bool {
         matches!(self.kind, CameraKind::Perspective { .. })
+    }
+
+    /// The point of the lens at sample `u` (uniform by area); the origin for a pinhole.
+    pub fn lens_point(&self, u: Vec2) -> Vec3 {
+        match self.lens {
+            None => self.origin,
+            Some(l) => {
+                let d = crate::sampling::concentric_disk(u) * l.radius;
+                self.origin + self.right * d.x + self.up * d.y
+            }
+        }
+    }
+
+    /// The primary ray through `raster` from the lens point at sample `u_lens`.
+    pub fn generate_lens_ray(&self, raster: Vec2, u_lens: Vec2) -> Ray {
+        let chief = self.generate_ray(raster);
+        let Some(l) = self.lens else {
+            return chief;
+        };
+        let focus = chief.at(l.focus_distance / chief.dir.dot(self.forward));
+        let from = self.lens_point(u_lens);
+        Ray::new(from, (focus - from).normalize())
+    }
+
+    /// Raster position of world point `p` seen from camera point `from` (a lens point,
+    /// or the origin): where the ray from `from` through `p` crosses the focal plane.
+    pub fn raster_from(&self, from: Vec3, p: Vec3) -> Option<Vec2> {
+        match self.lens {
+            None => self.raster_of(p),
+            Some(l) => {
+                let d = p - from;
+                let z = d.dot(self.forward);
+                if z <= 0.0 {
+                    return None;
+                }
+                self.raster_of(from + d * (l.focus_distance / z))
+            }
+        }
     }
 
     /// Area of the image plane at distance 1 (perspective).
@@ -192,30 +275,33 @@ impl Camera {
             .then_some(r)
     }
 
-    /// Importance We(ω) of the pinhole for a world direction leaving the camera,
-    /// normalised so that each pixel's measurement is the mean radiance over its
-    /// footprint: We = W·H / (A·cos⁴θ) inside the image, A the image-plane area at
-    /// distance 1. Zero outside, and for the orthographic camera (a delta direction).
-    pub fn importance(&self, dir: Vec3) -> f32 {
-        if !self.is_pinhole() {
+    /// Importance We(ω) of the pinhole for a world direction leaving the camera point
+    /// `from` (the origin, or a lens point: see the module comment), normalised so
+    /// that each pixel's measurement is the mean radiance over its footprint:
+    /// We = W·H / (A·cos⁴θ) inside the image, A the image-plane area at distance 1.
+    /// Zero outside, and for the orthographic camera (a delta direction).
+    pub fn importance(&self, from: Vec3, dir: Vec3) -> f32 {
+        if !self.is_perspective() {
             return 0.0;
         }
         let cos = dir.dot(self.forward);
-        if cos <= 0.0 || self.raster_of(self.origin + dir).is_none() {
+        if cos <= 0.0 || self.raster_from(from, from + dir).is_none() {
             return 0.0;
         }
         let pixels = (self.width * self.height) as f32;
         pixels / (self.plane_area() * cos * cos * cos * cos)
     }
 
-    /// Solid-angle pdf of `generate_ray` at a uniformly chosen raster point:
-    /// 1 / (A·cos³θ). The position pdf is a delta (pinhole).
-    pub fn pdf_direction(&self, dir: Vec3) -> f32 {
-        if !self.is_pinhole() {
+    /// Solid-angle pdf of `generate_lens_ray` at a uniformly chosen raster point, of
+    /// direction `dir` from camera point `from`: 1 / (A·cos³θ) (the focal plane's
+    /// uniform density seen from the lens point). The position pdf is a delta
+    /// (pinhole) or uniform on the lens, the same for every strategy.
+    pub fn pdf_direction(&self, from: Vec3, dir: Vec3) -> f32 {
+        if !self.is_perspective() {
             return 0.0;
         }
         let cos = dir.dot(self.forward);
-        if cos <= 0.0 || self.raster_of(self.origin + dir).is_none() {
+        if cos <= 0.0 || self.raster_from(from, from + dir).is_none() {
             return 0.0;
         }
         1.0 / (self.plane_area() * cos * cos * cos)
@@ -264,7 +350,57 @@ mod tests {
             let y = (i / 128) as f32 / 2.0 + 0.25;
             let d = c.generate_ray(Vec2::new(x, y)).dir;
             let cos = d.dot(c.forward);
-            sum += (c.importance(d) * cos / c.pdf_direction(d)) as f64;
+            sum += (c.importance(c.origin, d) * cos / c.pdf_direction(c.origin, d)) as f64;
+        }
+        let mean = sum / n as f64;
+        assert!((mean - 64.0 * 32.0).abs() < 1e-2 * 64.0 * 32.0, "{mean}");
+    }
+
+    #[test]
+    fn lens_rays_meet_on_the_focal_plane() {
+        let c = cam().with_lens(0.2, 3.0).unwrap();
+        let raster = Vec2::new(20.25, 9.5);
+        let chief = c.generate_ray(raster);
+        let focus = chief.at(3.0 / chief.dir.dot(c.forward));
+        for (i, u) in [(0.1, 0.2), (0.9, 0.5), (0.5, 0.99), (0.3, 0.7)]
+            .into_iter()
+            .enumerate()
+        {
+            let r = c.generate_lens_ray(raster, Vec2::new(u.0, u.1));
+            let l = Vec2::new(
+                (r.origin - c.origin).dot(c.right),
+                (r.origin - c.origin).dot(c.up),
+            );
+            assert!(l.length() <= 0.1 + 1e-6, "lens point {i} off the lens: {l}");
+            assert!((r.origin - c.origin).dot(c.forward).abs() < 1e-6);
+            let t = (focus - r.origin).dot(r.dir);
+            assert!(
+                (r.at(t) - focus).length() < 1e-4,
+                "ray {i} misses the focus"
+            );
+            // Any point on it maps back to the same raster position from its lens point.
+            let back = c.raster_from(r.origin, r.at(7.0)).unwrap();
+            assert!((back - raster).length() < 1e-3, "{back}");
+        }
+        assert!(cam().with_lens(-1.0, 1.0).is_err());
+        assert!(cam().with_lens(0.1, 0.0).is_err());
+        assert_eq!(cam().with_lens(0.0, 1.0).unwrap().lens, None);
+    }
+
+    #[test]
+    fn lens_importance_integrates_to_pixel_count_over_the_pdf() {
+        // As for the pinhole, from lens points: E[We·cos/pdf_dir] = pixels.
+        let c = cam().with_lens(0.3, 2.0).unwrap();
+        let mut sum = 0.0f64;
+        let n = 64 * 32 * 4;
+        for i in 0..n {
+            let raster = Vec2::new((i % 128) as f32 / 2.0 + 0.25, (i / 128) as f32 / 2.0 + 0.25);
+            let u = Vec2::new(((i * 7) % 97) as f32 / 97.0, ((i * 13) % 89) as f32 / 89.0);
+            let r = c.generate_lens_ray(raster, u);
+            let cos = r.dir.dot(c.forward);
+            let pdf = c.pdf_direction(r.origin, r.dir);
+            assert!(pdf > 0.0, "a generated ray has no density");
+            sum += (c.importance(r.origin, r.dir) * cos / pdf) as f64;
         }
         let mean = sum / n as f64;
         assert!((mean - 64.0 * 32.0).abs() < 1e-2 * 64.0 * 32.0, "{mean}");

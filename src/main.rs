@@ -98,6 +98,13 @@ enum Command {
         /// Index of the glTF camera to use (in the order the scene reaches them).
         #[arg(long)]
         camera: Option<usize>,
+        /// Thin-lens depth of field: the lens diameter in metres (default 0, a pinhole).
+        #[arg(long, allow_negative_numbers = true)]
+        aperture: Option<f32>,
+        /// Distance in metres (along the view direction) of the plane in focus; by
+        /// default the first surface the image centre sees.
+        #[arg(long, allow_negative_numbers = true)]
+        focus_distance: Option<f32>,
         /// Time budget in seconds: render whole passes until it is spent.
         #[arg(long, value_parser = parse_seconds)]
         time: Option<f64>,
@@ -205,6 +212,8 @@ fn main() -> ExitCode {
             threads,
             seed,
             camera,
+            aperture,
+            focus_distance,
             time,
             exposure,
             quiet,
@@ -229,7 +238,13 @@ fn main() -> ExitCode {
                 exposure,
                 time_rays,
             };
-            render_cmd(&scene, &outputs, width, height, camera, &settings, quiet)
+            let lens = LensArgs {
+                aperture,
+                focus_distance,
+            };
+            render_cmd(
+                &scene, &outputs, width, height, camera, &lens, &settings, quiet,
+            )
         }
         Command::Compare { image, reference } => compare(&image, &reference),
         Command::BenchRays {
@@ -261,6 +276,42 @@ fn info(args: &SceneArgs) -> Result<()> {
     ))
 }
 
+/// The camera with the thin lens asked for. Without `--focus-distance` it focuses on
+/// the first surface the image centre sees (or the scene's centre when it sees none).
+fn with_lens(
+    camera: Camera,
+    lens: &LensArgs,
+    accel: &dyn accel::RayQuery,
+    scene: &scene::Scene,
+    verbose: bool,
+) -> Result<Camera> {
+    let aperture = lens.aperture.unwrap_or(0.0);
+    if aperture == 0.0 {
+        if lens.focus_distance.is_some() && verbose {
+            eprintln!("halfway: note: --focus-distance has no effect without --aperture");
+        }
+        return Ok(camera);
+    }
+    let focus = match lens.focus_distance {
+        Some(f) => f,
+        None => {
+            let centre = glam::Vec2::new(camera.width as f32, camera.height as f32) * 0.5;
+            let ray = camera.generate_ray(centre);
+            let f = match accel.intersect(&ray, f32::INFINITY) {
+                Some(hit) => hit.t * ray.dir.dot(camera.forward),
+                None => (scene.geometry.bounds().center() - camera.origin).dot(camera.forward),
+            };
+            if verbose {
+                eprintln!("halfway: note: focusing at {f:.3} m (the image centre's first surface); set --focus-distance to choose");
+            }
+            f
+        }
+    };
+    camera
+        .with_lens(aperture, focus)
+        .map_err(anyhow::Error::msg)
+}
+
 /// The most memory `--write-strategies` may ask for.
 const STRATEGY_MEMORY_LIMIT: u64 = 8 << 30;
 /// The most memory the image's own film may ask for.
@@ -276,12 +327,20 @@ struct Outputs {
     time_rays: bool,
 }
 
+/// The thin lens asked for (`--aperture`, `--focus-distance`).
+struct LensArgs {
+    aperture: Option<f32>,
+    focus_distance: Option<f32>,
+}
+
+#[allow(clippy::too_many_arguments)]
 fn render_cmd(
     args: &SceneArgs,
     outputs: &Outputs,
     width: Option<u32>,
     height: Option<u32>,
     camera_index: Option<usize>,
+    lens: &LensArgs,
     settings: &RenderSettings,
     quiet: bool,
 ) -> Result<()> {
@@ -347,6 +406,7 @@ fn render_cmd(
     };
     let lights = Lights::build(&scene);
     let accel = accel::build(&scene, backend)?;
+    let camera = with_lens(camera, lens, accel.query.as_ref(), &scene, verbose)?;
     let timed = accel::timed::TimedQuery(accel.query.as_ref());
     let ctx = RenderContext {
         scene: &scene,
@@ -411,6 +471,13 @@ fn render_cmd(
         "halfway/weights".into(),
         AttrValue::Text(settings.weights.name().into()),
     ));
+    if let Some(l) = camera.lens {
+        a.push(("halfway/aperture".into(), AttrValue::Float(2.0 * l.radius)));
+        a.push((
+            "halfway/focusDistance".into(),
+            AttrValue::Float(l.focus_distance),
+        ));
+    }
     a.push((
         "halfway/brdf".into(),
         AttrValue::Text(scene.brdf.name().into()),

@@ -171,6 +171,27 @@ fn usage_errors_exit_2() {
 }
 
 #[test]
+fn a_bad_lens_exits_1_naming_the_option() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.exr");
+    for (args, option) in [
+        (vec!["--aperture", "-0.1"], "--aperture"),
+        (
+            vec!["--aperture", "0.1", "--focus-distance", "0"],
+            "--focus-distance",
+        ),
+    ] {
+        let mut all = vec!["render", CORNELL, "-o", out.to_str().unwrap(), "--spp", "1"];
+        all.extend(args);
+        let o = halfway(&all);
+        assert_eq!(o.status.code(), Some(1), "{all:?}");
+        let e = stderr(&o);
+        assert!(e.contains(option) && !e.contains("panicked"), "{e}");
+        assert!(!out.exists());
+    }
+}
+
+#[test]
 fn missing_scene_exits_1_naming_it() {
     let o = halfway(&[
         "render",

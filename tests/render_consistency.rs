@@ -232,6 +232,15 @@ fn estimators_agree_with_alpha_blend_and_mask() {
     check("cornell-box with alpha", &common::cornell_with_alpha());
 }
 
+/// A thin lens (aperture 0.25 m, focused on the tall box 2.9 m away): eye rays leave
+/// points spread over the lens, and light tracing joins every light vertex to a lens
+/// point sampled for it, so the image is blurred the same way by every strategy.
+#[test]
+fn estimators_agree_through_a_thin_lens() {
+    let scene = common::load("scenes/cornell-box/cornell-box.gltf");
+    common::with_lens(0.25, 2.9, || check("cornell-box, thin lens", &scene));
+}
+
 /// The paper's BRDF (`--brdf phong`): the glossy scene's metals and plastics as
 /// modified Phong lobes, joined, sampled and weighted by every strategy.
 #[test]

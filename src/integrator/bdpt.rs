@@ -132,7 +132,7 @@ fn build_path(
     }
     PathEnds {
         delta_light,
-        pinhole: ctx.camera.is_pinhole(),
+        pinhole: ctx.camera.is_perspective(),
     }
 }
 
@@ -167,6 +167,8 @@ struct Candidate {
     value: Vec3,
     shadow: Option<Ray>,
     fresh_light: Option<Vertex>,
+    /// For t = 1 through a thin lens: the camera vertex at the lens point sampled.
+    fresh_camera: Option<Vertex>,
 }
 
 /// One pixel sample: the radiance for the sample's own pixel, plus splats (t = 1) for
@@ -203,11 +205,16 @@ pub fn sample(
     *nonfinite = false;
     // The eye walk, unless only light tracing exists.
     if integrator != IntegratorKind::Lt {
-        let ray = cam.generate_ray(raster);
+        let ray = if cam.lens.is_some() {
+            sampler.set_dimension(dims::LENS);
+            cam.generate_lens_ray(raster, sampler.next_2d())
+        } else {
+            cam.generate_ray(raster)
+        };
         eye.push(Vertex::camera(ray.origin, cam.forward));
         let start = WalkStart {
             ray,
-            pdf_dir: cam.pdf_direction(ray.dir),
+            pdf_dir: cam.pdf_direction(ray.origin, ray.dir),
             beta: Vec3::ONE,
             mode: TransportMode::Radiance,
             max_bounces: max_depth,
@@ -244,7 +251,7 @@ pub fn sample(
             } else if s > light.len() {
                 None
             } else if t == 1 {
-                camera_join(ctx, light, s).map(|(c, p)| {
+                camera_join(ctx, sampler, light, s).map(|(c, p)| {
                     pixel = Some(p);
                     c
                 })
@@ -265,8 +272,12 @@ pub fn sample(
                     Some(v) => std::slice::from_ref(v),
                     None => &light[..],
                 };
+                let eye_side = match &c.fresh_camera {
+                    Some(v) => std::slice::from_ref(v),
+                    None => &eye[..],
+                };
                 let paper = strategies.weights == Weights::Paper;
-                let ends = build_path(ctx, eye, light_side, (s, t), paper, path);
+                let ends = build_path(ctx, eye_side, light_side, (s, t), paper, path);
                 mis::weight(path, ends, s, t, strategies.weights, integrator)
             };
             // The heuristics never give a feasible strategy zero weight: trace first and
@@ -326,6 +337,7 @@ fn emitter_hit(ctx: &RenderContext, eye: &[Vertex], t: usize) -> Option<Candidat
         value: v.beta * le,
         shadow: None,
         fresh_light: None,
+        fresh_camera: None,
     })
 }
 
@@ -387,6 +399,7 @@ fn next_event(
             light_vertex.ray_end(v.p - ls.p),
         )),
         fresh_light: Some(light_vertex),
+        fresh_camera: None,
     })
 }
 
@@ -426,24 +439,38 @@ fn join(
         value,
         shadow: Some(shadow_ray(ee.ray_end(le.p - ee.p), le.ray_end(ee.p - le.p))),
         fresh_light: None,
+        fresh_camera: None,
     })
 }
 
 /// t = 1: light vertex x_{s−1} joined to the camera; returns the pixel it projects to.
-fn camera_join(ctx: &RenderContext, light: &[Vertex], s: usize) -> Option<(Candidate, u32)> {
+/// Through a thin lens, the camera end is a point sampled on the lens (its 1/A_lens
+/// density cancels the lens's importance per area, see `camera.rs`).
+fn camera_join(
+    ctx: &RenderContext,
+    sampler: &mut Sampler,
+    light: &[Vertex],
+    s: usize,
+) -> Option<(Candidate, u32)> {
     let cam = ctx.camera;
-    if !cam.is_pinhole() {
+    if !cam.is_perspective() {
         return None;
     }
+    let from = if cam.lens.is_some() {
+        sampler.set_dimension(dims::light_bounce(s as u32 - 1) + dims::CAMERA_LENS);
+        cam.lens_point(sampler.next_2d())
+    } else {
+        cam.origin
+    };
     let v = &light[s - 1];
-    let to_cam = cam.origin - v.p;
+    let to_cam = from - v.p;
     let d2 = to_cam.length_squared();
     if d2 == 0.0 || !d2.is_finite() {
         return None;
     }
     let w = to_cam / d2.sqrt();
-    let raster = cam.raster_of(v.p)?;
-    let we = cam.importance(-w);
+    let raster = cam.raster_from(from, v.p)?;
+    let we = cam.importance(from, -w);
     let cos_cam = (-w).dot(cam.forward);
     if we == 0.0 || cos_cam <= 0.0 {
         return None;
@@ -470,11 +497,12 @@ fn camera_join(ctx: &RenderContext, light: &[Vertex], s: usize) -> Option<(Candi
     Some((
         Candidate {
             value: throughput * tr * (we * cos_cam / d2),
-            shadow: Some(shadow_ray(
-                v.ray_end(cam.origin - v.p),
-                RayEnd::exact(cam.origin),
-            )),
+            shadow: Some(shadow_ray(v.ray_end(from - v.p), RayEnd::exact(from))),
             fresh_light: None,
+            fresh_camera: cam
+                .lens
+                .is_some()
+                .then(|| Vertex::camera(from, cam.forward)),
         },
         pixel,
     ))
@@ -550,12 +578,15 @@ mod tests {
 
     /// Walks `samples` paths through the scene and checks every strategy's record.
     /// Returns how many full paths were checked.
-    fn check_scene(rel: &str, samples: u32) -> usize {
+    fn check_scene(rel: &str, samples: u32, lens: Option<(f32, f32)>) -> usize {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
         let scene = crate::scene::load(&path, &Default::default()).unwrap();
         let desc = scene.cameras.first();
         let (w, h) = image_size(desc, Some(32), Some(32));
-        let camera = Camera::from_desc(desc.unwrap(), w, h);
+        let mut camera = Camera::from_desc(desc.unwrap(), w, h);
+        if let Some((aperture, focus)) = lens {
+            camera = camera.with_lens(aperture, focus).unwrap();
+        }
         let lights = Lights::build(&scene);
         let accel = crate::accel::build(&scene, crate::accel::Backend::Bvh).unwrap();
         let ctx = RenderContext {
@@ -682,14 +713,20 @@ mod tests {
     #[test]
     fn path_records_are_the_same_for_every_strategy() {
         let mut total = 0;
-        for (scene, samples) in [
-            ("scenes/cornell-box/cornell-box.gltf", 6000),
-            ("scenes/glossy/glossy.gltf", 6000),
-            ("scenes/caustic/caustic.gltf", 6000),
-            ("scenes/furnace/furnace.gltf", 2000),
-            ("scenes/spot/spot.gltf", 8000),
+        for (scene, samples, lens) in [
+            ("scenes/cornell-box/cornell-box.gltf", 6000, None),
+            ("scenes/glossy/glossy.gltf", 6000, None),
+            ("scenes/caustic/caustic.gltf", 6000, None),
+            ("scenes/furnace/furnace.gltf", 2000, None),
+            ("scenes/spot/spot.gltf", 8000, None),
+            // Through a thin lens: the camera vertex lies on the lens.
+            (
+                "scenes/cornell-box/cornell-box.gltf",
+                4000,
+                Some((0.3, 2.0)),
+            ),
         ] {
-            let n = check_scene(scene, samples);
+            let n = check_scene(scene, samples, lens);
             eprintln!("{scene}: {n} paths");
             assert!(n > 10_000, "{scene}: only {n} paths");
             total += n;

@@ -108,6 +108,10 @@ pub mod dims {
     /// Next-event estimation: emitter choice, point on it (2).
     pub const LIGHT_SELECT: u32 = 4;
     pub const LIGHT_POINT: u32 = 5;
+    /// In a light bounce's block: the lens point of the camera join from that vertex.
+    pub const CAMERA_LENS: u32 = 4;
+    /// The eye ray's lens point (2), below the light walk's dimensions.
+    pub const LENS: u32 = LIGHT_START - 2;
 
     #[inline]
     pub fn bounce(k: u32) -> u32 {

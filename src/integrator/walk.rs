@@ -269,7 +269,7 @@ pub fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, nex
             cur.bsdf.expect("surface vertex").pdf(dp / dp2.sqrt(), w)
         }
         VertexKind::Light => light_pdf_dir(ctx, cur, w),
-        VertexKind::Camera => ctx.camera.pdf_direction(w),
+        VertexKind::Camera => ctx.camera.pdf_direction(cur.p, w),
     };
     cur.solid_angle_to_area(pdf_dir, next.p, next.ng, next.is_on_surface())
 }

@@ -19,13 +19,33 @@ pub fn load(rel: &str) -> Scene {
     scene::load(&root().join(rel), &Default::default()).unwrap_or_else(|e| panic!("{e}"))
 }
 
+thread_local! {
+    /// The thin lens (aperture, focus distance) that `camera` gives every camera it
+    /// builds on this thread, if any: see `with_lens`.
+    static LENS: std::cell::Cell<Option<(f32, f32)>> = const { std::cell::Cell::new(None) };
+}
+
+/// Runs `f` with a thin lens of diameter `aperture` focused at `focus` on every camera
+/// `camera` builds (so on every render of this file's helpers).
+#[allow(dead_code)]
+pub fn with_lens<R>(aperture: f32, focus: f32, f: impl FnOnce() -> R) -> R {
+    LENS.with(|l| l.set(Some((aperture, focus))));
+    let r = f();
+    LENS.with(|l| l.set(None));
+    r
+}
+
 /// The scene's first camera (or automatic framing) at the size `image_size` resolves.
 pub fn camera(scene: &Scene, width: u32, height: u32) -> Camera {
     let desc = scene.cameras.first();
     let (w, h) = image_size(desc, Some(width), Some(height));
-    match desc {
+    let c = match desc {
         Some(d) => Camera::from_desc(d, w, h),
         None => Camera::auto_frame(&scene.geometry.bounds(), w, h),
+    };
+    match LENS.with(|l| l.get()) {
+        Some((aperture, focus)) => c.with_lens(aperture, focus).expect("lens"),
+        None => c,
     }
 }
 
