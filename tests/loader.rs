@@ -763,3 +763,133 @@ fn rough_transmission_corpus_files_render() {
         }
     }
 }
+
+/// Texture wrap modes on the render: a quad whose texture coordinates run from −1 to
+/// 2 on both axes, emitting a 2 × 2 texture (nearest filtering, four colours) under
+/// Repeat × Clamp and Mirror × Mirror, seen with the first hit only. The render must
+/// match the texel each wrap rule picks (computed here by hand), not the texels of
+/// the other rules.
+#[test]
+fn wrap_modes_pick_the_texels_the_specification_says() {
+    use glam::{Mat4, Vec2, Vec3, Vec4};
+    use halfway::scene::texture::{Texels, Texture, TextureRef, Wrap};
+    use halfway::scene::{CameraDesc, Material, Mesh, Projection, Scene};
+    let colours = [
+        [255u8, 0, 0, 255],
+        [0, 255, 0, 255],
+        [0, 0, 255, 255],
+        [255, 255, 255, 255],
+    ];
+    let rule = |x: f32, mode: Wrap| -> usize {
+        let i = (x * 2.0).floor() as i64;
+        match mode {
+            Wrap::Repeat => i.rem_euclid(2) as usize,
+            Wrap::Clamp => i.clamp(0, 1) as usize,
+            Wrap::Mirror => {
+                let m = i.rem_euclid(4);
+                (if m < 2 { m } else { 3 - m }) as usize
+            }
+        }
+    };
+    let linear = |c: u8| if c == 255 { 1.0 } else { 0.0 };
+    const N: u32 = 48;
+    let mut errors = Vec::new();
+    for (s_mode, t_mode) in [(Wrap::Repeat, Wrap::Clamp), (Wrap::Mirror, Wrap::Mirror)] {
+        let mut scene = Scene::empty("wrap modes");
+        scene.textures.push(Texture {
+            name: "2 × 2".into(),
+            width: 2,
+            height: 2,
+            srgb: true,
+            texels: Texels::Rgba8(colours.to_vec()),
+            wrap_s: s_mode,
+            wrap_t: t_mode,
+            nearest: true,
+        });
+        scene.materials.push(Material {
+            name: "emitting texture".into(),
+            base_color: Vec4::new(0.0, 0.0, 0.0, 1.0),
+            emissive: Vec3::ONE,
+            emissive_tex: Some(TextureRef {
+                texture: 0,
+                texcoord: 0,
+                transform: None,
+            }),
+            ..Default::default()
+        });
+        let quad = Mesh {
+            name: "quad".into(),
+            positions: vec![
+                Vec3::new(-1.5, -1.5, 0.0),
+                Vec3::new(1.5, -1.5, 0.0),
+                Vec3::new(1.5, 1.5, 0.0),
+                Vec3::new(-1.5, 1.5, 0.0),
+            ],
+            uv0: Some(vec![
+                Vec2::new(-1.0, 2.0),
+                Vec2::new(2.0, 2.0),
+                Vec2::new(2.0, -1.0),
+                Vec2::new(-1.0, -1.0),
+            ]),
+            indices: vec![[0, 1, 2], [0, 2, 3]],
+            triangle_material: vec![0; 2],
+            triangle_smooth: vec![false; 2],
+            ..Default::default()
+        };
+        scene.add_mesh_instance(quad, Mat4::IDENTITY);
+        scene.cameras.push(CameraDesc {
+            name: "front".into(),
+            projection: Projection::Perspective {
+                yfov: 2.0 * (1.5f32 / 4.0).atan(),
+                aspect: Some(1.0),
+            },
+            transform: Mat4::from_translation(Vec3::new(0.0, 0.0, 4.0)),
+        });
+        let settings = halfway::render::RenderSettings {
+            spp: Some(64),
+            max_depth: Some(0),
+            ..Default::default()
+        };
+        let r = common::render_scene(&scene, N, N, &settings, halfway::accel::Backend::Bvh);
+        let camera = common::camera(&scene, N, N);
+        let accel = halfway::accel::build(&scene, halfway::accel::Backend::Bvh).unwrap();
+        let mut err = [0.0f64; 4];
+        let modes = [
+            (s_mode, t_mode),
+            (Wrap::Repeat, Wrap::Repeat),
+            (Wrap::Clamp, Wrap::Clamp),
+            (Wrap::Mirror, Wrap::Repeat),
+        ];
+        for y in 0..N {
+            for x in 0..N {
+                let mut want = [Vec3::ZERO; 4];
+                for j in 0..64 {
+                    let raster = Vec2::new(x as f32, y as f32)
+                        + Vec2::new((j % 8) as f32 + 0.5, (j / 8) as f32 + 0.5) / 8.0;
+                    let ray = camera.generate_ray(raster);
+                    let Some(hit) = accel.query.intersect(&ray, f32::INFINITY) else {
+                        continue;
+                    };
+                    let uv = halfway::shading::surface_hit(&scene, &hit).uv[0];
+                    for (k, (ms, mt)) in modes.iter().enumerate() {
+                        let c = colours[rule(uv.y, *mt) * 2 + rule(uv.x, *ms)];
+                        want[k] += Vec3::new(linear(c[0]), linear(c[1]), linear(c[2])) / 64.0;
+                    }
+                }
+                let px = Vec3::from(r.pixels[(y * N + x) as usize]);
+                for k in 0..4 {
+                    err[k] += (px - want[k]).length_squared() as f64;
+                }
+            }
+        }
+        eprintln!("wrap {s_mode:?} × {t_mode:?}: squared error {:.3} against its rule, {:.1} / {:.1} / {:.1} against repeat, clamp, mirror × repeat", err[0], err[1], err[2], err[3]);
+        errors.push(err);
+    }
+    for err in errors {
+        for k in 1..4 {
+            if err[k] > 0.0 {
+                assert!(err[0] < 0.05 * err[k], "{err:?}");
+            }
+        }
+    }
+}
