@@ -12,6 +12,11 @@
 //! Checked by hand once: with the s ≥ 2, t ≥ 2 joins dropped in `bdpt.rs`, the caustic
 //! and glossy tests fail for every configuration (max |t| from 12 to 290 against a
 //! limit of 7.3), the baseline itself having lost those paths' share.
+//!
+//! Every render here uses the built-in BVH, so the Embree build would only repeat
+//! them (a third of CI's time): they run in the default build. The Embree backend's
+//! own render check is in `tests/embree.rs`.
+#![cfg(not(feature = "embree"))]
 
 mod common;
 

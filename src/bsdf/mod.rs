@@ -511,6 +511,20 @@ impl Bsdf {
             }
             self.frame.to_world(v).normalize()
         };
+        // A sampled direction of a non-delta lobe (local `i`), with the value and
+        // densities of all non-delta lobes there (one-sample MIS over the lobes).
+        let non_delta = |i: Vec3| {
+            let wi = unorient(i);
+            let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
+            (pdf > 0.0 && f != Vec3::ZERO).then_some(BsdfSample {
+                wi,
+                f,
+                pdf,
+                pdf_rev,
+                delta: false,
+                transmitted: i.z < 0.0,
+            })
+        };
         if u_lobe < p.d + p.s {
             let i = if u_lobe < p.d {
                 cosine_hemisphere(u)
@@ -523,19 +537,7 @@ impl Bsdf {
             if i.z <= 0.0 {
                 return None;
             }
-            let wi = unorient(i);
-            let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
-            if pdf <= 0.0 || f == Vec3::ZERO {
-                return None;
-            }
-            return Some(BsdfSample {
-                wi,
-                f,
-                pdf,
-                pdf_rev,
-                delta: false,
-                transmitted: false,
-            });
+            return non_delta(i);
         }
         if u_lobe < p.d + p.s + p.g {
             // Lobe G: a visible facet, then reflection with its Fresnel probability.
@@ -555,19 +557,7 @@ impl Bsdf {
             } else {
                 Vec3::new(reflected.x, reflected.y, -reflected.z)
             };
-            let wi = unorient(i);
-            let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
-            if pdf <= 0.0 || f == Vec3::ZERO {
-                return None;
-            }
-            return Some(BsdfSample {
-                wi,
-                f,
-                pdf,
-                pdf_rev,
-                delta: false,
-                transmitted: i.z < 0.0,
-            });
+            return non_delta(i);
         }
         let m = self.metallic;
         let t = self.transmission;

@@ -175,21 +175,32 @@ fn pdfs_integrate_to_at_most_one() {
     }
 }
 
+/// Over 20 000 random pairs (a, b): `f(a → b)` in `mode_ab` equals `f(b → a)` in
+/// radiance transport. Returns how many pairs transmit with a nonzero value.
+fn pairs_agree(name: &str, bsdf: &Bsdf, mode_ab: TransportMode, seed: u64) -> usize {
+    let mut rng = Lcg(seed);
+    let mut transmitted = 0;
+    for _ in 0..20_000 {
+        let a = crate::sampling::uniform_sphere(rng.v2());
+        let b = crate::sampling::uniform_sphere(rng.v2());
+        let fab = bsdf.eval(a, b, mode_ab);
+        let fba = bsdf.eval(b, a, TransportMode::Radiance);
+        assert!(
+            (fab - fba).abs().max_element() <= 1e-4 * fab.max_element().max(1e-3),
+            "{name}: {a} → {b}: {fab} vs {fba}"
+        );
+        if a.z * b.z < 0.0 && fab != Vec3::ZERO {
+            transmitted += 1;
+        }
+    }
+    transmitted
+}
+
 #[test]
 fn reciprocity() {
-    let mut rng = Lcg(9);
     for (name, p) in rough_materials() {
         let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
-        for _ in 0..10_000 {
-            let a = crate::sampling::uniform_sphere(rng.v2());
-            let b = crate::sampling::uniform_sphere(rng.v2());
-            let fab = bsdf.eval(a, b, TransportMode::Radiance);
-            let fba = bsdf.eval(b, a, TransportMode::Radiance);
-            assert!(
-                (fab - fba).abs().max_element() <= 1e-4 * fab.max_element().max(1e-3),
-                "{name}: {fab} vs {fba}"
-            );
-        }
+        pairs_agree(name, &bsdf, TransportMode::Radiance, 9);
     }
 }
 
@@ -199,24 +210,10 @@ fn reciprocity() {
 /// (f_t(a→b)/η_b² = f_t(b→a)/η_a²).
 #[test]
 fn importance_transport_is_the_adjoint_of_radiance_transport() {
-    let mut rng = Lcg(19);
     let glass = rough_glass_materials();
     for (name, p) in rough_materials().into_iter().chain(glass) {
         let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
-        let mut transmitted = 0;
-        for _ in 0..20_000 {
-            let a = crate::sampling::uniform_sphere(rng.v2());
-            let b = crate::sampling::uniform_sphere(rng.v2());
-            let fab = bsdf.eval(a, b, TransportMode::Importance);
-            let fba = bsdf.eval(b, a, TransportMode::Radiance);
-            assert!(
-                (fab - fba).abs().max_element() <= 1e-4 * fab.max_element().max(1e-3),
-                "{name}: {a} → {b}: {fab} vs {fba}"
-            );
-            if a.z * b.z < 0.0 && fab != Vec3::ZERO {
-                transmitted += 1;
-            }
-        }
+        let transmitted = pairs_agree(name, &bsdf, TransportMode::Importance, 19);
         if p.transmission > 0.0 {
             assert!(
                 transmitted > 1000,
