@@ -661,7 +661,7 @@ fn vertex_colours_colour_the_render() {
 /// without the transform (the image a loader ignoring the extension would give).
 #[test]
 fn texture_transform_moves_the_rendered_texture() {
-    use glam::{Vec2, Vec3};
+    use glam::Vec3;
     let path = common::root()
         .join("tests/corpus/blender-roundtrip/09_texture_transform/09_texture_transform.gltf");
     let mut scene = load(&path, &LoadOptions::default()).unwrap();
@@ -694,18 +694,14 @@ fn texture_transform_moves_the_rendered_texture() {
     for y in 0..N {
         for x in 0..N {
             let (mut with, mut without) = (Vec3::ZERO, Vec3::ZERO);
-            for j in 0..8 {
-                for i in 0..8 {
-                    let raster = Vec2::new(x as f32, y as f32)
-                        + Vec2::new(i as f32 + 0.5, j as f32 + 0.5) / 8.0;
-                    let ray = camera.generate_ray(raster);
-                    let Some(hit) = accel.query.intersect(&ray, f32::INFINITY) else {
-                        continue;
-                    };
-                    let uv = halfway::shading::surface_hit(&scene, &hit).uv[0];
-                    with += texture.lookup(tex.apply(uv)).truncate();
-                    without += texture.lookup(uv).truncate();
-                }
+            for raster in common::pixel_grid(x, y, 8) {
+                let ray = camera.generate_ray(raster);
+                let Some(hit) = accel.query.intersect(&ray, f32::INFINITY) else {
+                    continue;
+                };
+                let uv = halfway::shading::surface_hit(&scene, &hit).uv[0];
+                with += texture.lookup(tex.apply(uv)).truncate();
+                without += texture.lookup(uv).truncate();
             }
             let px = Vec3::from(r.pixels[(y * N + x) as usize]);
             let (with, without) = (with / 64.0, without / 64.0);
@@ -863,9 +859,7 @@ fn wrap_modes_pick_the_texels_the_specification_says() {
         for y in 0..N {
             for x in 0..N {
                 let mut want = [Vec3::ZERO; 4];
-                for j in 0..64 {
-                    let raster = Vec2::new(x as f32, y as f32)
-                        + Vec2::new((j % 8) as f32 + 0.5, (j / 8) as f32 + 0.5) / 8.0;
+                for raster in common::pixel_grid(x, y, 8) {
                     let ray = camera.generate_ray(raster);
                     let Some(hit) = accel.query.intersect(&ray, f32::INFINITY) else {
                         continue;

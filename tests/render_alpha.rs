@@ -12,7 +12,7 @@
 
 mod common;
 
-use glam::{Mat4, Vec2, Vec3, Vec4};
+use glam::{Mat4, Vec3, Vec4};
 use halfway::accel::Backend;
 use halfway::integrator::IntegratorKind;
 use halfway::render::RenderSettings;
@@ -144,23 +144,19 @@ fn predicted(scene: &Scene, n: u32, emitted: impl Fn(u32) -> f32) -> Vec<f32> {
     for y in 0..n {
         for x in 0..n {
             let mut sum = 0.0;
-            for j in 0..8 {
-                for i in 0..8 {
-                    let raster = Vec2::new(x as f32, y as f32)
-                        + Vec2::new(i as f32 + 0.5, j as f32 + 0.5) / 8.0;
-                    let mut ray = camera.generate_ray(raster);
-                    // Walk through the surfaces in order, each passed with 1 − coverage.
-                    let mut through = 1.0;
-                    for _ in 0..8 {
-                        let Some(hit) = plain.query.intersect(&ray, f32::INFINITY) else {
-                            break;
-                        };
-                        let sh = halfway::shading::surface_hit(scene, &hit);
-                        let c = halfway::alpha::coverage(scene, &sh);
-                        sum += through * c * emitted(sh.material);
-                        through *= 1.0 - c;
-                        ray = halfway::shading::spawn_ray(sh.p, sh.ng, ray.dir, sh.scale);
-                    }
+            for raster in common::pixel_grid(x, y, 8) {
+                let mut ray = camera.generate_ray(raster);
+                // Walk through the surfaces in order, each passed with 1 − coverage.
+                let mut through = 1.0;
+                for _ in 0..8 {
+                    let Some(hit) = plain.query.intersect(&ray, f32::INFINITY) else {
+                        break;
+                    };
+                    let sh = halfway::shading::surface_hit(scene, &hit);
+                    let c = halfway::alpha::coverage(scene, &sh);
+                    sum += through * c * emitted(sh.material);
+                    through *= 1.0 - c;
+                    ray = halfway::shading::spawn_ray(sh.p, sh.ng, ray.dir, sh.scale);
                 }
             }
             out.push(sum / 64.0);

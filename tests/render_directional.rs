@@ -11,7 +11,7 @@
 
 mod common;
 
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 use halfway::integrator::{IntegratorKind, Weights};
 use halfway::render::RenderSettings;
 use halfway::scene::PunctualKind;
@@ -36,20 +36,9 @@ fn directional_light_matches_its_closed_form_with_every_integrator() {
     let g = 12;
     let expected: Vec<f64> = (0..SIZE * SIZE)
         .map(|i| {
-            let (x, y) = ((i % SIZE) as f32, (i / SIZE) as f32);
-            let mut on_floor = 0;
-            for j in 0..g {
-                for k in 0..g {
-                    let raster = Vec2::new(
-                        x + (k as f32 + 0.5) / g as f32,
-                        y + (j as f32 + 0.5) / g as f32,
-                    );
-                    let ray = camera.generate_ray(raster);
-                    let t = -ray.origin.y / ray.dir.y;
-                    let p = ray.origin + t * ray.dir;
-                    on_floor += (t > 0.0 && p.x.abs() <= 2.0 && p.z.abs() <= 2.0) as u32;
-                }
-            }
+            let on_floor = common::pixel_grid(i % SIZE, i / SIZE, g)
+                .filter(|&raster| common::floor_hit(&camera.generate_ray(raster)).is_some())
+                .count();
             radiance as f64 * on_floor as f64 / (g * g) as f64
         })
         .collect();

@@ -64,9 +64,7 @@ fn expected(scene: &Scene) -> Vec<f64> {
     for y in 0..SIZE {
         for x in 0..SIZE {
             let mut hits = 0usize;
-            for j in 0..np * np {
-                let raster = Vec2::new(x as f32, y as f32)
-                    + Vec2::new((j % np) as f32 + 0.5, (j / np) as f32 + 0.5) / np as f32;
+            for raster in common::pixel_grid(x, y, np as u32) {
                 // The pinhole ray's point on the focal plane z = −FOCUS.
                 let chief = camera.generate_ray(raster);
                 let focal = chief.origin + chief.dir * (FOCUS / -chief.dir.z);

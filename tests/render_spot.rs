@@ -10,7 +10,7 @@
 
 mod common;
 
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 use halfway::integrator::{IntegratorKind, Weights};
 use halfway::lights::spot_falloff;
 use halfway::render::RenderSettings;
@@ -35,26 +35,17 @@ fn analytic_image(scene: &halfway::scene::Scene) -> Vec<f64> {
     for y in 0..h {
         for x in 0..w {
             let mut sum = 0.0f64;
-            for j in 0..g {
-                for i in 0..g {
-                    let raster = Vec2::new(
-                        x as f32 + (i as f32 + 0.5) / g as f32,
-                        y as f32 + (j as f32 + 0.5) / g as f32,
-                    );
-                    let ray = camera.generate_ray(raster);
-                    let t = -ray.origin.y / ray.dir.y;
-                    let p = ray.origin + t * ray.dir;
-                    if t <= 0.0 || p.x.abs() > 2.0 || p.z.abs() > 2.0 {
-                        continue;
-                    }
-                    let d = p - light.position;
-                    let r = d.length();
-                    let cos_spot = (d / r).dot(light.direction);
-                    let cos_floor = (-d / r).dot(Vec3::Y);
-                    let e = light.intensity.x * spot_falloff(cos_spot, inner, outer) * cos_floor
-                        / (r * r);
-                    sum += (0.5 / std::f32::consts::PI * e) as f64;
-                }
+            for raster in common::pixel_grid(x, y, g) {
+                let Some(p) = common::floor_hit(&camera.generate_ray(raster)) else {
+                    continue;
+                };
+                let d = p - light.position;
+                let r = d.length();
+                let cos_spot = (d / r).dot(light.direction);
+                let cos_floor = (-d / r).dot(Vec3::Y);
+                let e =
+                    light.intensity.x * spot_falloff(cos_spot, inner, outer) * cos_floor / (r * r);
+                sum += (0.5 / std::f32::consts::PI * e) as f64;
             }
             out.push(sum / (g * g) as f64);
         }

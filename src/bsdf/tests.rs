@@ -223,6 +223,26 @@ fn importance_transport_is_the_adjoint_of_radiance_transport() {
     }
 }
 
+/// The albedo seen from `wo` (of the largest channel), by 200 000 samples of the BSDF:
+/// its mean and standard error.
+fn albedo(bsdf: &Bsdf, wo: Vec3, mode: TransportMode, rng: &mut Lcg) -> (f64, f64) {
+    let n = 200_000;
+    let (mut s, mut s2) = (0.0f64, 0.0f64);
+    for _ in 0..n {
+        let w = match bsdf.sample(wo, rng.next(), rng.v2(), mode) {
+            Some(smp) => (smp.f * smp.wi.z.abs() / smp.pdf).max_element() as f64,
+            None => 0.0,
+        };
+        s += w;
+        s2 += w * w;
+    }
+    let mean = s / n as f64;
+    (
+        mean,
+        ((s2 / n as f64 - mean * mean).max(0.0) / n as f64).sqrt(),
+    )
+}
+
 /// Rough glass keeps R + T ≤ 1 (importance transport, which carries no 1/η²), and
 /// loses little: single scattering misses only the light that would bounce between
 /// facets, a few percent at these roughnesses.
@@ -232,19 +252,7 @@ fn rough_glass_albedo_is_at_most_one() {
     for (name, p) in rough_glass_materials() {
         let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
         for cos_o in GLASS_COS {
-            let wo = dir(cos_o, 0.3);
-            let n = 200_000;
-            let (mut s, mut s2) = (0.0f64, 0.0f64);
-            for _ in 0..n {
-                let w = match bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Importance) {
-                    Some(smp) => (smp.f * smp.wi.z.abs() / smp.pdf).max_element() as f64,
-                    None => 0.0,
-                };
-                s += w;
-                s2 += w * w;
-            }
-            let mean = s / n as f64;
-            let se = ((s2 / n as f64 - mean * mean).max(0.0) / n as f64).sqrt();
+            let (mean, se) = albedo(&bsdf, dir(cos_o, 0.3), TransportMode::Importance, &mut rng);
             eprintln!("{name} cos {cos_o}: albedo {mean:.4} ± {se:.4}");
             assert!(
                 mean <= 1.0 + 4.0 * se + 1e-6,
@@ -267,19 +275,7 @@ fn albedo_never_exceeds_one() {
     for (name, p) in materials {
         let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
         for cos_o in [1.0f32, 0.7, 0.3, 0.05] {
-            let wo = dir(cos_o, 0.3);
-            let n = 200_000;
-            let (mut s, mut s2) = (0.0f64, 0.0f64);
-            for _ in 0..n {
-                let w = match bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance) {
-                    Some(smp) => (smp.f * smp.wi.z.abs() / smp.pdf).max_element() as f64,
-                    None => 0.0,
-                };
-                s += w;
-                s2 += w * w;
-            }
-            let mean = s / n as f64;
-            let se = ((s2 / n as f64 - mean * mean).max(0.0) / n as f64).sqrt();
+            let (mean, se) = albedo(&bsdf, dir(cos_o, 0.3), TransportMode::Radiance, &mut rng);
             assert!(
                 mean <= 1.0 + 4.0 * se + 1e-6,
                 "{name} cos {cos_o}: albedo {mean} ± {se}"
@@ -414,19 +410,7 @@ fn phong_follows_its_formula() {
     assert!((w - Vec3::splat(0.8)).abs().max_element() < 1e-5, "{w}");
     // White furnace at normal incidence: a white Phong metal reflects exactly all.
     let white = Bsdf::new(&phong(1.0, 1.0, 0.5), Vec3::Z, Vec3::Z);
-    let mut rng = Lcg(29);
-    let n = 200_000;
-    let (mut sum, mut sum2) = (0.0f64, 0.0f64);
-    for _ in 0..n {
-        let w = match white.sample(Vec3::Z, rng.next(), rng.v2(), TransportMode::Radiance) {
-            Some(s) => (s.f * s.wi.z.abs() / s.pdf).x as f64,
-            None => 0.0,
-        };
-        sum += w;
-        sum2 += w * w;
-    }
-    let mean = sum / n as f64;
-    let se = ((sum2 / n as f64 - mean * mean).max(0.0) / n as f64).sqrt();
+    let (mean, se) = albedo(&white, Vec3::Z, TransportMode::Radiance, &mut Lcg(29));
     assert!((mean - 1.0).abs() < 4.0 * se + 1e-6, "albedo {mean} ± {se}");
     // Its specularity is that of a GGX lobe of the same α.
     let g = Bsdf::new(&params(0.9, 1.0, 0.5, 1.0), Vec3::Z, Vec3::Z);

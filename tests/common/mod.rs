@@ -49,6 +49,27 @@ pub fn camera(scene: &Scene, width: u32, height: u32) -> Camera {
     }
 }
 
+/// The raster positions of a `g` × `g` grid of points at the centres of the cells of
+/// pixel (x, y), row by row: the quadrature of the tests' per-pixel predictions.
+#[allow(dead_code)]
+pub fn pixel_grid(x: u32, y: u32, g: u32) -> impl Iterator<Item = glam::Vec2> {
+    (0..g * g).map(move |k| {
+        glam::Vec2::new(
+            x as f32 + ((k % g) as f32 + 0.5) / g as f32,
+            y as f32 + ((k / g) as f32 + 0.5) / g as f32,
+        )
+    })
+}
+
+/// Where `ray` meets the floor of the spot and directional scenes (the square
+/// |x|, |z| ≤ 2 of the plane y = 0), if it does.
+#[allow(dead_code)]
+pub fn floor_hit(ray: &halfway::accel::Ray) -> Option<glam::Vec3> {
+    let t = -ray.origin.y / ray.dir.y;
+    let p = ray.origin + t * ray.dir;
+    (t > 0.0 && p.x.abs() <= 2.0 && p.z.abs() <= 2.0).then_some(p)
+}
+
 /// Renders with the scene's first camera (or automatic framing) and checks that no
 /// pixel is NaN or infinite and no sample was rejected.
 pub fn render_scene(
