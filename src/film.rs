@@ -154,7 +154,7 @@ fn temp_path(path: &Path) -> PathBuf {
 }
 
 /// Writes `bytes` to `path` through a temporary file in the same folder.
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     let tmp = temp_path(path);
     let io = |source| OutputError::Io {
         file: path.to_path_buf(),
@@ -204,16 +204,16 @@ pub fn encode_exr(
     Ok(buf.into_inner())
 }
 
-/// sRGB encoding after exposure (in stops), clamped to [0, 1].
-pub fn encode_png(
-    width: u32,
-    height: u32,
-    pixels: &[[f32; 3]],
-    exposure: f32,
-) -> Result<Vec<u8>, String> {
+/// 8-bit sRGB values of linear pixels after exposure (in stops), clamped to [0, 1];
+/// non-finite values show black.
+pub fn srgb8(pixels: &[[f32; 3]], exposure: f32) -> Vec<u8> {
     let scale = 2f32.powf(exposure);
     let encode = |x: f32| -> u8 {
-        let v = (x * scale).clamp(0.0, 1.0);
+        let v = if x.is_finite() {
+            (x * scale).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         let s = if v <= 0.003_130_8 {
             12.92 * v
         } else {
@@ -221,13 +221,17 @@ pub fn encode_png(
         };
         (s * 255.0 + 0.5) as u8
     };
-    let mut raw = Vec::with_capacity(pixels.len() * 3);
-    for p in pixels {
-        raw.extend(
-            p.iter()
-                .map(|&c| encode(if c.is_finite() { c } else { 0.0 })),
-        );
-    }
+    pixels.iter().flat_map(|p| p.map(encode)).collect()
+}
+
+/// sRGB encoding after exposure (in stops), clamped to [0, 1].
+pub fn encode_png(
+    width: u32,
+    height: u32,
+    pixels: &[[f32; 3]],
+    exposure: f32,
+) -> Result<Vec<u8>, String> {
+    let raw = srgb8(pixels, exposure);
     let img = image::RgbImage::from_raw(width, height, raw).ok_or("image size mismatch")?;
     let mut buf = std::io::Cursor::new(Vec::new());
     img.write_to(&mut buf, image::ImageFormat::Png)

@@ -2,10 +2,12 @@
 //!
 //! Where things are: `scene/` (model and glTF loader), `accel/` (ray queries: the
 //! built-in BVH), `camera.rs`, `bsdf/`, `lights.rs`, `integrator/` (walks, vertices,
-//! strategies), `render.rs` (the image loop), `film.rs` (accumulation and image files).
+//! strategies), `render.rs` (the image loop), `film.rs` (accumulation and image files), `bench/`
+//! (the bench command: error against time, and its figures).
 
 pub mod accel;
 pub mod alpha;
+pub mod bench;
 pub mod bsdf;
 pub mod camera;
 pub mod error;

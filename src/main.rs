@@ -12,6 +12,8 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 
 use halfway::accel::{self, Backend};
+use halfway::bench::plot::{Crop, Panel};
+use halfway::bench::{Budget, Config, Plan, Run};
 use halfway::bsdf::BrdfModel;
 use halfway::camera::{image_size, Camera};
 use halfway::film::{self, AttrValue, ImageInfo};
@@ -138,6 +140,63 @@ enum Command {
         /// The reference (.exr) of the same size.
         reference: PathBuf,
     },
+    /// Time renders against a reference: relMSE, RMSE, rays by kind and efficiency
+    /// 1/(relMSE·time) for each configuration and budget; writes runs.csv, bench.json,
+    /// error.png (relMSE against time) and crops.png (the images side by side).
+    Bench {
+        #[command(flatten)]
+        scene: SceneArgs,
+        /// The converged image (.exr) to measure against, or `auto`: render one with
+        /// bdpt/power at --reference-spp and keep it in the output folder for next time.
+        #[arg(long, required = true)]
+        reference: String,
+        /// Samples per pixel of an `auto` reference.
+        #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(1..))]
+        reference_spp: u32,
+        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [IntegratorKind::Pt, IntegratorKind::Bdpt])]
+        integrators: Vec<IntegratorKind>,
+        #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Weights::Power])]
+        weights: Vec<Weights>,
+        /// Time budgets in seconds, one run each (default 1,2,4,8).
+        #[arg(long, value_delimiter = ',', value_parser = parse_seconds, conflicts_with = "spp")]
+        time: Vec<f64>,
+        /// Sample budgets per pixel, one run each (instead of --time).
+        #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u32).range(1..))]
+        spp: Vec<u32>,
+        /// Runs of each configuration and budget, with independent seeds.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+        repeats: u32,
+        /// Output folder (created if missing).
+        #[arg(long, default_value = "bench")]
+        out: PathBuf,
+        /// Image width in pixels (default 256, or from --height and the aspect ratio).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+        width: Option<u32>,
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+        height: Option<u32>,
+        #[arg(long)]
+        camera: Option<usize>,
+        #[arg(long, value_enum, default_value_t = SamplerKind::Stratified)]
+        sampler: SamplerKind,
+        #[arg(long)]
+        max_depth: Option<u32>,
+        /// Worker threads (default: all cores).
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+        threads: Option<u32>,
+        /// The first run's seed; the others count up from it.
+        #[arg(long, default_value_t = 0)]
+        seed: u32,
+        /// The region of crops.png: X,Y,W,H in pixels (default: the centred square of
+        /// half the shorter side).
+        #[arg(long, value_parser = parse_crop)]
+        crop: Option<Crop>,
+        /// Exposure in stops for crops.png.
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        exposure: f32,
+        /// No progress lines.
+        #[arg(long, short)]
+        quiet: bool,
+    },
     /// Measure ray throughput of the backends on generated meshes.
     BenchRays {
         /// Triangle counts of the generated meshes.
@@ -160,6 +219,23 @@ fn parse_seconds(s: &str) -> std::result::Result<f64, String> {
         return Err("the time budget must be a positive number of seconds".into());
     }
     Ok(v)
+}
+
+fn parse_crop(s: &str) -> std::result::Result<Crop, String> {
+    let v: Vec<u32> = s
+        .split(',')
+        .map(|p| p.trim().parse::<u32>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| format!("'{s}' is not X,Y,W,H in whole pixels"))?;
+    match v[..] {
+        [x, y, width, height] if width > 0 && height > 0 => Ok(Crop {
+            x,
+            y,
+            width,
+            height,
+        }),
+        _ => Err(format!("'{s}' is not X,Y,W,H with W and H above 0")),
+    }
 }
 
 fn backend(a: Option<AccelArg>) -> Result<Backend> {
@@ -247,6 +323,56 @@ fn main() -> ExitCode {
             )
         }
         Command::Compare { image, reference } => compare(&image, &reference),
+        Command::Bench {
+            scene,
+            reference,
+            reference_spp,
+            integrators,
+            weights,
+            time,
+            spp,
+            repeats,
+            out,
+            width,
+            height,
+            camera,
+            sampler,
+            max_depth,
+            threads,
+            seed,
+            crop,
+            exposure,
+            quiet,
+        } => {
+            let budgets = if !spp.is_empty() {
+                spp.iter().map(|&n| Budget::SamplesPerPixel(n)).collect()
+            } else if !time.is_empty() {
+                time.iter().map(|&t| Budget::Seconds(t)).collect()
+            } else {
+                [1.0, 2.0, 4.0, 8.0].map(Budget::Seconds).to_vec()
+            };
+            let plan = Plan {
+                configs: Config::cross(&integrators, &weights),
+                budgets,
+                repeats,
+                seed,
+                threads: threads.unwrap_or(0) as usize,
+                sampler,
+                max_depth,
+            };
+            let opts = BenchOptions {
+                reference,
+                reference_spp,
+                out,
+                width,
+                height,
+                camera,
+                crop,
+                exposure,
+                verbose: !quiet,
+            };
+            bench_cmd(&scene, &plan, &opts)
+        }
         Command::BenchRays {
             triangles,
             rays,
@@ -312,6 +438,68 @@ fn with_lens(
         .map_err(anyhow::Error::msg)
 }
 
+/// The glTF camera chosen (or the first; or one framing the scene when it has none) at
+/// the resolution asked for, refused when its film would not fit in memory.
+fn choose_camera(
+    scene: &scene::Scene,
+    camera_index: Option<usize>,
+    width: Option<u32>,
+    height: Option<u32>,
+    verbose: bool,
+) -> Result<Camera> {
+    let desc = match camera_index {
+        Some(i) => Some(scene.cameras.get(i).with_context(|| {
+            format!(
+                "{}: --camera {i}: the scene has {} camera(s)",
+                scene.source.display(),
+                scene.cameras.len()
+            )
+        })?),
+        None => scene.cameras.first(),
+    };
+    let (w, h) = image_size(desc, width, height);
+    let film_bytes = film::Film::bytes_needed(w, h);
+    if film_bytes > FILM_MEMORY_LIMIT {
+        bail!(
+            "{w}×{h}: the film would need {:.1} GiB (limit {} GiB); lower --width/--height",
+            film_bytes as f64 / (1u64 << 30) as f64,
+            FILM_MEMORY_LIMIT >> 30
+        );
+    }
+    Ok(match desc {
+        Some(d) => Camera::from_desc(d, w, h),
+        None => {
+            if verbose {
+                eprintln!(
+                    "halfway: note: the scene has no camera; framing its bounding box from +Z"
+                );
+            }
+            Camera::auto_frame(&scene.geometry.bounds(), w, h)
+        }
+    })
+}
+
+/// A flag the first Ctrl-C sets, so that the work in flight ends cleanly and what is
+/// finished is saved; a second Ctrl-C quits at once.
+fn interrupt_flag() -> Arc<AtomicBool> {
+    let cancel = Arc::new(AtomicBool::new(false));
+    let presses = Arc::new(AtomicU32::new(0));
+    {
+        let cancel = cancel.clone();
+        let presses = presses.clone();
+        // A first Ctrl-C finishes the pass in flight and saves; a second one quits.
+        let _ = ctrlc::set_handler(move || {
+            if presses.fetch_add(1, Ordering::SeqCst) >= 1 {
+                eprintln!("\nhalfway: interrupted twice; exiting without writing");
+                std::process::exit(130);
+            }
+            eprintln!("\nhalfway: interrupt: finishing the current pass and saving (Ctrl-C again to quit)");
+            cancel.store(true, Ordering::SeqCst);
+        });
+    }
+    cancel
+}
+
 /// The most memory `--write-strategies` may ask for.
 const STRATEGY_MEMORY_LIMIT: u64 = 8 << 30;
 /// The most memory the image's own film may ask for.
@@ -362,25 +550,8 @@ fn render_cmd(
             eprintln!("halfway: warning: {}: {w}", scene.source.display());
         }
     }
-    let desc = match camera_index {
-        Some(i) => Some(scene.cameras.get(i).with_context(|| {
-            format!(
-                "{}: --camera {i}: the scene has {} camera(s)",
-                scene.source.display(),
-                scene.cameras.len()
-            )
-        })?),
-        None => scene.cameras.first(),
-    };
-    let (w, h) = image_size(desc, width, height);
-    let film_bytes = film::Film::bytes_needed(w, h);
-    if film_bytes > FILM_MEMORY_LIMIT {
-        bail!(
-            "{w}×{h}: the film would need {:.1} GiB (limit {} GiB); lower --width/--height",
-            film_bytes as f64 / (1u64 << 30) as f64,
-            FILM_MEMORY_LIMIT >> 30
-        );
-    }
+    let camera = choose_camera(&scene, camera_index, width, height, verbose)?;
+    let (w, h) = (camera.width, camera.height);
     if let Some(depth) = settings.record_strategies {
         // The per-strategy films are dense: refuse before allocating what cannot fit.
         let need = halfway::film::StrategyFilm::bytes_needed(w, h, depth);
@@ -393,17 +564,6 @@ fn render_cmd(
             );
         }
     }
-    let camera = match desc {
-        Some(d) => Camera::from_desc(d, w, h),
-        None => {
-            if verbose {
-                eprintln!(
-                    "halfway: note: the scene has no camera; framing its bounding box from +Z"
-                );
-            }
-            Camera::auto_frame(&scene.geometry.bounds(), w, h)
-        }
-    };
     let lights = Lights::build(&scene);
     let accel = accel::build(&scene, backend)?;
     let camera = with_lens(camera, lens, accel.query.as_ref(), &scene, verbose)?;
@@ -419,21 +579,7 @@ fn render_cmd(
         camera: &camera,
     };
 
-    let cancel = Arc::new(AtomicBool::new(false));
-    let presses = Arc::new(AtomicU32::new(0));
-    {
-        let cancel = cancel.clone();
-        let presses = presses.clone();
-        // A first Ctrl-C finishes the pass in flight and saves; a second one quits.
-        let _ = ctrlc::set_handler(move || {
-            if presses.fetch_add(1, Ordering::SeqCst) >= 1 {
-                eprintln!("\nhalfway: interrupted twice; exiting without writing");
-                std::process::exit(130);
-            }
-            eprintln!("\nhalfway: interrupt: finishing the current pass and saving (Ctrl-C again to quit)");
-            cancel.store(true, Ordering::SeqCst);
-        });
-    }
+    let cancel = interrupt_flag();
     let bar = (verbose && std::io::stderr().is_terminal()).then(|| make_bar(settings));
     let report = |p: &Progress| {
         if let Some(bar) = &bar {
@@ -717,4 +863,338 @@ fn halfway_bench_rays(triangles: &[u32], rays: u32, threads: &[usize]) -> Result
         threads.to_vec()
     };
     emit(&halfway::accel::bench::run(triangles, rays, &threads))
+}
+
+/// The bench command's settings besides its plan.
+struct BenchOptions {
+    reference: String,
+    reference_spp: u32,
+    out: PathBuf,
+    width: Option<u32>,
+    height: Option<u32>,
+    camera: Option<usize>,
+    crop: Option<Crop>,
+    exposure: f32,
+    verbose: bool,
+}
+
+/// A file name for a configuration at a budget: `pt-power_4s_r0.exr`.
+fn run_file_name(run: &Run) -> String {
+    let budget = match run.budget {
+        Budget::Seconds(s) => format!("{s}s"),
+        Budget::SamplesPerPixel(n) => format!("{n}spp"),
+    };
+    format!(
+        "{}_{budget}_r{}.exr",
+        run.config.label().replace('/', "-"),
+        run.repeat
+    )
+}
+
+fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
+    let out = &opts.out;
+    std::fs::create_dir_all(out.join("images"))
+        .with_context(|| format!("--out {}: cannot create it", out.display()))?;
+    for f in ["runs.csv", "images/probe.exr"] {
+        check_writable(&out.join(f))?;
+    }
+    let backend = backend(args.accel)?;
+    let load_start = std::time::Instant::now();
+    let scene = load(args)?;
+    let load_seconds = load_start.elapsed().as_secs_f64();
+    let verbose = opts.verbose;
+    for w in &scene.warnings {
+        if verbose {
+            eprintln!("halfway: warning: {}: {w}", scene.source.display());
+        }
+    }
+    let width = opts.width.or(if opts.height.is_none() {
+        Some(256)
+    } else {
+        None
+    });
+    let camera = choose_camera(&scene, opts.camera, width, opts.height, verbose)?;
+    let (w, h) = (camera.width, camera.height);
+    let crop = opts.crop.unwrap_or_else(|| Crop::centre(w, h));
+    if !crop.fits(w, h) {
+        bail!(
+            "--crop {},{},{},{}: outside the {w}×{h} image",
+            crop.x,
+            crop.y,
+            crop.width,
+            crop.height
+        );
+    }
+    let lights = Lights::build(&scene);
+    let accel = accel::build(&scene, backend)?;
+    let ctx = RenderContext {
+        scene: &scene,
+        accel: accel.query.as_ref(),
+        lights: &lights,
+        camera: &camera,
+    };
+    let cancel = interrupt_flag();
+    let (reference, reference_desc, reference_noise) = if opts.reference == "auto" {
+        auto_reference(&ctx, plan, opts, &cancel)?
+    } else {
+        let path = Path::new(&opts.reference);
+        let (rw, rh, px) = film::read_exr(path).map_err(anyhow::Error::msg)?;
+        if (rw, rh) != (w, h) {
+            bail!(
+                "{}: the reference is {rw}×{rh}, the bench renders {w}×{h} (set --width and --height to match)",
+                path.display()
+            );
+        }
+        if px.iter().flatten().any(|v| !v.is_finite()) {
+            bail!("{}: the reference has non-finite pixels", path.display());
+        }
+        (px, path.display().to_string(), None)
+    };
+    let setup = halfway::bench::Setup {
+        scene: scene.source.display().to_string(),
+        width: w,
+        height: h,
+        backend: accel.query.backend_name().into(),
+        triangles: scene.geometry.triangle_count(),
+        threads: if plan.threads == 0 {
+            rayon::current_num_threads()
+        } else {
+            plan.threads
+        },
+        load_seconds,
+        build_seconds: accel.build_time.as_secs_f64(),
+        reference: reference_desc,
+        reference_noise,
+        peak_memory_bytes: None,
+    };
+    if verbose {
+        eprintln!(
+            "halfway: bench: {}, {w}×{h}, {} triangles, {} backend (built in {:.3} s), loaded in {:.3} s, {} threads; {} runs",
+            setup.scene,
+            setup.triangles,
+            setup.backend,
+            setup.build_seconds,
+            setup.load_seconds,
+            setup.threads,
+            plan.run_count()
+        );
+    }
+    let last_budget = plan.budgets.len() - 1;
+    let mut crops: Vec<(String, Vec<[f32; 3]>)> = Vec::new();
+    let mut done = 0usize;
+    let mut on_run = |run: &Run,
+                      result: &halfway::render::RenderResult|
+     -> std::result::Result<(), String> {
+        done += 1;
+        let mut info = ImageInfo::default();
+        info.attributes
+            .push(("halfway/spp".into(), AttrValue::Int(run.spp as i32)));
+        info.attributes
+            .push(("halfway/config".into(), AttrValue::Text(run.config.label())));
+        info.attributes
+            .push(("halfway/seed".into(), AttrValue::Int(run.seed as i32)));
+        info.attributes.push((
+            "halfway/renderTime".into(),
+            AttrValue::Float(run.seconds as f32),
+        ));
+        let path = out.join("images").join(run_file_name(run));
+        film::write_image(&path, w, h, &result.pixels, &info, 0.0).map_err(|e| e.to_string())?;
+        if run.budget_index == last_budget && run.repeat == 0 {
+            crops.push((
+                format!(
+                    "{}, {}\nrelMSE {:.4} ({} spp)",
+                    run.config.label(),
+                    run.budget.label(),
+                    run.rel_mse,
+                    run.spp
+                ),
+                result.pixels.clone(),
+            ));
+        }
+        if verbose {
+            eprintln!(
+                "halfway: bench [{done}/{}] {} at {} (repeat {}): {} spp in {:.2} s, {:.2} Mrays/s, relMSE {:.5}, efficiency {:.2}",
+                plan.run_count(),
+                run.config.label(),
+                run.budget.label(),
+                run.repeat + 1,
+                run.spp,
+                run.seconds,
+                run.mrays_per_second(),
+                run.rel_mse,
+                run.efficiency()
+            );
+        }
+        Ok(())
+    };
+    let (runs, interrupted) =
+        halfway::bench::run_plan(&ctx, plan, &reference, &cancel, &mut on_run)
+            .map_err(anyhow::Error::msg)?;
+    let setup = halfway::bench::Setup {
+        peak_memory_bytes: halfway::bench::peak_memory_bytes(),
+        ..setup
+    };
+    let write = |name: &str, bytes: &[u8]| -> Result<()> {
+        film::write_atomically(&out.join(name), bytes)?;
+        Ok(())
+    };
+    write(
+        "runs.csv",
+        halfway::bench::runs_csv(&setup, &runs).as_bytes(),
+    )?;
+    write(
+        "bench.json",
+        halfway::bench::report_json(&setup, plan, &runs, interrupted).as_bytes(),
+    )?;
+    let summaries = halfway::bench::summarize(&runs);
+    let title = format!(
+        "{} ({w}×{h}, {})",
+        scene
+            .source
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default(),
+        setup.backend
+    );
+    if !summaries.is_empty() {
+        write(
+            "error.png",
+            &halfway::bench::plot::error_plot(&summaries, &title).map_err(anyhow::Error::msg)?,
+        )?;
+    }
+    if !crops.is_empty() {
+        let mut panels: Vec<Panel> = crops
+            .iter()
+            .map(|(label, px)| Panel {
+                label: label.clone(),
+                pixels: px,
+            })
+            .collect();
+        panels.push(Panel {
+            label: "reference".into(),
+            pixels: &reference,
+        });
+        write(
+            "crops.png",
+            &halfway::bench::plot::side_by_side(&panels, w, crop, opts.exposure)
+                .map_err(anyhow::Error::msg)?,
+        )?;
+    }
+    let mut text = halfway::bench::summary_table(&summaries);
+    if let Some(n) = setup.reference_noise {
+        text += &format!("\nreference noise: relMSE {n:.2e} (in every figure above)\n");
+    }
+    emit(&text)?;
+    if verbose {
+        eprintln!(
+            "halfway: bench: {}{} runs → {} (runs.csv, bench.json, error.png, crops.png, images/)",
+            if interrupted { "INTERRUPTED: " } else { "" },
+            runs.len(),
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// A reference for `--reference auto`: read from the output folder when an earlier run
+/// made it for the same scene file, geometry, image, model and sample count, else
+/// rendered with bdpt/power (every strategy, the best-weighted configuration) and kept.
+/// Returns the pixels, what they are, and their noise (the relMSE they add).
+fn auto_reference(
+    ctx: &RenderContext,
+    plan: &Plan,
+    opts: &BenchOptions,
+    cancel: &AtomicBool,
+) -> Result<(Vec<[f32; 3]>, String, Option<f64>)> {
+    use std::hash::{Hash, Hasher};
+    let scene = ctx.scene;
+    let camera = ctx.camera;
+    let bytes = std::fs::read(&scene.source)
+        .with_context(|| format!("{}: cannot read", scene.source.display()))?;
+    let mut hasher = std::collections::hash_map::DefaultHasher::new();
+    bytes.hash(&mut hasher);
+    for p in &scene.geometry.positions {
+        p.to_array().map(f32::to_bits).hash(&mut hasher);
+    }
+    (camera.width, camera.height, opts.camera, opts.reference_spp).hash(&mut hasher);
+    (scene.brdf.name(), plan.max_depth, env!("HALFWAY_COMMIT")).hash(&mut hasher);
+    let path = opts
+        .out
+        .join(format!("reference-auto-{:016x}.exr", hasher.finish()));
+    let what = format!(
+        "auto: {} spp of bdpt/power, {}",
+        opts.reference_spp,
+        path.display()
+    );
+    if path.is_file() {
+        let (rw, rh, px) = film::read_exr(&path).map_err(anyhow::Error::msg)?;
+        if (rw, rh) == (camera.width, camera.height) {
+            let noise = film::read_exr_attributes(&path).ok().and_then(|a| {
+                a.into_iter()
+                    .find(|(k, _)| k == "halfway/noiseRelMSE")
+                    .and_then(|(_, v)| v.parse::<f64>().ok())
+            });
+            if opts.verbose {
+                eprintln!("halfway: bench: reference: {what} (cached by an earlier run)");
+            }
+            return Ok((px, what, noise));
+        }
+    }
+    if opts.verbose {
+        eprintln!(
+            "halfway: bench: reference: rendering {} spp of bdpt/power at {}×{} (kept as {})",
+            opts.reference_spp,
+            camera.width,
+            camera.height,
+            path.display()
+        );
+    }
+    let settings = RenderSettings {
+        spp: Some(opts.reference_spp),
+        time_budget: None,
+        integrator: IntegratorKind::Bdpt,
+        weights: Weights::Power,
+        sampler: SamplerKind::Stratified,
+        max_depth: plan.max_depth,
+        // Far from the runs' seeds, which count up from --seed.
+        seed: plan.seed.wrapping_add(0x9e37_79b9),
+        threads: plan.threads,
+        record_strategies: None,
+    };
+    let bar = (opts.verbose && std::io::stderr().is_terminal()).then(|| make_bar(&settings));
+    let report = |p: &Progress| {
+        if let Some(bar) = &bar {
+            bar.set_position(p.spp_done as u64);
+        }
+    };
+    let result = render(ctx, &settings, cancel, &report).map_err(anyhow::Error::msg)?;
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    if result.interrupted {
+        bail!("interrupted while rendering the reference; nothing measured");
+    }
+    let noise = halfway::bench::reference_noise(&result.pixels, &result.variance);
+    let mut info = ImageInfo::default();
+    info.attributes
+        .push(("halfway/spp".into(), AttrValue::Int(result.spp as i32)));
+    info.attributes.push((
+        "halfway/noiseRelMSE".into(),
+        AttrValue::Text(format!("{noise:e}")),
+    ));
+    film::write_image(
+        &path,
+        result.width,
+        result.height,
+        &result.pixels,
+        &info,
+        0.0,
+    )?;
+    if opts.verbose {
+        eprintln!(
+            "halfway: bench: reference rendered in {:.1} s; its noise adds relMSE {noise:.2e}",
+            result.elapsed.as_secs_f64()
+        );
+    }
+    Ok((result.pixels, what, Some(noise)))
 }

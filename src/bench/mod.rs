@@ -1,0 +1,463 @@
+//! `halfway bench`: renders one scene under several configurations (integrator and
+//! weights) and budgets (seconds or samples per pixel), and measures each image against
+//! a reference: relMSE, RMSE, rays by kind (camera, extension, shadow, as the paper's
+//! Table 1 counts them) and Monte Carlo efficiency 1/(relMSE·time). The command line
+//! (main.rs) loads the scene and reports; this module renders, measures and writes the
+//! tables; `plot` draws the figures.
+
+pub mod plot;
+
+use std::fmt::Write as _;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use crate::integrator::{IntegratorKind, RayStats, RenderContext, Weights};
+use crate::render::{render, Progress, RenderResult, RenderSettings};
+use crate::sampler::SamplerKind;
+use crate::stats::{rel_mse, rmse};
+
+/// One way of rendering: which strategies exist and how they are weighted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Config {
+    pub integrator: IntegratorKind,
+    pub weights: Weights,
+}
+
+impl Config {
+    /// `pt/power`, `bdpt/paper`; light tracing has one strategy, so no weights: `lt`.
+    pub fn label(&self) -> String {
+        match self.integrator {
+            IntegratorKind::Lt => "lt".into(),
+            i => format!("{}/{}", i.name(), self.weights.name()),
+        }
+    }
+
+    /// Every integrator with every weighting, in the order given, once each: light
+    /// tracing does not depend on the weights and appears once.
+    pub fn cross(integrators: &[IntegratorKind], weights: &[Weights]) -> Vec<Config> {
+        let mut out: Vec<Config> = Vec::new();
+        for &integrator in integrators {
+            for &w in weights {
+                let c = Config {
+                    integrator,
+                    weights: w,
+                };
+                if !out.iter().any(|o| o.label() == c.label()) {
+                    out.push(c);
+                }
+            }
+        }
+        out
+    }
+}
+
+/// How much each run may spend.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Budget {
+    /// Whole passes until this many seconds are spent.
+    Seconds(f64),
+    SamplesPerPixel(u32),
+}
+
+impl Budget {
+    pub fn label(&self) -> String {
+        match self {
+            Budget::Seconds(s) => format!("{s} s"),
+            Budget::SamplesPerPixel(n) => format!("{n} spp"),
+        }
+    }
+
+    /// The kind and amount as the CSV writes them.
+    fn kind_and_value(&self) -> (&'static str, f64) {
+        match self {
+            Budget::Seconds(s) => ("seconds", *s),
+            Budget::SamplesPerPixel(n) => ("spp", *n as f64),
+        }
+    }
+}
+
+/// What to run: every configuration at every budget, `repeats` times with fresh seeds.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub configs: Vec<Config>,
+    pub budgets: Vec<Budget>,
+    pub repeats: u32,
+    pub seed: u32,
+    pub threads: usize,
+    pub sampler: SamplerKind,
+    pub max_depth: Option<u32>,
+}
+
+impl Plan {
+    pub fn run_count(&self) -> usize {
+        self.configs.len() * self.budgets.len() * self.repeats as usize
+    }
+
+    /// Independent seeds: a run's image shares no samples with another's.
+    fn seed(&self, repeat: u32, budget: usize) -> u32 {
+        self.seed
+            .wrapping_add(repeat.wrapping_mul(self.budgets.len() as u32))
+            .wrapping_add(budget as u32)
+    }
+}
+
+/// One measured render.
+#[derive(Clone, Debug)]
+pub struct Run {
+    pub config: Config,
+    pub budget: Budget,
+    pub budget_index: usize,
+    pub repeat: u32,
+    pub seed: u32,
+    pub spp: u32,
+    /// Wall time of the render itself (scene load and acceleration build excluded).
+    pub seconds: f64,
+    pub rays: RayStats,
+    pub rejected_samples: u64,
+    pub rel_mse: f64,
+    pub rmse: f64,
+}
+
+impl Run {
+    pub fn efficiency(&self) -> f64 {
+        efficiency(self.rel_mse, self.seconds)
+    }
+
+    pub fn mrays_per_second(&self) -> f64 {
+        self.rays.total() as f64 / self.seconds.max(1e-9) / 1e6
+    }
+}
+
+/// Monte Carlo efficiency: the inverse of error times cost. Halving the error at equal
+/// time, or the time at equal error, doubles it.
+pub fn efficiency(rel_mse: f64, seconds: f64) -> f64 {
+    1.0 / (rel_mse * seconds)
+}
+
+/// The relMSE a reference's own noise adds to every comparison with it: the mean of
+/// its per-pixel variance under relMSE's normalisation (`stats::rel_mse`).
+pub fn reference_noise(reference: &[[f32; 3]], variance: &[[f32; 3]]) -> f64 {
+    assert_eq!(reference.len(), variance.len());
+    let mut sum = 0.0f64;
+    for (r, v) in reference.iter().zip(variance) {
+        for c in 0..3 {
+            sum += v[c] as f64 / (r[c] as f64 * r[c] as f64 + 0.01);
+        }
+    }
+    sum / (3 * reference.len().max(1)) as f64
+}
+
+/// Renders every run of the plan, in the order repeat → budget → configuration, so
+/// that a slow spell of a shared machine falls on every configuration alike. Each
+/// finished run goes to `on_run` with its image. An interruption (`cancel`) ends the
+/// run in flight, which is dropped (it did not get its budget), and returns the
+/// finished ones with `true`.
+pub fn run_plan(
+    ctx: &RenderContext,
+    plan: &Plan,
+    reference: &[[f32; 3]],
+    cancel: &AtomicBool,
+    on_run: &mut dyn FnMut(&Run, &RenderResult) -> Result<(), String>,
+) -> Result<(Vec<Run>, bool), String> {
+    let pixels = ctx.camera.width as usize * ctx.camera.height as usize;
+    if reference.len() != pixels {
+        return Err(format!(
+            "the reference has {} pixels, the image {pixels}",
+            reference.len()
+        ));
+    }
+    let mut runs = Vec::with_capacity(plan.run_count());
+    for repeat in 0..plan.repeats {
+        for (budget_index, &budget) in plan.budgets.iter().enumerate() {
+            for &config in &plan.configs {
+                let seed = plan.seed(repeat, budget_index);
+                let settings = RenderSettings {
+                    spp: match budget {
+                        Budget::SamplesPerPixel(n) => Some(n),
+                        Budget::Seconds(_) => None,
+                    },
+                    time_budget: match budget {
+                        Budget::Seconds(s) => Some(Duration::from_secs_f64(s)),
+                        Budget::SamplesPerPixel(_) => None,
+                    },
+                    integrator: config.integrator,
+                    weights: config.weights,
+                    sampler: plan.sampler,
+                    max_depth: plan.max_depth,
+                    seed,
+                    threads: plan.threads,
+                    record_strategies: None,
+                };
+                let result = render(ctx, &settings, cancel, &|_: &Progress| {})?;
+                if result.interrupted {
+                    return Ok((runs, true));
+                }
+                let run = Run {
+                    config,
+                    budget,
+                    budget_index,
+                    repeat,
+                    seed,
+                    spp: result.spp,
+                    seconds: result.elapsed.as_secs_f64(),
+                    rays: result.rays,
+                    rejected_samples: result.rejected_samples,
+                    rel_mse: rel_mse(&result.pixels, reference),
+                    rmse: rmse(&result.pixels, reference),
+                };
+                on_run(&run, &result)?;
+                runs.push(run);
+            }
+        }
+    }
+    Ok((runs, false))
+}
+
+/// A configuration at one budget, over its repeats.
+#[derive(Clone, Debug)]
+pub struct Summary {
+    pub config: Config,
+    pub budget: Budget,
+    pub runs: usize,
+    pub seconds: f64,
+    pub spp: f64,
+    /// Mean rays per run: camera, extension, shadow.
+    pub rays: [f64; 3],
+    pub rel_mse: f64,
+    /// Standard error of the mean relMSE over the repeats (None for one repeat).
+    pub rel_mse_se: Option<f64>,
+    pub rmse: f64,
+    /// 1/(mean relMSE · mean time).
+    pub efficiency: f64,
+}
+
+impl Summary {
+    pub fn rays_total(&self) -> f64 {
+        self.rays.iter().sum()
+    }
+}
+
+/// Means over the repeats, one summary per configuration and budget, in plan order
+/// (budget-major).
+pub fn summarize(runs: &[Run]) -> Vec<Summary> {
+    let mut keys: Vec<(usize, Config)> = Vec::new();
+    for r in runs {
+        if !keys.contains(&(r.budget_index, r.config)) {
+            keys.push((r.budget_index, r.config));
+        }
+    }
+    keys.sort_by_key(|k| k.0);
+    keys.into_iter()
+        .map(|(b, config)| {
+            let group: Vec<&Run> = runs
+                .iter()
+                .filter(|r| r.budget_index == b && r.config == config)
+                .collect();
+            let n = group.len() as f64;
+            let mean = |f: &dyn Fn(&Run) -> f64| group.iter().map(|r| f(r)).sum::<f64>() / n;
+            let rel = mean(&|r| r.rel_mse);
+            let seconds = mean(&|r| r.seconds);
+            let rel_mse_se = (group.len() > 1).then(|| {
+                let ss: f64 = group.iter().map(|r| (r.rel_mse - rel).powi(2)).sum();
+                (ss / (n - 1.0) / n).sqrt()
+            });
+            Summary {
+                config,
+                budget: group[0].budget,
+                runs: group.len(),
+                seconds,
+                spp: mean(&|r| r.spp as f64),
+                rays: [
+                    mean(&|r| r.rays.camera as f64),
+                    mean(&|r| r.rays.extension as f64),
+                    mean(&|r| r.rays.shadow as f64),
+                ],
+                rel_mse: rel,
+                rel_mse_se,
+                rmse: mean(&|r| r.rmse),
+                efficiency: efficiency(rel, seconds),
+            }
+        })
+        .collect()
+}
+
+/// The header line of `runs_csv`.
+pub const CSV_HEADER: &str = "scene,width,height,backend,load_s,build_s,config,integrator,weights,budget_kind,budget,repeat,seed,spp,render_s,rays_camera,rays_extension,rays_shadow,rays_total,mrays_per_s,rejected_samples,relmse,rmse,efficiency";
+
+/// What every row of the CSV repeats: the scene and its one-off costs.
+#[derive(Clone, Debug)]
+pub struct Setup {
+    pub scene: String,
+    pub width: u32,
+    pub height: u32,
+    pub backend: String,
+    pub triangles: usize,
+    pub threads: usize,
+    pub load_seconds: f64,
+    pub build_seconds: f64,
+    pub reference: String,
+    /// The relMSE the reference's own noise adds, where known.
+    pub reference_noise: Option<f64>,
+    pub peak_memory_bytes: Option<u64>,
+}
+
+/// A CSV field, quoted when it holds a separator, quote or line break (RFC 4180).
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// One line per run, with the header.
+pub fn runs_csv(setup: &Setup, runs: &[Run]) -> String {
+    let mut out = String::from(CSV_HEADER);
+    out.push('\n');
+    for r in runs {
+        let (kind, value) = r.budget.kind_and_value();
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{:.6},{:.6},{},{},{},{kind},{value},{},{},{},{:.6},{},{},{},{},{:.4},{},{:.6e},{:.6e},{:.6e}",
+            csv_field(&setup.scene),
+            setup.width,
+            setup.height,
+            csv_field(&setup.backend),
+            setup.load_seconds,
+            setup.build_seconds,
+            r.config.label(),
+            r.config.integrator.name(),
+            r.config.weights.name(),
+            r.repeat,
+            r.seed,
+            r.spp,
+            r.seconds,
+            r.rays.camera,
+            r.rays.extension,
+            r.rays.shadow,
+            r.rays.total(),
+            r.mrays_per_second(),
+            r.rejected_samples,
+            r.rel_mse,
+            r.rmse,
+            r.efficiency(),
+        );
+    }
+    out
+}
+
+/// Everything: the setup, every run and the summaries, as JSON.
+pub fn report_json(setup: &Setup, plan: &Plan, runs: &[Run], interrupted: bool) -> String {
+    use serde_json::json;
+    let run_json: Vec<_> = runs
+        .iter()
+        .map(|r| {
+            let (kind, value) = r.budget.kind_and_value();
+            json!({
+                "config": r.config.label(),
+                "integrator": r.config.integrator.name(),
+                "weights": r.config.weights.name(),
+                "budget": {"kind": kind, "value": value},
+                "repeat": r.repeat,
+                "seed": r.seed,
+                "spp": r.spp,
+                "render_seconds": r.seconds,
+                "rays": {
+                    "camera": r.rays.camera,
+                    "extension": r.rays.extension,
+                    "shadow": r.rays.shadow,
+                    "total": r.rays.total(),
+                },
+                "mrays_per_second": r.mrays_per_second(),
+                "rejected_samples": r.rejected_samples,
+                "relmse": r.rel_mse,
+                "rmse": r.rmse,
+                "efficiency": finite_or_null(r.efficiency()),
+            })
+        })
+        .collect();
+    let summary_json: Vec<_> = summarize(runs)
+        .iter()
+        .map(|s| {
+            let (kind, value) = s.budget.kind_and_value();
+            json!({
+                "config": s.config.label(),
+                "budget": {"kind": kind, "value": value},
+                "runs": s.runs,
+                "render_seconds": s.seconds,
+                "spp": s.spp,
+                "rays": {"camera": s.rays[0], "extension": s.rays[1], "shadow": s.rays[2],
+                         "total": s.rays_total()},
+                "relmse": s.rel_mse,
+                "relmse_standard_error": s.rel_mse_se,
+                "rmse": s.rmse,
+                "efficiency": finite_or_null(s.efficiency),
+            })
+        })
+        .collect();
+    let v = json!({
+        "halfway": concat!(env!("CARGO_PKG_VERSION"), " ", env!("HALFWAY_COMMIT")),
+        "scene": setup.scene,
+        "resolution": [setup.width, setup.height],
+        "backend": setup.backend,
+        "triangles": setup.triangles,
+        "threads": setup.threads,
+        "load_seconds": setup.load_seconds,
+        "build_seconds": setup.build_seconds,
+        "reference": setup.reference,
+        "reference_noise_relmse": setup.reference_noise,
+        "peak_memory_bytes": setup.peak_memory_bytes,
+        "sampler": plan.sampler.name(),
+        "max_depth": plan.max_depth,
+        "repeats": plan.repeats,
+        "interrupted": interrupted,
+        "runs": run_json,
+        "summary": summary_json,
+    });
+    serde_json::to_string_pretty(&v).unwrap_or_default() + "\n"
+}
+
+fn finite_or_null(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+/// The summaries as a Markdown table (what `halfway bench` prints).
+pub fn summary_table(summaries: &[Summary]) -> String {
+    let mut out = String::from(
+        "| configuration | budget | runs | time (s) | spp | rays (M): camera / extension / shadow | Mrays/s | relMSE | RMSE | efficiency 1/(relMSE·s) |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for s in summaries {
+        let rel = match s.rel_mse_se {
+            Some(se) => format!("{:.5} ± {:.5}", s.rel_mse, se),
+            None => format!("{:.5}", s.rel_mse),
+        };
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {:.2} | {:.1} | {:.2} / {:.2} / {:.2} | {:.2} | {} | {:.5} | {:.2} |",
+            s.config.label(),
+            s.budget.label(),
+            s.runs,
+            s.seconds,
+            s.spp,
+            s.rays[0] / 1e6,
+            s.rays[1] / 1e6,
+            s.rays[2] / 1e6,
+            s.rays_total() / s.seconds.max(1e-9) / 1e6,
+            rel,
+            s.rmse,
+            s.efficiency,
+        );
+    }
+    out
+}
+
+/// The most resident memory this process has had (Linux: VmHWM), when known.
+pub fn peak_memory_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+#[cfg(test)]
+mod tests;
