@@ -180,9 +180,10 @@ enum Command {
         sampler: SamplerKind,
         #[arg(long)]
         max_depth: Option<u32>,
-        /// Worker threads (default: all cores).
-        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
-        threads: Option<u32>,
+        /// Worker threads (default: all cores); several (1,2) run every configuration
+        /// on each, to measure how it scales.
+        #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u32).range(1..=1024))]
+        threads: Vec<u32>,
         /// The first run's seed; the others count up from it.
         #[arg(long, default_value_t = 0)]
         seed: u32,
@@ -193,6 +194,11 @@ enum Command {
         /// Exposure in stops for crops.png.
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         exposure: f32,
+        /// Also record each configuration's ray queries and time raw Embree
+        /// (rtcIntersect1/rtcOccluded1 in a loop) on them: the renderer's share of the
+        /// ray rate it could reach (Embree builds).
+        #[arg(long)]
+        raw_embree: bool,
         /// No progress lines.
         #[arg(long, short)]
         quiet: bool,
@@ -342,6 +348,7 @@ fn main() -> ExitCode {
             seed,
             crop,
             exposure,
+            raw_embree,
             quiet,
         } => {
             let budgets = if !spp.is_empty() {
@@ -351,12 +358,13 @@ fn main() -> ExitCode {
             } else {
                 [1.0, 2.0, 4.0, 8.0].map(Budget::Seconds).to_vec()
             };
+            let threads: Vec<usize> = threads.iter().map(|&n| n as usize).collect();
             let plan = Plan {
-                configs: Config::cross(&integrators, &weights),
+                configs: Config::cross(&integrators, &weights, &threads),
                 budgets,
                 repeats,
                 seed,
-                threads: threads.unwrap_or(0) as usize,
+                threads: if threads.len() == 1 { threads[0] } else { 0 },
                 sampler,
                 max_depth,
             };
@@ -369,6 +377,7 @@ fn main() -> ExitCode {
                 camera,
                 crop,
                 exposure,
+                raw_embree,
                 verbose: !quiet,
             };
             bench_cmd(&scene, &plan, &opts)
@@ -875,6 +884,7 @@ struct BenchOptions {
     camera: Option<usize>,
     crop: Option<Crop>,
     exposure: f32,
+    raw_embree: bool,
     verbose: bool,
 }
 
@@ -884,11 +894,7 @@ fn run_file_name(run: &Run) -> String {
         Budget::Seconds(s) => format!("{s}s"),
         Budget::SamplesPerPixel(n) => format!("{n}spp"),
     };
-    format!(
-        "{}_{budget}_r{}.exr",
-        run.config.label().replace('/', "-"),
-        run.repeat
-    )
+    format!("{}_{budget}_r{}.exr", run.config.file_stem(), run.repeat)
 }
 
 fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
@@ -897,6 +903,9 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
         .with_context(|| format!("--out {}: cannot create it", out.display()))?;
     for f in ["runs.csv", "images/probe.exr"] {
         check_writable(&out.join(f))?;
+    }
+    if opts.raw_embree && !cfg!(feature = "embree") {
+        bail!("--raw-embree: this build has no Embree backend (rebuild with --features embree)");
     }
     let backend = backend(args.accel)?;
     let load_start = std::time::Instant::now();
@@ -1030,6 +1039,21 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
     let (runs, interrupted) =
         halfway::bench::run_plan(&ctx, plan, &reference, &cancel, &mut on_run)
             .map_err(anyhow::Error::msg)?;
+    let mut ceilings = Vec::new();
+    if opts.raw_embree && !interrupted {
+        for &config in &plan.configs {
+            if verbose {
+                eprintln!(
+                    "halfway: bench: recording {}'s ray queries for raw Embree",
+                    config.label()
+                );
+            }
+            ceilings.push(
+                halfway::bench::ceiling(&ctx, plan, config, &runs, &cancel)
+                    .map_err(anyhow::Error::msg)?,
+            );
+        }
+    }
     let setup = halfway::bench::Setup {
         peak_memory_bytes: halfway::bench::peak_memory_bytes(),
         ..setup
@@ -1044,7 +1068,7 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
     )?;
     write(
         "bench.json",
-        halfway::bench::report_json(&setup, plan, &runs, interrupted).as_bytes(),
+        halfway::bench::report_json(&setup, plan, &runs, &ceilings, interrupted).as_bytes(),
     )?;
     let summaries = halfway::bench::summarize(&runs);
     let title = format!(
@@ -1081,6 +1105,10 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
         )?;
     }
     let mut text = halfway::bench::summary_table(&summaries);
+    if !ceilings.is_empty() {
+        text += "\n";
+        text += &halfway::bench::ceiling_table(&ceilings);
+    }
     if let Some(n) = setup.reference_noise {
         text += &format!("\nreference noise: relMSE {n:.2e} (in every figure above)\n");
     }

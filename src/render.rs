@@ -135,10 +135,23 @@ fn render_in_pool(
             interrupted = true;
             break;
         }
-        let n = match target {
+        let mut n = match target {
             Some(t) => pass_spp.min(t - done),
             None => pass_spp,
         };
+        if let Some(b) = settings.time_budget {
+            // Passes sized to what is left of the budget at the rate so far (one sample
+            // per pixel to start), so that a budget overshoots by less than one sample
+            // per pixel's time, not by a whole pass.
+            let per_spp = start.elapsed().as_secs_f64() / done.max(1) as f64;
+            let left = (b.as_secs_f64() - start.elapsed().as_secs_f64()).max(0.0);
+            let fits = if done == 0 {
+                1
+            } else {
+                (left / per_spp.max(1e-9)).ceil().min(u32::MAX as f64) as u32
+            };
+            n = n.min(fits.max(1));
+        }
         let (s0, s1) = (done, done + n);
         // Rows in parallel; each returns its splats, merged below in row order so the
         // sums do not depend on the schedule.

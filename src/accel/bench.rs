@@ -90,7 +90,7 @@ pub fn random_rays(bounds_half: f32, count: u32) -> Vec<(Ray, f32)> {
 type TraceFn<'a> = dyn Fn(&[(Ray, f32)]) -> u32 + Sync + 'a;
 
 /// Rays per second of `trace` over `rays` on `threads` threads (one warm-up pass).
-fn measure(rays: &[(Ray, f32)], threads: usize, trace: &TraceFn) -> f64 {
+pub(crate) fn measure(rays: &[(Ray, f32)], threads: usize, trace: &TraceFn) -> f64 {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .start_handler(|_| super::prepare_worker_thread())
@@ -153,11 +153,17 @@ pub fn run(triangles: &[u32], rays: u32, threads: &[usize]) -> String {
         for &th in threads {
             for any in [false, true] {
                 let query = if any { "any-hit" } else { "closest-hit" };
-                let bvh_rate = measure(&rays, th, &through_interface(&bvh, any));
+                // Closest-hit rays are unbounded; any-hit ones are the segments.
+                let queries: Vec<(Ray, f32)> = if any {
+                    rays.clone()
+                } else {
+                    rays.iter().map(|(r, _)| (*r, f32::INFINITY)).collect()
+                };
+                let bvh_rate = measure(&queries, th, &through_interface(&bvh, any));
                 #[cfg(feature = "embree")]
                 {
-                    let raw = measure(&rays, th, &|c| embree.raw_loop(c, any));
-                    let wrapped = measure(&rays, th, &through_interface(&embree, any));
+                    let raw = measure(&queries, th, &|c| embree.raw_loop(c, any));
+                    let wrapped = measure(&queries, th, &through_interface(&embree, any));
                     let eb = embree.build_time.as_secs_f64();
                     let tri = g.triangle_count();
                     let _ = writeln!(
@@ -165,12 +171,12 @@ pub fn run(triangles: &[u32], rays: u32, threads: &[usize]) -> String {
                         "| {tri} | {th} | {query} | raw Embree (rtc*1) | {eb:.3} | {:.2} | 1.00 |",
                         raw / 1e6
                     );
-                    let fast = measure(&rays, th, &|c| embree_fast.raw_loop(c, any));
+                    let fast = measure(&queries, th, &|c| embree_fast.raw_loop(c, any));
                     let fb = embree_fast.build_time.as_secs_f64();
                     let _ = writeln!(out, "| {tri} | {th} | {query} | raw Embree, robust flag off | {fb:.3} | {:.2} | {:.2} |", fast / 1e6, fast / raw);
                     let _ = writeln!(out, "| {tri} | {th} | {query} | Embree via RayQuery | {eb:.3} | {:.2} | {:.2} |", wrapped / 1e6, wrapped / raw);
                     if any {
-                        let p8 = measure(&rays, th, &|c| embree.occluded8(c));
+                        let p8 = measure(&queries, th, &|c| embree.occluded8(c));
                         let _ = writeln!(out, "| {tri} | {th} | {query} | raw Embree rtcOccluded8 | {eb:.3} | {:.2} | {:.2} |", p8 / 1e6, p8 / raw);
                     }
                     let _ = writeln!(out, "| {tri} | {th} | {query} | built-in BVH | {bvh_build:.3} | {:.2} | {:.2} |", bvh_rate / 1e6, bvh_rate / raw);

@@ -298,8 +298,8 @@ impl EmbreeScene {
         }
     }
 
-    /// `rtcIntersect1` and `rtcOccluded1` called directly in a loop over `rays`, for the
-    /// benchmark's raw baseline. Returns the number of hits.
+    /// `rtcIntersect1` and `rtcOccluded1` called directly in a loop over `rays` (each
+    /// with its own t_max), for the benchmarks' raw baseline. Returns the number of hits.
     pub fn raw_loop(&self, rays: &[(Ray, f32)], any: bool) -> u32 {
         let mut ctx = Self::context();
         let mut hits = 0;
@@ -311,7 +311,7 @@ impl EmbreeScene {
                 hits += (ray.tfar == f32::NEG_INFINITY) as u32;
             } else {
                 let mut rh = sys::RTCRayHit {
-                    ray: Self::raw_ray(r, f32::INFINITY),
+                    ray: Self::raw_ray(r, *t_max),
                     hit: sys::RTCHit {
                         geomID: self.invalid_id,
                         ..Default::default()

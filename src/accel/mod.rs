@@ -5,6 +5,7 @@ pub mod bench;
 pub mod bvh;
 #[cfg(feature = "embree")]
 pub mod embree;
+pub mod replay;
 pub mod timed;
 pub mod triangle;
 

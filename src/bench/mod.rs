@@ -16,34 +16,68 @@ use crate::render::{render, Progress, RenderResult, RenderSettings};
 use crate::sampler::SamplerKind;
 use crate::stats::{rel_mse, rmse};
 
-/// One way of rendering: which strategies exist and how they are weighted.
+/// One way of rendering: which strategies exist, how they are weighted, and on how
+/// many threads (None: the plan's).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Config {
     pub integrator: IntegratorKind,
     pub weights: Weights,
+    pub threads: Option<usize>,
 }
 
 impl Config {
-    /// `pt/power`, `bdpt/paper`; light tracing has one strategy, so no weights: `lt`.
+    /// `pt/power`, `bdpt/paper`; light tracing has one strategy, so no weights: `lt`;
+    /// with a thread count of its own, `pt/power ×1`.
     pub fn label(&self) -> String {
-        match self.integrator {
+        let base = match self.integrator {
             IntegratorKind::Lt => "lt".into(),
             i => format!("{}/{}", i.name(), self.weights.name()),
+        };
+        match self.threads {
+            Some(n) => format!("{base} ×{n}"),
+            None => base,
         }
     }
 
-    /// Every integrator with every weighting, in the order given, once each: light
-    /// tracing does not depend on the weights and appears once.
-    pub fn cross(integrators: &[IntegratorKind], weights: &[Weights]) -> Vec<Config> {
+    /// The label as a file name: `pt-power`, `pt-power-1t`.
+    pub fn file_stem(&self) -> String {
+        let base = self
+            .label()
+            .split(' ')
+            .next()
+            .unwrap_or("")
+            .replace('/', "-");
+        match self.threads {
+            Some(n) => format!("{base}-{n}t"),
+            None => base,
+        }
+    }
+
+    /// Every integrator with every weighting (and every thread count, when more than
+    /// one is given), in the order given, once each: light tracing does not depend on
+    /// the weights and appears once per thread count.
+    pub fn cross(
+        integrators: &[IntegratorKind],
+        weights: &[Weights],
+        threads: &[usize],
+    ) -> Vec<Config> {
+        let threads: Vec<Option<usize>> = if threads.len() > 1 {
+            threads.iter().map(|&n| Some(n)).collect()
+        } else {
+            vec![None]
+        };
         let mut out: Vec<Config> = Vec::new();
         for &integrator in integrators {
             for &w in weights {
-                let c = Config {
-                    integrator,
-                    weights: w,
-                };
-                if !out.iter().any(|o| o.label() == c.label()) {
-                    out.push(c);
+                for &th in &threads {
+                    let c = Config {
+                        integrator,
+                        weights: w,
+                        threads: th,
+                    };
+                    if !out.iter().any(|o| o.label() == c.label()) {
+                        out.push(c);
+                    }
                 }
             }
         }
@@ -185,7 +219,7 @@ pub fn run_plan(
                     sampler: plan.sampler,
                     max_depth: plan.max_depth,
                     seed,
-                    threads: plan.threads,
+                    threads: config.threads.unwrap_or(plan.threads),
                     record_strategies: None,
                 };
                 let result = render(ctx, &settings, cancel, &|_: &Progress| {})?;
@@ -211,6 +245,101 @@ pub fn run_plan(
         }
     }
     Ok((runs, false))
+}
+
+/// A configuration's ray rate against raw Embree answering the same queries.
+#[derive(Clone, Copy, Debug)]
+pub struct Ceiling {
+    pub config: Config,
+    /// Queries recorded and replayed: closest-hit, any-hit.
+    pub recorded: [usize; 2],
+    pub raw: crate::accel::replay::RawRate,
+    /// The renderer's own rate over the config's runs: all rays over all render time.
+    pub renderer: f64,
+}
+
+impl Ceiling {
+    /// The renderer's rays per second as a share of raw Embree's on the same queries:
+    /// what is left after shading, sampling, weights and splatting take their part.
+    pub fn share(&self) -> f64 {
+        self.renderer / self.raw.mixed
+    }
+}
+
+/// Most queries of each kind a ceiling measurement records (28 bytes each).
+pub const CEILING_QUERIES: usize = 1 << 20;
+
+/// Records the queries one render of `config` makes (until `CEILING_QUERIES` of each
+/// kind, or 30 s) and measures raw Embree on them, on the config's threads; the
+/// renderer's rate comes from `runs`, the timed runs of the plan.
+pub fn ceiling(
+    ctx: &RenderContext,
+    plan: &Plan,
+    config: Config,
+    runs: &[Run],
+    cancel: &AtomicBool,
+) -> Result<Ceiling, String> {
+    use crate::accel::replay::{raw_embree_rate, RecordingQuery};
+    use std::sync::atomic::Ordering;
+    let recorder = RecordingQuery::new(ctx.accel, CEILING_QUERIES);
+    let recording = RenderContext {
+        accel: &recorder,
+        ..*ctx
+    };
+    let settings = RenderSettings {
+        spp: None,
+        time_budget: Some(Duration::from_secs(30)),
+        integrator: config.integrator,
+        weights: config.weights,
+        sampler: plan.sampler,
+        max_depth: plan.max_depth,
+        seed: plan.seed,
+        threads: config.threads.unwrap_or(plan.threads),
+        record_strategies: None,
+    };
+    let stop = AtomicBool::new(false);
+    let progress = |_: &Progress| {
+        if recorder.full() || cancel.load(Ordering::Relaxed) {
+            stop.store(true, Ordering::Relaxed);
+        }
+    };
+    render(&recording, &settings, &stop, &progress)?;
+    if cancel.load(Ordering::Relaxed) {
+        return Err("interrupted".into());
+    }
+    let (closest, any) = recorder.into_queries();
+    let raw = raw_embree_rate(&ctx.scene.geometry, &closest, &any, settings.threads)?;
+    let mine: Vec<&Run> = runs.iter().filter(|r| r.config == config).collect();
+    let rays: u64 = mine.iter().map(|r| r.rays.total()).sum();
+    let seconds: f64 = mine.iter().map(|r| r.seconds).sum();
+    Ok(Ceiling {
+        config,
+        recorded: [closest.len(), any.len()],
+        raw,
+        renderer: rays as f64 / seconds.max(1e-9),
+    })
+}
+
+/// The ceilings as a Markdown table.
+pub fn ceiling_table(ceilings: &[Ceiling]) -> String {
+    let mut out = String::from(
+        "| configuration | renderer Mrays/s | raw Embree Mrays/s: closest / any-hit / the renderer's mix | queries replayed | renderer / raw |\n|---|---|---|---|---|\n",
+    );
+    for c in ceilings {
+        let _ = writeln!(
+            out,
+            "| {} | {:.2} | {:.2} / {:.2} / {:.2} | {} + {} | {:.2} |",
+            c.config.label(),
+            c.renderer / 1e6,
+            c.raw.closest / 1e6,
+            c.raw.any / 1e6,
+            c.raw.mixed / 1e6,
+            c.recorded[0],
+            c.recorded[1],
+            c.share()
+        );
+    }
+    out
 }
 
 /// A configuration at one budget, over its repeats.
@@ -282,7 +411,7 @@ pub fn summarize(runs: &[Run]) -> Vec<Summary> {
 }
 
 /// The header line of `runs_csv`.
-pub const CSV_HEADER: &str = "scene,width,height,backend,load_s,build_s,config,integrator,weights,budget_kind,budget,repeat,seed,spp,render_s,rays_camera,rays_extension,rays_shadow,rays_total,mrays_per_s,rejected_samples,relmse,rmse,efficiency";
+pub const CSV_HEADER: &str = "scene,width,height,backend,load_s,build_s,config,integrator,weights,threads,budget_kind,budget,repeat,seed,spp,render_s,rays_camera,rays_extension,rays_shadow,rays_total,mrays_per_s,rejected_samples,relmse,rmse,efficiency";
 
 /// What every row of the CSV repeats: the scene and its one-off costs.
 #[derive(Clone, Debug)]
@@ -318,7 +447,7 @@ pub fn runs_csv(setup: &Setup, runs: &[Run]) -> String {
         let (kind, value) = r.budget.kind_and_value();
         let _ = writeln!(
             out,
-            "{},{},{},{},{:.6},{:.6},{},{},{},{kind},{value},{},{},{},{:.6},{},{},{},{},{:.4},{},{:.6e},{:.6e},{:.6e}",
+            "{},{},{},{},{:.6},{:.6},{},{},{},{},{kind},{value},{},{},{},{:.6},{},{},{},{},{:.4},{},{:.6e},{:.6e},{:.6e}",
             csv_field(&setup.scene),
             setup.width,
             setup.height,
@@ -328,6 +457,7 @@ pub fn runs_csv(setup: &Setup, runs: &[Run]) -> String {
             r.config.label(),
             r.config.integrator.name(),
             r.config.weights.name(),
+            r.config.threads.unwrap_or(setup.threads),
             r.repeat,
             r.seed,
             r.spp,
@@ -347,7 +477,13 @@ pub fn runs_csv(setup: &Setup, runs: &[Run]) -> String {
 }
 
 /// Everything: the setup, every run and the summaries, as JSON.
-pub fn report_json(setup: &Setup, plan: &Plan, runs: &[Run], interrupted: bool) -> String {
+pub fn report_json(
+    setup: &Setup,
+    plan: &Plan,
+    runs: &[Run],
+    ceilings: &[Ceiling],
+    interrupted: bool,
+) -> String {
     use serde_json::json;
     let run_json: Vec<_> = runs
         .iter()
@@ -357,6 +493,7 @@ pub fn report_json(setup: &Setup, plan: &Plan, runs: &[Run], interrupted: bool) 
                 "config": r.config.label(),
                 "integrator": r.config.integrator.name(),
                 "weights": r.config.weights.name(),
+                "threads": r.config.threads.unwrap_or(setup.threads),
                 "budget": {"kind": kind, "value": value},
                 "repeat": r.repeat,
                 "seed": r.seed,
@@ -395,6 +532,20 @@ pub fn report_json(setup: &Setup, plan: &Plan, runs: &[Run], interrupted: bool) 
             })
         })
         .collect();
+    let ceiling_json: Vec<_> = ceilings
+        .iter()
+        .map(|c| {
+            json!({
+                "config": c.config.label(),
+                "renderer_rays_per_second": c.renderer,
+                "raw_embree_rays_per_second": {
+                    "closest": c.raw.closest, "any": c.raw.any, "mixed": c.raw.mixed,
+                },
+                "queries_replayed": {"closest": c.recorded[0], "any": c.recorded[1]},
+                "share": c.share(),
+            })
+        })
+        .collect();
     let v = json!({
         "halfway": concat!(env!("CARGO_PKG_VERSION"), " ", env!("HALFWAY_COMMIT")),
         "scene": setup.scene,
@@ -413,6 +564,7 @@ pub fn report_json(setup: &Setup, plan: &Plan, runs: &[Run], interrupted: bool) 
         "interrupted": interrupted,
         "runs": run_json,
         "summary": summary_json,
+        "raw_embree": ceiling_json,
     });
     serde_json::to_string_pretty(&v).unwrap_or_default() + "\n"
 }

@@ -25,10 +25,12 @@ fn run(config: Config, budget_index: usize, repeat: u32, rel: f64, secs: f64) ->
 const PT: Config = Config {
     integrator: IntegratorKind::Pt,
     weights: Weights::Power,
+    threads: None,
 };
 const BDPT: Config = Config {
     integrator: IntegratorKind::Bdpt,
     weights: Weights::Power,
+    threads: None,
 };
 
 #[test]
@@ -70,12 +72,35 @@ fn light_tracing_appears_once_in_the_cross_product() {
     let c = Config::cross(
         &[IntegratorKind::Pt, IntegratorKind::Lt, IntegratorKind::Bdpt],
         &[Weights::Power, Weights::Paper],
+        &[2],
     );
     let labels: Vec<String> = c.iter().map(Config::label).collect();
     assert_eq!(
         labels,
         ["pt/power", "pt/paper", "lt", "bdpt/power", "bdpt/paper"]
     );
+    // Several thread counts: each configuration on each, named by it.
+    let c = Config::cross(
+        &[IntegratorKind::Lt, IntegratorKind::Bdpt],
+        &[Weights::Power, Weights::Paper],
+        &[1, 2],
+    );
+    let labels: Vec<String> = c.iter().map(Config::label).collect();
+    assert_eq!(
+        labels,
+        [
+            "lt ×1",
+            "lt ×2",
+            "bdpt/power ×1",
+            "bdpt/power ×2",
+            "bdpt/paper ×1",
+            "bdpt/paper ×2"
+        ]
+    );
+    let stems: Vec<String> = c.iter().map(Config::file_stem).collect();
+    assert_eq!(stems[0], "lt-1t");
+    assert_eq!(stems[3], "bdpt-power-2t");
+    assert_eq!(PT.file_stem(), "pt-power");
 }
 
 #[test]
@@ -162,7 +187,7 @@ fn the_json_report_parses_and_holds_every_run() {
         max_depth: None,
     };
     let v: serde_json::Value =
-        serde_json::from_str(&report_json(&setup("s.gltf"), &plan, &runs, false)).unwrap();
+        serde_json::from_str(&report_json(&setup("s.gltf"), &plan, &runs, &[], false)).unwrap();
     assert_eq!(v["runs"].as_array().unwrap().len(), 2);
     assert_eq!(v["summary"].as_array().unwrap().len(), 1);
     assert!((v["summary"][0]["relmse"].as_f64().unwrap() - 0.03).abs() < 1e-12);
