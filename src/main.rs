@@ -732,6 +732,23 @@ fn render_cmd(
             result.rays.shadow as f64 / samples.max(1.0),
         );
     }
+    if verbose {
+        let mib = |b: f64| b / (1u64 << 20) as f64;
+        eprintln!(
+            "halfway: memory: film {:.1} MiB, {} {}, splats at most {:.1} MiB a pass, walks {:.1} KiB a thread; peak resident {}",
+            mib(film::Film::bytes_needed(result.width, result.height) as f64),
+            accel.query.backend_name(),
+            accel
+                .memory_bytes
+                .map(|b| format!("{:.1} MiB", mib(b as f64)))
+                .unwrap_or_else(|| "(size not reported)".into()),
+            mib(result.peak_splat_bytes as f64),
+            result.peak_scratch_bytes as f64 / 1024.0,
+            halfway::bench::peak_memory_bytes()
+                .map(|b| format!("{:.1} MiB", mib(b as f64)))
+                .unwrap_or_else(|| "unknown".into())
+        );
+    }
     if outputs.time_rays {
         let r = &result.rays;
         let overhead = accel::timed::timer_overhead_ns();

@@ -64,6 +64,11 @@ pub struct RenderResult {
     pub rejected_samples: u64,
     /// The per-strategy images, when asked for.
     pub strategies: Option<StrategyFilm>,
+    /// Working memory beyond the film: the most that one pass's splats took (they are
+    /// merged at the end of each pass, so a pass bounds them), and the most that one
+    /// worker's walks and path record took (a thread holds one at a time).
+    pub peak_splat_bytes: usize,
+    pub peak_scratch_bytes: usize,
 }
 
 /// What the progress callback is told after each pass.
@@ -120,6 +125,7 @@ fn render_in_pool(
     let mut rejected = 0u64;
     let mut done = 0u32;
     let mut interrupted = false;
+    let (mut peak_splat_bytes, mut peak_scratch_bytes) = (0usize, 0usize);
     loop {
         if let Some(t) = target {
             if done >= t {
@@ -221,6 +227,10 @@ fn render_in_pool(
                 RowResult {
                     stats,
                     rejected,
+                    scratch_bytes: scratch.bytes(),
+                    splat_bytes: splats.capacity() * std::mem::size_of::<Splat>()
+                        + strategy_splats.capacity()
+                            * std::mem::size_of::<(u32, usize, StrategyRecord)>(),
                     splats,
                     strategy_splats,
                 }
@@ -228,6 +238,12 @@ fn render_in_pool(
             .collect();
         let mut pass_rays = RayStats::default();
         let mut pass_rejected = 0;
+        let pass_splat_bytes: usize = rows.iter().map(|r| r.splat_bytes).sum();
+        peak_splat_bytes = peak_splat_bytes.max(pass_splat_bytes);
+        peak_scratch_bytes = rows
+            .iter()
+            .map(|r| r.scratch_bytes)
+            .fold(peak_scratch_bytes, usize::max);
         for row in rows {
             pass_rays.add(&row.stats);
             pass_rejected += row.rejected;
@@ -266,6 +282,8 @@ fn render_in_pool(
         rays,
         rejected_samples: rejected,
         strategies: strategy_film,
+        peak_splat_bytes,
+        peak_scratch_bytes,
     })
 }
 
@@ -273,6 +291,8 @@ fn render_in_pool(
 struct RowResult {
     stats: RayStats,
     rejected: u64,
+    scratch_bytes: usize,
+    splat_bytes: usize,
     splats: Vec<Splat>,
     strategy_splats: Vec<(u32, usize, StrategyRecord)>,
 }

@@ -138,20 +138,34 @@ fn time_budget_renders_whole_passes() {
         "--time",
         "0.5",
         "--width",
-        "32",
+        "64",
         "--height",
-        "32",
+        "64",
+        "--integrator",
+        "bdpt",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let attrs = halfway::film::read_exr_attributes(&out).unwrap();
-    let spp: u32 = attrs
-        .iter()
-        .find(|(k, _)| k == "halfway/spp")
-        .unwrap()
-        .1
-        .parse()
-        .unwrap();
-    assert!(spp >= 1);
+    let attr = |name: &str| -> f64 {
+        attrs
+            .iter()
+            .find(|(k, _)| k == name)
+            .unwrap()
+            .1
+            .parse()
+            .unwrap()
+    };
+    let (spp, secs) = (attr("halfway/spp"), attr("halfway/renderTime"));
+    assert!(spp >= 1.0);
+    // A pass here would be 64 spp (about 1–2 s of bdpt on 2 cores); passes sized to
+    // the budget overshoot it by about one sample per pixel's time. The bound allows
+    // three of those and 0.2 s for the thread pool and a slow spell.
+    let per_spp = secs / spp;
+    assert!(secs >= 0.5, "{secs} s");
+    assert!(
+        secs - 0.5 <= 3.0 * per_spp + 0.2,
+        "{spp} spp in {secs} s overshoots a 0.5 s budget"
+    );
 }
 
 #[test]

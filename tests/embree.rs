@@ -271,3 +271,94 @@ fn cli_uses_embree_by_default_and_reports_it() {
         .unwrap();
     assert!(String::from_utf8_lossy(&o.stdout).contains("backend      embree"));
 }
+
+/// The raw replay answers the recorded queries as the renderer's own queries did: the
+/// same hits, closest-hit queries bounded by their own t_max included.
+#[test]
+fn raw_replay_answers_recorded_queries_as_the_render_did() {
+    use halfway::accel::replay::RecordingQuery;
+    let scene = common::load("scenes/cornell-box/cornell-box.gltf");
+    let accel = halfway::accel::build(&scene, Backend::Embree).unwrap();
+    let recorder = RecordingQuery::new(accel.query.as_ref(), 20_000);
+    let camera = common::camera(&scene, 24, 24);
+    let lights = halfway::lights::Lights::build(&scene);
+    let ctx = halfway::integrator::RenderContext {
+        scene: &scene,
+        accel: &recorder,
+        lights: &lights,
+        camera: &camera,
+    };
+    let settings = RenderSettings {
+        spp: Some(8),
+        integrator: halfway::integrator::IntegratorKind::Bdpt,
+        threads: 1,
+        ..RenderSettings::default()
+    };
+    let cancel = std::sync::atomic::AtomicBool::new(false);
+    halfway::render::render(&ctx, &settings, &cancel, &|_| {}).unwrap();
+    let (closest, any) = recorder.into_queries();
+    assert_eq!((closest.len(), any.len()), (20_000, 20_000));
+    let raw = EmbreeScene::build(
+        Device::new().unwrap(),
+        &scene.geometry,
+        EmbreeOptions::default(),
+    )
+    .unwrap();
+    let through = |rays: &[(Ray, f32)], any: bool| -> u32 {
+        rays.iter()
+            .map(|(r, t)| {
+                if any {
+                    accel.query.occluded(r, *t) as u32
+                } else {
+                    accel.query.intersect(r, *t).is_some() as u32
+                }
+            })
+            .sum()
+    };
+    assert_eq!(raw.raw_loop(&closest, false), through(&closest, false));
+    assert_eq!(raw.raw_loop(&any, true), through(&any, true));
+    let rate = halfway::accel::replay::raw_embree_rate(&scene.geometry, &closest, &any, 1).unwrap();
+    assert!(rate.closest > 0.0 && rate.any > 0.0);
+    assert!(rate.mixed >= rate.closest.min(rate.any) && rate.mixed <= rate.closest.max(rate.any));
+}
+
+#[test]
+fn bench_measures_the_renderer_against_raw_embree() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_halfway"))
+        .args([
+            "bench",
+            "scenes/cornell-box/cornell-box.gltf",
+            "--reference",
+            "auto",
+            "--reference-spp",
+            "16",
+            "--width",
+            "24",
+            "--spp",
+            "4",
+            "--integrators",
+            "pt",
+            "--raw-embree",
+            "--out",
+        ])
+        .arg(dir.path())
+        .current_dir(common::root())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("bench.json")).unwrap())
+            .unwrap();
+    let c = &json["raw_embree"][0];
+    assert_eq!(c["config"], "pt/power");
+    let share = c["share"].as_f64().unwrap();
+    // The renderer does everything raw Embree does and more: it cannot be much faster.
+    assert!(share > 0.0 && share < 1.5, "{share}");
+    assert!(c["queries_replayed"]["closest"].as_u64().unwrap() > 1000);
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        table.contains("| pt/power |") && table.contains("renderer / raw"),
+        "{table}"
+    );
+}

@@ -150,6 +150,9 @@ pub struct Run {
     pub rejected_samples: u64,
     pub rel_mse: f64,
     pub rmse: f64,
+    /// The render's working memory beyond the film (`RenderResult`).
+    pub peak_splat_bytes: usize,
+    pub peak_scratch_bytes: usize,
 }
 
 impl Run {
@@ -238,6 +241,8 @@ pub fn run_plan(
                     rejected_samples: result.rejected_samples,
                     rel_mse: rel_mse(&result.pixels, reference),
                     rmse: rmse(&result.pixels, reference),
+                    peak_splat_bytes: result.peak_splat_bytes,
+                    peak_scratch_bytes: result.peak_scratch_bytes,
                 };
                 on_run(&run, &result)?;
                 runs.push(run);
@@ -510,6 +515,8 @@ pub fn report_json(
                 "relmse": r.rel_mse,
                 "rmse": r.rmse,
                 "efficiency": finite_or_null(r.efficiency()),
+                "peak_splat_bytes": r.peak_splat_bytes,
+                "peak_scratch_bytes_per_thread": r.peak_scratch_bytes,
             })
         })
         .collect();

@@ -19,6 +19,8 @@ fn run(config: Config, budget_index: usize, repeat: u32, rel: f64, secs: f64) ->
         rejected_samples: 0,
         rel_mse: rel,
         rmse: rel.sqrt(),
+        peak_splat_bytes: 0,
+        peak_scratch_bytes: 0,
     }
 }
 

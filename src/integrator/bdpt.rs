@@ -34,6 +34,16 @@ pub struct BdptScratch {
     pub nonfinite: bool,
 }
 
+impl BdptScratch {
+    /// The memory its buffers hold.
+    pub fn bytes(&self) -> usize {
+        self.eye.capacity() * std::mem::size_of::<Vertex>()
+            + self.light.capacity() * std::mem::size_of::<Vertex>()
+            + self.path.capacity() * std::mem::size_of::<PathVertex>()
+            + self.records.capacity() * std::mem::size_of::<StrategyRecord>()
+    }
+}
+
 /// Which strategies run and how they are weighted.
 #[derive(Clone, Copy, Debug)]
 pub struct Strategies {
