@@ -223,7 +223,8 @@ def glossy():
     b.write(os.path.join(HERE, "glossy", "glossy.gltf"), "halfway scenes/make_scenes.py (glossy)")
 
 
-def living_room(name, facing_down):
+def living_room(name, facing_down, path=None, extra=None):
+    """`extra(b)` adds to the scene before it is written (to `path`, else the shipped one)."""
     b = Builder()
     white = lambert(b, "white plaster", (0.72, 0.72, 0.7))
     floor = b.material("slightly glossy floor", base=(0.5, 0.38, 0.25), roughness=0.45)
@@ -240,7 +241,9 @@ def living_room(name, facing_down):
     b.sphere("glass sphere", (-0.6, 0.95, -0.7), 0.25, glass, 32, 64)
     b.box("cabinet", (1.4, 0.5, 0.6), (0.6, 1.0, 1.2), 0.0, lambert(b, "cabinet", (0.3, 0.45, 0.3)))
     b.camera((-0.3, 1.4, 1.9), (0.1, 0.9, -1.0), 1.0, 1.0)
-    b.write(os.path.join(HERE, name, name + ".gltf"), f"halfway scenes/make_scenes.py ({name})")
+    if extra is not None:
+        extra(b)
+    b.write(path or os.path.join(HERE, name, name + ".gltf"), f"halfway scenes/make_scenes.py ({name})")
 
 
 def spot():

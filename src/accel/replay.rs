@@ -8,13 +8,16 @@ use std::sync::Mutex;
 
 use super::{Hit, Ray, RayQuery};
 
+/// Recorded queries of one kind: the ray and its t_max.
+pub type Queries = Vec<(Ray, f32)>;
+
 /// Records up to `cap` queries of each kind, as (ray, t_max), then passes the rest
 /// through unrecorded. Recording locks: use it for a recording render, not a timed one.
 pub struct RecordingQuery<'a> {
     inner: &'a dyn RayQuery,
     cap: usize,
-    closest: Mutex<Vec<(Ray, f32)>>,
-    any: Mutex<Vec<(Ray, f32)>>,
+    closest: Mutex<Queries>,
+    any: Mutex<Queries>,
     counts: [AtomicUsize; 2],
 }
 
@@ -46,8 +49,8 @@ impl<'a> RecordingQuery<'a> {
     }
 
     /// The recorded closest-hit and any-hit queries.
-    pub fn into_queries(self) -> (Vec<(Ray, f32)>, Vec<(Ray, f32)>) {
-        let take = |m: Mutex<Vec<(Ray, f32)>>| m.into_inner().unwrap_or_default();
+    pub fn into_queries(self) -> (Queries, Queries) {
+        let take = |m: Mutex<Queries>| m.into_inner().unwrap_or_default();
         (take(self.closest), take(self.any))
     }
 }
