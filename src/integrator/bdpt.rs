@@ -56,9 +56,33 @@ pub struct Strategies {
     pub record_depth: Option<u32>,
 }
 
+/// Solid-angle densities that a strategy's BSDF evaluations at its join ends already
+/// gave (`Bsdf::eval_pdfs`): at each end, (towards the other end, towards its own
+/// predecessor having come from the other end). None where that end is not a surface
+/// the candidate evaluated; `build_path` computes those itself.
+#[derive(Clone, Copy, Debug, Default)]
+struct JoinPdfs {
+    eye: Option<(f32, f32)>,
+    light: Option<(f32, f32)>,
+}
+
+/// The direction from walk vertex `k` to its predecessor, between the two points, as
+/// every density of the path record is computed (`pdf_towards`); a ray's own direction
+/// differs from it by the offset of the ray's origin. A join evaluates its ends' BSDFs
+/// along it, so their densities can go into the path record unchanged.
+fn towards_prev(walk: &[Vertex], k: usize) -> Vec3 {
+    let d = walk[k - 1].p - walk[k].p;
+    let d2 = d.length_squared();
+    if d2 > 0.0 && d2.is_finite() {
+        d / d2.sqrt()
+    } else {
+        walk[k].wo
+    }
+}
+
 /// The full path of strategy (s, t) as weights need it. `light_end` replaces
 /// light[s−1] for s = 1 (a freshly sampled light point); the four densities that the
-/// join changes are computed here.
+/// join changes are computed here, from `pdfs` where the candidate has them.
 /// Specularities are filled in only when `paper_weights` (the only weights that read
 /// them; computing one costs a Fresnel evaluation per vertex and strategy).
 fn build_path(
@@ -66,6 +90,7 @@ fn build_path(
     eye: &[Vertex],
     light: &[Vertex],
     (s, t): (usize, usize),
+    pdfs: JoinPdfs,
     paper_weights: bool,
     out: &mut Vec<PathVertex>,
 ) -> PathEnds {
@@ -123,20 +148,32 @@ fn build_path(
             let ee = &eye[t - 1];
             let le_prev = if s >= 2 { Some(&light[s - 2]) } else { None };
             let ee_prev = if t >= 2 { Some(&eye[t - 2]) } else { None };
+            let area = |from: &Vertex, pdf: f32, to: &Vertex| {
+                from.solid_angle_to_area(pdf, to.p, to.ng, to.is_on_surface())
+            };
             // Density of the light walk reaching the eye end, and of the eye walk
             // reaching the light end, through the join.
-            out[t - 1].pdf_light = pdf_towards(ctx, le_prev, le, ee);
-            out[t].pdf_cam = if t == 1 {
+            out[t - 1].pdf_light = match pdfs.light {
+                Some((towards, _)) => area(le, towards, ee),
+                None => pdf_towards(ctx, le_prev, le, ee),
+            };
+            out[t].pdf_cam = match (t, pdfs.eye) {
                 // The camera "emits" towards the light end.
-                pdf_towards(ctx, None, ee, le)
-            } else {
-                pdf_towards(ctx, ee_prev, ee, le)
+                (1, _) => pdf_towards(ctx, None, ee, le),
+                (_, Some((towards, _))) => area(ee, towards, le),
+                _ => pdf_towards(ctx, ee_prev, ee, le),
             };
             if let Some(ep) = ee_prev {
-                out[t - 2].pdf_light = pdf_towards(ctx, Some(le), ee, ep);
+                out[t - 2].pdf_light = match pdfs.eye {
+                    Some((_, back)) => area(ee, back, ep),
+                    None => pdf_towards(ctx, Some(le), ee, ep),
+                };
             }
             if let Some(lp) = le_prev {
-                out[t + 1].pdf_cam = pdf_towards(ctx, Some(ee), le, lp);
+                out[t + 1].pdf_cam = match pdfs.light {
+                    Some((_, back)) => area(le, back, lp),
+                    None => pdf_towards(ctx, Some(ee), le, lp),
+                };
             }
         }
     }
@@ -179,6 +216,7 @@ struct Candidate {
     fresh_light: Option<Vertex>,
     /// For t = 1 through a thin lens: the camera vertex at the lens point sampled.
     fresh_camera: Option<Vertex>,
+    pdfs: JoinPdfs,
 }
 
 /// One pixel sample: the radiance for the sample's own pixel, plus splats (t = 1) for
@@ -287,7 +325,7 @@ pub fn sample(
                     None => &eye[..],
                 };
                 let paper = strategies.weights == Weights::Paper;
-                let ends = build_path(ctx, eye_side, light_side, (s, t), paper, path);
+                let ends = build_path(ctx, eye_side, light_side, (s, t), c.pdfs, paper, path);
                 mis::weight(path, ends, s, t, strategies.weights, integrator)
             };
             // The heuristics never give a feasible strategy zero weight: trace first and
@@ -348,6 +386,7 @@ fn emitter_hit(ctx: &RenderContext, eye: &[Vertex], t: usize) -> Option<Candidat
         shadow: None,
         fresh_light: None,
         fresh_camera: None,
+        pdfs: JoinPdfs::default(),
     })
 }
 
@@ -395,7 +434,8 @@ fn next_event(
     if le == Vec3::ZERO || cos_l == 0.0 {
         return None;
     }
-    let f = bsdf.eval(v.wo, wi, TransportMode::Radiance);
+    let wo = towards_prev(eye, t - 1);
+    let (f, towards, back) = bsdf.eval_pdfs(wo, wi, TransportMode::Radiance);
     if f == Vec3::ZERO {
         return None;
     }
@@ -410,6 +450,10 @@ fn next_event(
         )),
         fresh_light: Some(light_vertex),
         fresh_camera: None,
+        pdfs: JoinPdfs {
+            eye: Some((towards, back)),
+            light: None,
+        },
     })
 }
 
@@ -432,8 +476,9 @@ fn join(
         return None;
     }
     let w_el = d / d2.sqrt();
-    let fe = be.eval(ee.wo, w_el, TransportMode::Radiance);
-    let fl = bl.eval(le.wo, -w_el, TransportMode::Importance);
+    let (wo_e, wo_l) = (towards_prev(eye, t - 1), towards_prev(light, s - 1));
+    let (fe, e_towards, e_back) = be.eval_pdfs(wo_e, w_el, TransportMode::Radiance);
+    let (fl, l_towards, l_back) = bl.eval_pdfs(wo_l, -w_el, TransportMode::Importance);
     if fe == Vec3::ZERO || fl == Vec3::ZERO {
         return None;
     }
@@ -450,6 +495,10 @@ fn join(
         shadow: Some(shadow_ray(ee.ray_end(le.p - ee.p), le.ray_end(ee.p - le.p))),
         fresh_light: None,
         fresh_camera: None,
+        pdfs: JoinPdfs {
+            eye: Some((e_towards, e_back)),
+            light: Some((l_towards, l_back)),
+        },
     })
 }
 
@@ -485,6 +534,7 @@ fn camera_join(
     if we == 0.0 || cos_cam <= 0.0 {
         return None;
     }
+    let mut pdfs = JoinPdfs::default();
     let throughput = match v.kind {
         VertexKind::Light => {
             let hit = v.hit?; // a pinhole never sees a point light
@@ -495,7 +545,10 @@ fn camera_join(
             if bsdf.is_delta() {
                 return None;
             }
-            v.beta * bsdf.eval(v.wo, w, TransportMode::Importance) * w.dot(v.ns).abs()
+            let wo = towards_prev(light, s - 1);
+            let (f, towards, back) = bsdf.eval_pdfs(wo, w, TransportMode::Importance);
+            pdfs.light = Some((towards, back));
+            v.beta * f * w.dot(v.ns).abs()
         }
         VertexKind::Camera => return None,
     };
@@ -513,6 +566,7 @@ fn camera_join(
                 .lens
                 .is_some()
                 .then(|| Vertex::camera(from, cam.forward)),
+            pdfs,
         },
         pixel,
     ))
@@ -528,6 +582,37 @@ mod tests {
     use crate::camera::{image_size, Camera};
     use crate::lights::Lights;
     use crate::sampler::SamplerKind;
+
+    /// The densities the candidates' BSDF evaluations hand to `build_path`, evaluated
+    /// as `next_event`, `join` and `camera_join` do; None where the candidate would
+    /// have been dropped (the BSDF value is zero).
+    fn candidate_pdfs(eye: &[Vertex], light: &[Vertex], s: usize, t: usize) -> Option<JoinPdfs> {
+        let mut pdfs = JoinPdfs::default();
+        if s == 0 {
+            return Some(pdfs);
+        }
+        let (ee, le) = (&eye[t - 1], &light[s - 1]);
+        // Normalised as the candidates do.
+        let d = le.p - ee.p;
+        let w = d / d.length_squared().sqrt();
+        if t >= 2 {
+            let wo = towards_prev(eye, t - 1);
+            let (f, towards, back) = ee.bsdf?.eval_pdfs(wo, w, TransportMode::Radiance);
+            if f == Vec3::ZERO {
+                return None;
+            }
+            pdfs.eye = Some((towards, back));
+        }
+        if s >= 2 {
+            let wo = towards_prev(light, s - 1);
+            let (f, towards, back) = le.bsdf?.eval_pdfs(wo, -w, TransportMode::Importance);
+            if f == Vec3::ZERO {
+                return None;
+            }
+            pdfs.light = Some((towards, back));
+        }
+        Some(pdfs)
+    }
 
     /// The full path's densities from its vertices (camera first), as ALGORITHM.md §2
     /// defines them: the eye walk's density for each vertex, the light walk's, with
@@ -669,7 +754,10 @@ mod tests {
                             continue;
                         }
                     }
-                    let ends = build_path(&ctx, &eye, light_side, (s, t), true, &mut built);
+                    let Some(pdfs) = candidate_pdfs(&eye, light_side, s, t) else {
+                        continue;
+                    };
+                    let ends = build_path(&ctx, &eye, light_side, (s, t), pdfs, true, &mut built);
                     let mut z: Vec<Vertex> = eye[..t].to_vec();
                     z.extend(light_side[..s].iter().rev());
                     let mut delta: Vec<bool> = z.iter().map(|v| v.delta).collect();
