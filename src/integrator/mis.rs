@@ -153,7 +153,8 @@ pub fn weight(
         };
         for_each_ratio(path, t, s_max, |s2, t2, r| {
             if ok(s2, t2) {
-                sum += r.powi(beta);
+                // r·r, not powi: a runtime exponent is a libm call per strategy.
+                sum += if beta == 2 { r * r } else { r.powi(beta) };
             }
         });
         (1.0 / sum) as f32
