@@ -126,6 +126,12 @@ fn render_in_pool(
     let mut done = 0u32;
     let mut interrupted = false;
     let (mut peak_splat_bytes, mut peak_scratch_bytes) = (0usize, 0usize);
+    let light_walk = Strategies::needs_light_walk(
+        settings.integrator,
+        settings.weights,
+        settings.record_strategies.is_some(),
+        ctx.scene,
+    );
     loop {
         if let Some(t) = target {
             if done >= t {
@@ -186,6 +192,7 @@ fn render_in_pool(
                     weights: settings.weights,
                     max_depth: max_bounces,
                     record_depth: settings.record_strategies,
+                    light_walk,
                 };
                 for (x, (acc, acc_sq)) in row.iter_mut().zip(row_sq.iter_mut()).enumerate() {
                     let pixel = y as u32 * w + x as u32;

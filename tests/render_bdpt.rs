@@ -123,3 +123,49 @@ fn bdpt_cornell_box_matches_the_reference_for_every_weighting() {
         );
     }
 }
+
+/// The paper's path-tracer weights (`nee`) give the strategies the light walk feeds a
+/// weight only where the last bounce before the light is a delta event. In a scene
+/// without delta surfaces bdpt/nee therefore skips the light walk, and its image is
+/// pt/nee's bit for bit (the light walk draws from sampler dimensions of its own);
+/// with a mirror or smooth glass it keeps the walk.
+#[test]
+fn the_light_walk_is_skipped_where_no_weight_can_use_it() {
+    let render = |scene: &Scene, integrator| {
+        let s = RenderSettings {
+            spp: Some(4),
+            integrator,
+            weights: Weights::Nee,
+            seed: 3,
+            ..RenderSettings::default()
+        };
+        common::render_scene(scene, 24, 24, &s, Backend::Bvh)
+    };
+    for (path, has_delta) in [
+        ("scenes/glossy/glossy.gltf", false),
+        ("scenes/spot/spot.gltf", false),
+        ("scenes/cornell-box/cornell-box.gltf", true), // its mirror
+        ("scenes/caustic/caustic.gltf", true),
+    ] {
+        let scene = common::load(path);
+        assert_eq!(scene.has_delta_surfaces(), has_delta, "{path}");
+        let (pt, bdpt) = (
+            render(&scene, IntegratorKind::Pt),
+            render(&scene, IntegratorKind::Bdpt),
+        );
+        if has_delta {
+            assert!(
+                bdpt.rays.extension > pt.rays.extension,
+                "{path}: no light walk"
+            );
+            assert_ne!(pt.pixels, bdpt.pixels, "{path}");
+        } else {
+            assert_eq!(
+                bdpt.rays.extension, pt.rays.extension,
+                "{path}: a light walk"
+            );
+            assert_eq!(bdpt.rays.shadow, pt.rays.shadow, "{path}");
+            assert_eq!(pt.pixels, bdpt.pixels, "{path}");
+        }
+    }
+}

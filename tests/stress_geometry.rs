@@ -618,6 +618,7 @@ fn near_touching_connections_are_bounded_by_the_weights() {
                 weights,
                 max_depth: 1,
                 record_depth: Some(1),
+                light_walk: true,
             };
             let mut scratch = BdptScratch::default();
             let (mut splats, mut stats) = (Vec::new(), RayStats::default());

@@ -54,6 +54,28 @@ pub struct Strategies {
     /// Record every strategy of at most this many scattering events
     /// (`--write-strategies`).
     pub record_depth: Option<u32>,
+    /// Trace the light walk (`Strategies::needs_light_walk`).
+    pub light_walk: bool,
+}
+
+impl Strategies {
+    /// Whether any strategy that the light walk feeds (s ≥ 2, and t = 1) can have a
+    /// nonzero weight. Path tracing has none. The paper's path tracer weights (`nee`)
+    /// give them weight only on paths whose last bounce before the light is a delta
+    /// event, where next-event estimation cannot join: none in a scene without delta
+    /// surfaces. Recording traces every strategy, so it always needs the walk.
+    pub fn needs_light_walk(
+        integrator: IntegratorKind,
+        weights: Weights,
+        record: bool,
+        scene: &crate::scene::Scene,
+    ) -> bool {
+        match integrator {
+            IntegratorKind::Pt => false,
+            IntegratorKind::Lt => true,
+            IntegratorKind::Bdpt => record || weights != Weights::Nee || scene.has_delta_surfaces(),
+        }
+    }
 }
 
 /// Solid-angle densities that a strategy's BSDF evaluations at its join ends already
@@ -272,9 +294,9 @@ pub fn sample(
     } else {
         eye.push(Vertex::camera(cam.origin, cam.forward));
     }
-    // The light walk, unless only s ≤ 1 exists (next-event estimation samples its own
-    // light points).
-    if integrator != IntegratorKind::Pt && !ctx.lights.is_empty() {
+    // The light walk, unless no strategy it feeds can count (next-event estimation
+    // samples its own light points).
+    if strategies.light_walk && !ctx.lights.is_empty() {
         light_walk(ctx, sampler, max_depth, light, stats);
     }
 
@@ -695,6 +717,7 @@ mod tests {
             weights: Weights::Power,
             max_depth: 8,
             record_depth: None,
+            light_walk: true,
         };
         let mut sampler = Sampler::new(SamplerKind::Stratified, 7, 1);
         let mut scratch = BdptScratch::default();

@@ -57,6 +57,17 @@ pub struct Material {
     pub attenuation_distance: f32,
 }
 
+impl Material {
+    /// Whether some point of it can scatter by a delta lobe (a mirror, smooth glass):
+    /// its roughness can fall below the delta threshold (the factor does, or a texture
+    /// scales it) and it has a specular, metallic or transmitting part.
+    pub fn may_be_delta(&self) -> bool {
+        let can_be_smooth = self.roughness * self.roughness < crate::bsdf::DELTA_ALPHA
+            || self.metallic_roughness_tex.is_some();
+        can_be_smooth && (self.metallic > 0.0 || self.specular > 0.0 || self.transmission > 0.0)
+    }
+}
+
 impl Default for Material {
     /// The glTF default material.
     fn default() -> Self {
@@ -302,6 +313,18 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// Whether any triangle's material may scatter by a delta lobe.
+    pub fn has_delta_surfaces(&self) -> bool {
+        let mut seen = vec![false; self.materials.len()];
+        for &m in &self.geometry.triangle_material {
+            seen[m as usize] = true;
+        }
+        self.materials
+            .iter()
+            .zip(seen)
+            .any(|(m, used)| used && m.may_be_delta())
+    }
+
     /// An empty scene to build by hand (tests, generated scenes).
     pub fn empty(source: impl Into<PathBuf>) -> Scene {
         Scene {
