@@ -974,7 +974,9 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
         if px.iter().flatten().any(|v| !v.is_finite()) {
             bail!("{}: the reference has non-finite pixels", path.display());
         }
-        (px, path.display().to_string(), None)
+        // A reference made by benches/merge_reference.py (or an auto one) records its
+        // own noise.
+        (px, path.display().to_string(), noise_attribute(path))
     };
     let setup = halfway::bench::Setup {
         scene: scene.source.display().to_string(),
@@ -1141,6 +1143,15 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
     Ok(())
 }
 
+/// The relMSE a reference's own noise adds, where its header records it.
+fn noise_attribute(path: &Path) -> Option<f64> {
+    film::read_exr_attributes(path)
+        .ok()?
+        .into_iter()
+        .find(|(k, _)| k == "halfway/noiseRelMSE")
+        .and_then(|(_, v)| v.parse::<f64>().ok())
+}
+
 /// A reference for `--reference auto`: read from the output folder when an earlier run
 /// made it for the same scene file, geometry, image, model and sample count, else
 /// rendered with bdpt/power (every strategy, the best-weighted configuration) and kept.
@@ -1174,11 +1185,7 @@ fn auto_reference(
     if path.is_file() {
         let (rw, rh, px) = film::read_exr(&path).map_err(anyhow::Error::msg)?;
         if (rw, rh) == (camera.width, camera.height) {
-            let noise = film::read_exr_attributes(&path).ok().and_then(|a| {
-                a.into_iter()
-                    .find(|(k, _)| k == "halfway/noiseRelMSE")
-                    .and_then(|(_, v)| v.parse::<f64>().ok())
-            });
+            let noise = noise_attribute(&path);
             if opts.verbose {
                 eprintln!("halfway: bench: reference: {what} (cached by an earlier run)");
             }
