@@ -45,6 +45,21 @@ fn log_range(values: impl Iterator<Item = f64>) -> std::ops::Range<f64> {
     lo / 1.3..hi * 1.3
 }
 
+/// Ticks at 1, 2 and 5 times each power of ten in the range (plotters' own log axis
+/// labels only whole decades, and none on a span inside one).
+fn ticks(r: &std::ops::Range<f64>) -> Vec<f64> {
+    let mut out = Vec::new();
+    for k in r.start.log10().floor() as i32..=r.end.log10().ceil() as i32 {
+        for m in [1.0, 2.0, 5.0] {
+            let v = m * 10f64.powi(k);
+            if r.contains(&v) {
+                out.push(v);
+            }
+        }
+    }
+    out
+}
+
 /// Tick labels that read well from 1e-6 to 1e4.
 fn tick_label(v: f64) -> String {
     if v == 0.0 {
@@ -75,7 +90,10 @@ pub fn error_plot(summaries: &[Summary], title: &str) -> Result<Vec<u8>, String>
             .margin(16)
             .x_label_area_size(48)
             .y_label_area_size(72)
-            .build_cartesian_2d(x.log_scale(), y.log_scale())
+            .build_cartesian_2d(
+                x.clone().log_scale().with_key_points(ticks(&x)),
+                y.clone().log_scale().with_key_points(ticks(&y)),
+            )
             .map_err(err)?;
         chart
             .configure_mesh()
