@@ -5,19 +5,9 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn halfway(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_halfway"))
-        .args(args)
-        .current_dir(common::root())
-        .output()
-        .expect("run halfway")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
+use common::{halfway, stderr};
 
 const CORNELL: &str = "scenes/cornell-box/cornell-box.gltf";
 

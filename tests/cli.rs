@@ -4,22 +4,8 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-/// The binary with `args`, run from the project root.
-fn command(args: &[&str]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_halfway"));
-    c.args(args).current_dir(common::root());
-    c
-}
-
-fn halfway(args: &[&str]) -> Output {
-    command(args).output().expect("run halfway")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).to_string()
-}
+use common::{command, halfway, stderr};
 
 const CORNELL: &str = "scenes/cornell-box/cornell-box.gltf";
 
@@ -361,7 +347,7 @@ fn interrupt_saves_the_samples_taken() {
     .spawn()
     .unwrap();
     std::thread::sleep(std::time::Duration::from_millis(1500));
-    let status = Command::new("kill")
+    let status = std::process::Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
         .unwrap();

@@ -264,11 +264,7 @@ fn robust_mode_is_watertight_on_edges() {
 
 #[test]
 fn cli_uses_embree_by_default_and_reports_it() {
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_halfway"))
-        .args(["info", "scenes/cornell-box/cornell-box.gltf"])
-        .current_dir(common::root())
-        .output()
-        .unwrap();
+    let o = common::halfway(&["info", "scenes/cornell-box/cornell-box.gltf"]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("backend      embree"));
 }
 
@@ -325,28 +321,26 @@ fn raw_replay_answers_recorded_queries_as_the_render_did() {
 #[test]
 fn bench_measures_the_renderer_against_raw_embree() {
     let dir = tempfile::tempdir().unwrap();
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_halfway"))
-        .args([
-            "bench",
-            "scenes/cornell-box/cornell-box.gltf",
-            "--reference",
-            "auto",
-            "--reference-spp",
-            "16",
-            "--width",
-            "24",
-            "--spp",
-            "4",
-            "--integrators",
-            "pt",
-            "--raw-embree",
-            "--out",
-        ])
-        .arg(dir.path())
-        .current_dir(common::root())
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = common::command(&[
+        "bench",
+        "scenes/cornell-box/cornell-box.gltf",
+        "--reference",
+        "auto",
+        "--reference-spp",
+        "16",
+        "--width",
+        "24",
+        "--spp",
+        "4",
+        "--integrators",
+        "pt",
+        "--raw-embree",
+        "--out",
+    ])
+    .arg(dir.path())
+    .output()
+    .unwrap();
+    assert!(o.status.success(), "{}", common::stderr(&o));
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("bench.json")).unwrap())
             .unwrap();

@@ -11,6 +11,21 @@ use halfway::lights::Lights;
 use halfway::render::{render, RenderResult, RenderSettings};
 use halfway::scene::{self, Scene};
 
+/// The `halfway` binary with `args`, run from the project root.
+pub fn command(args: &[&str]) -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_halfway"));
+    c.args(args).current_dir(root());
+    c
+}
+
+pub fn halfway(args: &[&str]) -> std::process::Output {
+    command(args).output().expect("run halfway")
+}
+
+pub fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
