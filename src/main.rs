@@ -1201,17 +1201,20 @@ fn auto_reference(
             path.display()
         );
     }
-    let settings = RenderSettings {
-        spp: Some(opts.reference_spp),
-        time_budget: None,
+    let best = Config {
         integrator: IntegratorKind::Bdpt,
         weights: Weights::Power,
+        threads: None,
+    };
+    let settings = RenderSettings {
+        // Stratified whatever --sampler says: the cache key does not name a sampler.
         sampler: SamplerKind::Stratified,
-        max_depth: plan.max_depth,
-        // Far from the runs' seeds, which count up from --seed.
-        seed: plan.seed.wrapping_add(0x9e37_79b9),
-        threads: plan.threads,
-        record_strategies: None,
+        ..plan.settings(
+            best,
+            Budget::SamplesPerPixel(opts.reference_spp),
+            // Far from the runs' seeds, which count up from --seed.
+            plan.seed.wrapping_add(0x9e37_79b9),
+        )
     };
     let bar = (opts.verbose && std::io::stderr().is_terminal()).then(|| make_bar(&settings));
     let report = |p: &Progress| {

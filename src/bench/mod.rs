@@ -127,6 +127,27 @@ impl Plan {
         self.configs.len() * self.budgets.len() * self.repeats as usize
     }
 
+    /// What one render of `config` within `budget` is asked for.
+    pub fn settings(&self, config: Config, budget: Budget, seed: u32) -> RenderSettings {
+        RenderSettings {
+            spp: match budget {
+                Budget::SamplesPerPixel(n) => Some(n),
+                Budget::Seconds(_) => None,
+            },
+            time_budget: match budget {
+                Budget::Seconds(s) => Some(Duration::from_secs_f64(s)),
+                Budget::SamplesPerPixel(_) => None,
+            },
+            integrator: config.integrator,
+            weights: config.weights,
+            sampler: self.sampler,
+            max_depth: self.max_depth,
+            seed,
+            threads: config.threads.unwrap_or(self.threads),
+            record_strategies: None,
+        }
+    }
+
     /// Independent seeds: a run's image shares no samples with another's.
     fn seed(&self, repeat: u32, budget: usize) -> u32 {
         self.seed
@@ -208,23 +229,7 @@ pub fn run_plan(
         for (budget_index, &budget) in plan.budgets.iter().enumerate() {
             for &config in &plan.configs {
                 let seed = plan.seed(repeat, budget_index);
-                let settings = RenderSettings {
-                    spp: match budget {
-                        Budget::SamplesPerPixel(n) => Some(n),
-                        Budget::Seconds(_) => None,
-                    },
-                    time_budget: match budget {
-                        Budget::Seconds(s) => Some(Duration::from_secs_f64(s)),
-                        Budget::SamplesPerPixel(_) => None,
-                    },
-                    integrator: config.integrator,
-                    weights: config.weights,
-                    sampler: plan.sampler,
-                    max_depth: plan.max_depth,
-                    seed,
-                    threads: config.threads.unwrap_or(plan.threads),
-                    record_strategies: None,
-                };
+                let settings = plan.settings(config, budget, seed);
                 let result = render(ctx, &settings, cancel, &|_: &Progress| {})?;
                 if result.interrupted {
                     return Ok((runs, true));
@@ -291,17 +296,7 @@ pub fn ceiling(
         accel: &recorder,
         ..*ctx
     };
-    let settings = RenderSettings {
-        spp: None,
-        time_budget: Some(Duration::from_secs(30)),
-        integrator: config.integrator,
-        weights: config.weights,
-        sampler: plan.sampler,
-        max_depth: plan.max_depth,
-        seed: plan.seed,
-        threads: config.threads.unwrap_or(plan.threads),
-        record_strategies: None,
-    };
+    let settings = plan.settings(config, Budget::Seconds(30.0), plan.seed);
     let stop = AtomicBool::new(false);
     let progress = |_: &Progress| {
         if recorder.full() || cancel.load(Ordering::Relaxed) {
