@@ -155,8 +155,9 @@ fn render_in_pool(
             // Passes sized to what is left of the budget at the rate so far (one sample
             // per pixel to start), so that a budget overshoots by less than one sample
             // per pixel's time, not by a whole pass.
-            let per_spp = start.elapsed().as_secs_f64() / done.max(1) as f64;
-            let left = (b.as_secs_f64() - start.elapsed().as_secs_f64()).max(0.0);
+            let spent = start.elapsed().as_secs_f64();
+            let per_spp = spent / done.max(1) as f64;
+            let left = (b.as_secs_f64() - spent).max(0.0);
             let fits = if done == 0 {
                 1
             } else {
@@ -235,9 +236,6 @@ fn render_in_pool(
                     stats,
                     rejected,
                     scratch_bytes: scratch.bytes(),
-                    splat_bytes: splats.capacity() * std::mem::size_of::<Splat>()
-                        + strategy_splats.capacity()
-                            * std::mem::size_of::<(u32, usize, StrategyRecord)>(),
                     splats,
                     strategy_splats,
                 }
@@ -245,7 +243,7 @@ fn render_in_pool(
             .collect();
         let mut pass_rays = RayStats::default();
         let mut pass_rejected = 0;
-        let pass_splat_bytes: usize = rows.iter().map(|r| r.splat_bytes).sum();
+        let pass_splat_bytes: usize = rows.iter().map(RowResult::splat_bytes).sum();
         peak_splat_bytes = peak_splat_bytes.max(pass_splat_bytes);
         peak_scratch_bytes = rows
             .iter()
@@ -299,9 +297,16 @@ struct RowResult {
     stats: RayStats,
     rejected: u64,
     scratch_bytes: usize,
-    splat_bytes: usize,
     splats: Vec<Splat>,
     strategy_splats: Vec<(u32, usize, StrategyRecord)>,
+}
+
+impl RowResult {
+    /// The memory its splat lists hold.
+    fn splat_bytes(&self) -> usize {
+        self.splats.capacity() * std::mem::size_of::<Splat>()
+            + self.strategy_splats.capacity() * std::mem::size_of::<(u32, usize, StrategyRecord)>()
+    }
 }
 
 fn add6(acc: &mut [f64; 6], r: &StrategyRecord) {
