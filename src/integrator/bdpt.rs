@@ -7,7 +7,7 @@ use glam::{Vec2, Vec3};
 
 use super::mis::{self, PathEnds, PathVertex};
 use super::vertex::{transmittance, Vertex, VertexKind};
-use super::walk::{light_walk, pdf_towards, random_walk, WalkStart};
+use super::walk::{direction, light_walk, pdf_towards, random_walk, WalkStart};
 use super::{dims, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::accel::Ray;
 use crate::bsdf::TransportMode;
@@ -89,16 +89,14 @@ struct JoinPdfs {
 }
 
 /// The direction from walk vertex `k` to its predecessor, between the two points, as
-/// every density of the path record is computed (`pdf_towards`); a ray's own direction
-/// differs from it by the offset of the ray's origin. A join evaluates its ends' BSDFs
-/// along it, so their densities can go into the path record unchanged.
+/// every density of the path record is computed (`walk::direction`); a ray's own
+/// direction differs from it by the offset of the ray's origin. A join evaluates its
+/// ends' BSDFs along it, so their densities can go into the path record unchanged.
 fn towards_prev(walk: &[Vertex], k: usize) -> Vec3 {
     let d = walk[k - 1].p - walk[k].p;
-    let d2 = d.length_squared();
-    if d2 > 0.0 && d2.is_finite() {
-        d / d2.sqrt()
-    } else {
-        walk[k].wo
+    match direction(d) {
+        Some(w) if d.length_squared().is_finite() => w,
+        _ => walk[k].wo,
     }
 }
 
@@ -614,9 +612,7 @@ mod tests {
             return Some(pdfs);
         }
         let (ee, le) = (&eye[t - 1], &light[s - 1]);
-        // Normalised as the candidates do.
-        let d = le.p - ee.p;
-        let w = d / d.length_squared().sqrt();
+        let w = direction(le.p - ee.p)?;
         if t >= 2 {
             let wo = towards_prev(eye, t - 1);
             let (f, towards, back) = ee.bsdf?.eval_pdfs(wo, w, TransportMode::Radiance);

@@ -220,18 +220,23 @@ pub fn emission_pdf_dir(double_sided: bool, n: Vec3, w: Vec3) -> f32 {
     }
 }
 
+/// `d` normalised the one way every density of a path record is computed, so that
+/// densities computed in different places (the walks, the joins, `pdf_towards`) agree
+/// bit for bit; None for the zero vector.
+pub(crate) fn direction(d: Vec3) -> Option<Vec3> {
+    let d2 = d.length_squared();
+    (d2 != 0.0).then(|| d / d2.sqrt())
+}
+
 /// Both area densities at a surface vertex `cur` between `prev` and `next` in one BSDF
 /// evaluation: of reaching `next` having come from `prev`, and of reaching `prev`
 /// having come from `next`. The same numbers as two calls of [`pdf_towards`].
 fn surface_pdfs(prev: &Vertex, cur: &Vertex, next: &Vertex) -> (f32, f32) {
-    let (dp, dn) = (prev.p - cur.p, next.p - cur.p);
-    let (dp2, dn2) = (dp.length_squared(), dn.length_squared());
-    if dp2 == 0.0 || dn2 == 0.0 {
+    let (Some(wp), Some(wn)) = (direction(prev.p - cur.p), direction(next.p - cur.p)) else {
         return (0.0, 0.0);
-    }
+    };
     let bsdf = cur.bsdf.expect("surface vertex");
-    // Normalised exactly as `pdf_towards` does, so the numbers match bit for bit.
-    let (fwd, rev) = bsdf.pdf_pair(dp / dp2.sqrt(), dn / dn2.sqrt());
+    let (fwd, rev) = bsdf.pdf_pair(wp, wn);
     (
         cur.solid_angle_to_area(fwd, next.p, next.ng, next.is_on_surface()),
         cur.solid_angle_to_area(rev, prev.p, prev.ng, prev.is_on_surface()),
@@ -242,12 +247,9 @@ fn surface_pdfs(prev: &Vertex, cur: &Vertex, next: &Vertex) -> (f32, f32) {
 /// from `prev` (pbrt's Vertex::Pdf). Light vertices emit; the camera is handled by
 /// the caller.
 pub fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, next: &Vertex) -> f32 {
-    let d = next.p - cur.p;
-    let d2 = d.length_squared();
-    if d2 == 0.0 {
+    let Some(w) = direction(next.p - cur.p) else {
         return 0.0;
-    }
-    let w = d / d2.sqrt();
+    };
     if cur.kind == VertexKind::Light && cur.hit.is_none() && ctx.lights.is_directional(cur.emitter)
     {
         // Parallel rays from the start disk: its density projected onto `next`.
@@ -260,13 +262,10 @@ pub fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, nex
     }
     let pdf_dir = match cur.kind {
         VertexKind::Surface => {
-            let Some(prev) = prev else { return 0.0 };
-            let dp = prev.p - cur.p;
-            let dp2 = dp.length_squared();
-            if dp2 == 0.0 {
+            let Some(wp) = prev.and_then(|prev| direction(prev.p - cur.p)) else {
                 return 0.0;
-            }
-            cur.bsdf.expect("surface vertex").pdf(dp / dp2.sqrt(), w)
+            };
+            cur.bsdf.expect("surface vertex").pdf(wp, w)
         }
         VertexKind::Light => light_pdf_dir(ctx, cur, w),
         VertexKind::Camera => ctx.camera.pdf_direction(cur.p, w),
