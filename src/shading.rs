@@ -184,6 +184,22 @@ pub fn material_params(scene: &Scene, hit: &SurfaceHit) -> BsdfParams {
     if let Some(t) = lookup(scene, &m.transmission_tex, hit) {
         transmission *= t.x;
     }
+    let mut sheen_color = m.sheen_color;
+    if let Some(t) = lookup(scene, &m.sheen_color_tex, hit) {
+        sheen_color *= t.truncate();
+    }
+    let mut sheen_roughness = m.sheen_roughness;
+    if let Some(t) = lookup(scene, &m.sheen_roughness_tex, hit) {
+        sheen_roughness *= t.w;
+    }
+    let mut clearcoat = m.clearcoat;
+    if let Some(t) = lookup(scene, &m.clearcoat_tex, hit) {
+        clearcoat *= t.x;
+    }
+    let mut clearcoat_roughness = m.clearcoat_roughness;
+    if let Some(t) = lookup(scene, &m.clearcoat_roughness_tex, hit) {
+        clearcoat_roughness *= t.y;
+    }
     BsdfParams {
         base_color: base.truncate().clamp(Vec3::ZERO, Vec3::ONE),
         metallic: metallic.clamp(0.0, 1.0),
@@ -194,6 +210,10 @@ pub fn material_params(scene: &Scene, hit: &SurfaceHit) -> BsdfParams {
         transmission: transmission.clamp(0.0, 1.0),
         volume: m.thickness > 0.0,
         phong: scene.brdf == crate::bsdf::BrdfModel::Phong,
+        sheen_color: sheen_color.clamp(Vec3::ZERO, Vec3::ONE),
+        sheen_roughness: sheen_roughness.clamp(0.0, 1.0),
+        clearcoat: clearcoat.clamp(0.0, 1.0),
+        clearcoat_roughness: clearcoat_roughness.clamp(0.0, 1.0),
     }
 }
 

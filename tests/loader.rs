@@ -887,3 +887,75 @@ fn wrap_modes_pick_the_texels_the_specification_says() {
         }
     }
 }
+
+/// Blender's sheen and "all factors" files: the sheen and clear-coat factors and
+/// textures are read (no "not implemented" warning), and the scenes render through
+/// the layered BSDF with every integrator without NaN, Inf or a rejected sample, lit
+/// by a point light at the camera.
+#[test]
+fn sheen_and_clearcoat_corpus_files_render() {
+    use glam::Vec3;
+    let path = |name: &str| {
+        common::root().join(format!("tests/corpus/blender-roundtrip/{name}/{name}.gltf"))
+    };
+    let sheen = load(&path("19_sheen"), &LoadOptions::default()).unwrap();
+    let by_name = |s: &halfway::scene::Scene, n: &str| {
+        s.materials
+            .iter()
+            .find(|m| m.name == n)
+            .unwrap_or_else(|| panic!("no material {n}"))
+            .clone()
+    };
+    let default = by_name(&sheen, "SheenDefault");
+    assert_eq!(default.sheen_color, Vec3::new(0.1, 0.2, 0.3));
+    assert_eq!(default.sheen_roughness, 0.0);
+    let textured = by_name(&sheen, "SheenTextureFactor");
+    assert!(textured.sheen_color_tex.is_some());
+    assert_eq!(textured.sheen_roughness, 0.8);
+    assert_eq!(by_name(&sheen, "NoSheen").sheen_color, Vec3::ZERO);
+    let factors = load(&path("22_factors"), &LoadOptions::default()).unwrap();
+    let m = by_name(&factors, "Material");
+    assert!((m.clearcoat - 0.234).abs() < 1e-6 && (m.clearcoat_roughness - 0.345).abs() < 1e-6);
+    assert!(m.clearcoat_tex.is_some() && m.clearcoat_roughness_tex.is_some());
+    assert!(m.sheen_color_tex.is_some() && m.sheen_roughness_tex.is_some());
+    for s in [&sheen, &factors] {
+        assert!(
+            !s.warnings
+                .iter()
+                .any(|w| w.contains("sheen") || w.contains("clearcoat")),
+            "{:?}",
+            s.warnings
+        );
+    }
+    for (name, mut scene) in [("19_sheen", sheen), ("22_factors", factors)] {
+        let camera = common::camera(&scene, 32, 32);
+        let size = scene.geometry.bounds().extent().length();
+        scene.punctual_lights.push(halfway::scene::PunctualLight {
+            name: "at the camera".into(),
+            kind: halfway::scene::PunctualKind::Point,
+            position: camera.origin,
+            direction: -Vec3::Z,
+            intensity: Vec3::splat(size * size),
+            range: None,
+        });
+        for integrator in [
+            halfway::integrator::IntegratorKind::Pt,
+            halfway::integrator::IntegratorKind::Lt,
+            halfway::integrator::IntegratorKind::Bdpt,
+        ] {
+            let settings = halfway::render::RenderSettings {
+                spp: Some(8),
+                integrator,
+                ..Default::default()
+            };
+            let r = common::render_scene(&scene, 32, 32, &settings, halfway::accel::Backend::Bvh);
+            // 22_factors' one texture is black in RGB, so its cube renders black
+            // whatever its factors say; 19_sheen's spheres are lit.
+            let sum: f32 = r.pixels.iter().flatten().sum();
+            assert!(
+                name == "22_factors" || sum > 0.0,
+                "{name} {integrator:?}: black"
+            );
+        }
+    }
+}

@@ -25,6 +25,7 @@
 //! one. The cosine the integrators multiply by is `|wi · ns|`.
 
 pub mod fresnel;
+pub mod layers;
 pub mod microfacet;
 pub mod phong;
 
@@ -32,6 +33,7 @@ use glam::{Vec2, Vec3};
 use std::f32::consts::FRAC_1_PI;
 
 use crate::sampling::{cosine_hemisphere, Frame};
+use layers::{Coat, Layers, Sheen};
 use microfacet::Ggx;
 pub use phong::{BrdfModel, Phong};
 
@@ -61,6 +63,34 @@ pub struct BsdfParams {
     pub volume: bool,
     /// Reflect by the paper's modified Phong model instead (`--brdf phong`).
     pub phong: bool,
+    /// `KHR_materials_sheen`: colour (zero: no sheen) and roughness.
+    pub sheen_color: Vec3,
+    pub sheen_roughness: f32,
+    /// `KHR_materials_clearcoat`: weight (zero: no coat) and roughness.
+    pub clearcoat: f32,
+    pub clearcoat_roughness: f32,
+}
+
+impl BsdfParams {
+    /// The glTF default material's parameters with the given base colour and no
+    /// extension.
+    pub fn plain(base_color: Vec3) -> BsdfParams {
+        BsdfParams {
+            base_color,
+            metallic: 1.0,
+            roughness: 1.0,
+            specular: 1.0,
+            specular_color: Vec3::ONE,
+            ior: 1.5,
+            transmission: 0.0,
+            volume: false,
+            phong: false,
+            sheen_color: Vec3::ZERO,
+            sheen_roughness: 0.0,
+            clearcoat: 0.0,
+            clearcoat_roughness: 0.0,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -95,8 +125,10 @@ pub struct Bsdf {
     /// `--brdf phong`: lobes D and S (and R's opaque part) are the modified Phong
     /// model's diffuse and glossy terms.
     phong: Option<Phong>,
-    /// Only the diffuse lobe exists (metallic 0, specular 0, no transmission): the
-    /// common case gets a short path through eval, pdf and sample.
+    /// Sheen and clear coat over the rest (`layers.rs`), when the material has them.
+    layers: Option<Layers>,
+    /// Only the diffuse lobe exists (metallic 0, specular 0, no transmission, no
+    /// layers): the common case gets a short path through eval, pdf and sample.
     lambertian: bool,
 }
 
@@ -117,6 +149,8 @@ struct Facet {
 
 #[derive(Clone, Copy, Debug, Default)]
 struct LobeProbs {
+    /// The lobe weights' sum before normalising: the base's albedo estimate.
+    total: f32,
     d: f32,
     s: f32,
     g: f32,
@@ -129,6 +163,16 @@ impl Bsdf {
     pub fn new(p: &BsdfParams, ns: Vec3, ng: Vec3) -> Bsdf {
         let alpha = p.roughness * p.roughness;
         let r = (p.ior - 1.0) / (p.ior + 1.0);
+        let layers = Layers::new(
+            Some(Sheen {
+                color: p.sheen_color,
+                roughness: p.sheen_roughness,
+            }),
+            Some(Coat {
+                weight: p.clearcoat,
+                roughness: p.clearcoat_roughness,
+            }),
+        );
         Bsdf {
             frame: Frame::from_normal(ns),
             ng,
@@ -154,7 +198,11 @@ impl Bsdf {
                     alpha.max(DELTA_ALPHA),
                 )
             }),
-            lambertian: p.metallic == 0.0 && p.specular == 0.0 && p.transmission == 0.0,
+            lambertian: p.metallic == 0.0
+                && p.specular == 0.0
+                && p.transmission == 0.0
+                && layers.is_none(),
+            layers,
         }
     }
 
@@ -164,8 +212,18 @@ impl Bsdf {
     /// counting 1, the GGX lobe (1 − α)⁴ (rising to 1 as it narrows), the diffuse lobe 0.
     pub fn specularity(&self) -> f32 {
         let p = self.probs(1.0, self.ior);
-        let glossy = (1.0 - self.ggx.alpha).clamp(0.0, 1.0).powi(4);
-        (p.r + p.t + (p.s + p.g) * glossy).clamp(0.0, 1.0)
+        let glossy = |alpha: f32| (1.0 - alpha).clamp(0.0, 1.0).powi(4);
+        let base = (p.r + p.t + (p.s + p.g) * glossy(self.ggx.alpha)).clamp(0.0, 1.0);
+        let Some(l) = &self.layers else {
+            return base;
+        };
+        let w = l.weights(1.0, p.total);
+        let coat = if l.coat_is_delta() {
+            1.0
+        } else {
+            glossy(l.coat_alpha())
+        };
+        (w.coat * coat + w.base * base).clamp(0.0, 1.0)
     }
 
     /// Whether light can pass to the other side (any transmission).
@@ -175,6 +233,11 @@ impl Bsdf {
 
     /// True when every lobe is a delta: no connection can end here.
     pub fn is_delta(&self) -> bool {
+        if let Some(l) = &self.layers {
+            if l.has_sheen() || l.has_rough_coat() {
+                return false;
+            }
+        }
         let opaque = (1.0 - self.metallic) * (1.0 - self.transmission);
         let diffuse = opaque > 0.0 && self.base.max_element() > 0.0;
         let glossy =
@@ -200,6 +263,7 @@ impl Bsdf {
                 0.0
             };
             return LobeProbs {
+                total: mean(self.base),
                 d,
                 ..Default::default()
             };
@@ -224,6 +288,7 @@ impl Bsdf {
         let glass_r = (1.0 - m) * t * fe;
         let glass_t = (1.0 - m) * t * (1.0 - fe) * mean(self.base);
         let mut p = LobeProbs {
+            total: 0.0,
             d: diffuse,
             s: if self.rough { spec } else { 0.0 },
             g: 0.0,
@@ -237,6 +302,7 @@ impl Bsdf {
             p.t = glass_t;
         }
         let sum = p.d + p.s + p.g + p.r + p.t;
+        p.total = sum;
         if sum > 0.0 && sum.is_finite() {
             let inv = 1.0 / sum;
             p.d *= inv;
@@ -321,6 +387,19 @@ impl Bsdf {
             i.z = -i.z;
         }
         let p = self.probs(o.z, eta);
+        let base = self.base_pdf(o, i, eta, &p);
+        match &self.layers {
+            None => base,
+            Some(l) => {
+                let w = l.weights(o.z, p.total);
+                let (coat, sheen) = l.lobe_pdfs(o, i);
+                w.base * base + w.coat * coat + w.sheen * sheen
+            }
+        }
+    }
+
+    /// The base's pdf (o.z > 0), its lobe probabilities `p` at `o`.
+    fn base_pdf(&self, o: Vec3, i: Vec3, eta: f32, p: &LobeProbs) -> f32 {
         let mut pdf = 0.0;
         if i.z > 0.0 {
             pdf += p.d * i.z * FRAC_1_PI;
@@ -431,19 +510,6 @@ impl Bsdf {
         if !self.consistent(wo, wi, o, i) {
             return (Vec3::ZERO, 0.0, 0.0);
         }
-        let eta = self.eta_for(wo);
-        let pdfs = || {
-            (
-                self.pdf_local(o, i, eta),
-                self.pdf_local(i, o, self.eta_for(wi)),
-            )
-        };
-        if i.z < 0.0 {
-            // Transmission: lobe G only.
-            let f = self.glass_eval(o, i, eta, mode) * self.adjoint_factor(wo, wi, mode);
-            let (pdf, pdf_rev) = pdfs();
-            return (f, pdf, pdf_rev);
-        }
         if self.lambertian {
             let f = self.base * (FRAC_1_PI * self.adjoint_factor(wo, wi, mode));
             let on = if self.base.max_element() > 0.0 {
@@ -453,6 +519,24 @@ impl Bsdf {
             };
             return (f, i.z * on, o.z * on);
         }
+        let eta = self.eta_for(wo);
+        let mut f = self.base_eval(o, i, eta, mode);
+        if let Some(l) = &self.layers {
+            f = l.combine(o, i, f);
+        }
+        (
+            f * self.adjoint_factor(wo, wi, mode),
+            self.pdf_local(o, i, eta),
+            self.pdf_local(i, o, self.eta_for(wi)),
+        )
+    }
+
+    /// The base's non-delta value (o.z > 0), the adjoint factor excluded.
+    fn base_eval(&self, o: Vec3, i: Vec3, eta: f32, mode: TransportMode) -> Vec3 {
+        if i.z < 0.0 {
+            // Transmission: lobe G only.
+            return self.glass_eval(o, i, eta, mode);
+        }
         if let Some(ph) = &self.phong {
             let mut f = ph.kd * FRAC_1_PI;
             if self.rough {
@@ -461,8 +545,7 @@ impl Bsdf {
             if self.rough_glass {
                 f += self.glass_eval(o, i, eta, mode);
             }
-            let (pdf, pdf_rev) = pdfs();
-            return (f * self.adjoint_factor(wo, wi, mode), pdf, pdf_rev);
+            return f;
         }
         let m = self.metallic;
         let opaque = (1.0 - m) * (1.0 - self.transmission);
@@ -484,11 +567,96 @@ impl Bsdf {
         if self.rough_glass {
             f += self.glass_eval(o, i, eta, mode);
         }
-        let (pdf, pdf_rev) = pdfs();
-        (f * self.adjoint_factor(wo, wi, mode), pdf, pdf_rev)
+        f
     }
 
     pub fn sample(
+        &self,
+        wo: Vec3,
+        u_lobe: f32,
+        u: Vec2,
+        mode: TransportMode,
+    ) -> Option<BsdfSample> {
+        let Some(l) = &self.layers else {
+            return self.base_sample(wo, u_lobe, u, mode);
+        };
+        let mut o = self.frame.to_local(wo);
+        let flip = o.z < 0.0;
+        if flip {
+            o.z = -o.z;
+        }
+        if o.z == 0.0 {
+            return None;
+        }
+        let w = l.weights(o.z, self.probs(o.z, self.eta_for(wo)).total);
+        let unorient = |mut v: Vec3| {
+            if flip {
+                v.z = -v.z;
+            }
+            self.frame.to_world(v).normalize()
+        };
+        // A direction of a non-delta lobe, with the value and pdfs of them all.
+        let non_delta = |wi: Vec3, transmitted: bool| {
+            let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
+            (pdf > 0.0 && f != Vec3::ZERO).then_some(BsdfSample {
+                wi,
+                f,
+                pdf,
+                pdf_rev,
+                delta: false,
+                transmitted,
+            })
+        };
+        if u_lobe < w.coat {
+            if l.coat_is_delta() {
+                let wi = unorient(Vec3::new(-o.x, -o.y, o.z));
+                if wo.dot(self.ng) * wi.dot(self.ng) <= 0.0 {
+                    return None;
+                }
+                let cos_i = wi.dot(self.frame.n).abs();
+                // A mirror keeps the cosine: the reverse lobe probability is the same.
+                return Some(BsdfSample {
+                    wi,
+                    f: Vec3::splat(l.coat_mirror_weight(o.z) * self.adjoint_factor(wo, wi, mode))
+                        / cos_i,
+                    pdf: w.coat,
+                    pdf_rev: w.coat,
+                    delta: true,
+                    transmitted: false,
+                });
+            }
+            let i = l.sample_coat(o, u);
+            return if i.z > 0.0 {
+                non_delta(unorient(i), false)
+            } else {
+                None
+            };
+        }
+        if u_lobe < w.coat + w.sheen {
+            return non_delta(unorient(cosine_hemisphere(u)), false);
+        }
+        if w.base <= 0.0 {
+            return None;
+        }
+        let u_base = ((u_lobe - w.coat - w.sheen) / w.base).clamp(0.0, 1.0 - f32::EPSILON);
+        let s = self.base_sample(wo, u_base, u, mode)?;
+        if !s.delta {
+            // Already valued and weighed by `eval_pdfs`, layers included.
+            return Some(s);
+        }
+        // A delta lobe of the base, through the layers.
+        let ci = s.wi.dot(self.frame.n).abs();
+        let w_rev = l.weights(ci, self.probs(ci, self.eta_for(s.wi)).total);
+        Some(BsdfSample {
+            f: s.f * l.pass(o.z, ci),
+            pdf: s.pdf * w.base,
+            pdf_rev: s.pdf_rev * w_rev.base,
+            ..s
+        })
+    }
+
+    /// Sampling of the base alone (no layers).
+    fn base_sample(
         &self,
         wo: Vec3,
         u_lobe: f32,

@@ -21,15 +21,10 @@ impl Lcg {
 
 fn params(base: f32, metallic: f32, roughness: f32, specular: f32) -> BsdfParams {
     BsdfParams {
-        base_color: Vec3::splat(base),
         metallic,
         roughness,
         specular,
-        specular_color: Vec3::ONE,
-        ior: 1.5,
-        transmission: 0.0,
-        volume: false,
-        phong: false,
+        ..BsdfParams::plain(Vec3::splat(base))
     }
 }
 
@@ -44,7 +39,41 @@ fn rough_materials() -> Vec<(&'static str, BsdfParams)> {
         ("phong plastic n = 30", phong(0.7, 0.0, 0.5)),
         ("phong metal n = 10.5", phong(0.9, 1.0, 0.63)),
         ("phong broad n = 1.05", phong(0.8, 0.3, 0.9)),
+        (
+            "sheen 0.5 over diffuse",
+            sheen(params(0.8, 0.0, 1.0, 0.0), 0.9, 0.5),
+        ),
+        (
+            "sheen 0.1 over plastic",
+            sheen(params(0.5, 0.0, 0.6, 1.0), 0.8, 0.1),
+        ),
+        (
+            "rough coat over plastic",
+            coat(params(0.7, 0.0, 0.8, 1.0), 1.0, 0.3),
+        ),
+        (
+            "half coat, sheen, metal",
+            coat(sheen(params(0.9, 1.0, 0.5, 1.0), 0.6, 0.8), 0.5, 0.5),
+        ),
     ]
+}
+
+/// `p` with a white-ish `KHR_materials_sheen` layer (colour `c`, its roughness).
+fn sheen(p: BsdfParams, c: f32, roughness: f32) -> BsdfParams {
+    BsdfParams {
+        sheen_color: Vec3::new(c, 0.9 * c, 0.8 * c),
+        sheen_roughness: roughness,
+        ..p
+    }
+}
+
+/// `p` under a `KHR_materials_clearcoat` of weight `c` and its roughness.
+fn coat(p: BsdfParams, c: f32, roughness: f32) -> BsdfParams {
+    BsdfParams {
+        clearcoat: c,
+        clearcoat_roughness: roughness,
+        ..p
+    }
 }
 
 /// `--brdf phong` over the same glTF parameters (specular 1).
@@ -416,4 +445,163 @@ fn phong_follows_its_formula() {
     let g = Bsdf::new(&params(0.9, 1.0, 0.5, 1.0), Vec3::Z, Vec3::Z);
     let ph = Bsdf::new(&phong(0.9, 1.0, 0.5), Vec3::Z, Vec3::Z);
     assert!((g.specularity() - ph.specularity()).abs() < 1e-6);
+}
+
+/// The layers follow their specifications' formulas: over a black base, sheen alone
+/// is `sheenColor·D·V` (Charlie D, Estevez–Kulla V), a rough coat alone
+/// `c·F(o·h)·D·G/(4 cos cos)` with f0 = 0.04; the base under them keeps
+/// `(1 − c·max E_c)(1 − max(sheenColor)·max E_s)` of its value.
+#[test]
+fn layers_follow_their_formulas() {
+    let (wo, wi) = (dir(0.8, 0.0), dir(0.6, 2.5));
+    let h = (wo + wi).normalize();
+    let black = params(0.0, 0.0, 1.0, 0.0);
+    // Sheen: roughness 0.6 (α 0.36) keeps its albedo below 1, so nothing rescales it.
+    let alpha = 0.36f32;
+    let bsdf = Bsdf::new(&sheen(black, 0.5, 0.6), Vec3::Z, Vec3::Z);
+    let l = |c: f32| {
+        let t = (1.0 - alpha) * (1.0 - alpha);
+        let m = |a1: f32, a0: f32| a1 * (1.0 - t) + a0 * t;
+        m(21.5473, 25.3245) / (1.0 + m(3.82987, 3.32435) * c.powf(m(0.19823, 0.16801)))
+            + m(-1.97760, -1.27393) * c
+            + m(-4.32054, -4.85967)
+    };
+    let lambda = |c: f32| {
+        if c < 0.5 {
+            l(c).exp()
+        } else {
+            (2.0 * l(0.5) - l(1.0 - c)).exp()
+        }
+    };
+    let d = (2.0 + 1.0 / alpha) * (1.0 - h.z * h.z).powf(0.5 / alpha) / (2.0 * PI);
+    let v = 1.0 / ((1.0 + lambda(wo.z) + lambda(wi.z)) * 4.0 * wo.z * wi.z);
+    let want = Vec3::new(0.5, 0.45, 0.4) * d * v;
+    let got = bsdf.eval(wo, wi, TransportMode::Radiance);
+    assert!(
+        (got - want).abs().max_element() < 1e-5 * want.max_element().max(1.0),
+        "{got} vs {want}"
+    );
+    // A rough coat of weight 0.7 over black.
+    let bsdf = Bsdf::new(&coat(black, 0.7, 0.5), Vec3::Z, Vec3::Z);
+    let g = microfacet::Ggx { alpha: 0.25 };
+    let f = 0.04 + 0.96 * (1.0 - wo.dot(h)).powi(5);
+    let want = 0.7 * f * g.d(h) * g.g2(wo, wi) / (4.0 * wo.z * wi.z);
+    let got = bsdf.eval(wo, wi, TransportMode::Radiance);
+    assert!(
+        (got - Vec3::splat(want)).abs().max_element() < 1e-5,
+        "{got} vs {want}"
+    );
+    // Over a Lambertian base: the base term scaled by what the coat passes on, the
+    // coat's directional albedo measured here by sampling it alone.
+    let base = params(0.6, 0.0, 1.0, 0.0);
+    let coated = Bsdf::new(&coat(base, 0.7, 0.5), Vec3::Z, Vec3::Z);
+    let coat_only = Bsdf::new(&coat(black, 1.0, 0.5), Vec3::Z, Vec3::Z);
+    let (e_o, se_o) = albedo(&coat_only, wo, TransportMode::Radiance, &mut Lcg(41));
+    let (e_i, se_i) = albedo(&coat_only, wi, TransportMode::Radiance, &mut Lcg(43));
+    let pass = 1.0 - 0.7 * e_o.max(e_i) as f32;
+    let want = want + pass * 0.6 / PI;
+    let got = coated.eval(wo, wi, TransportMode::Radiance).x;
+    let tol = 0.7 * 0.6 / PI * 4.0 * se_o.max(se_i) as f32 + 2e-4;
+    assert!((got - want).abs() < tol, "{got} vs {want} ± {tol}");
+}
+
+/// A smooth coat is a delta lobe of weight c·F(cos θ) (Schlick, f0 = 0.04), and the
+/// rough base under it keeps the rest: the albedo over a white base stays ≤ 1 and
+/// the delta samples carry exactly the coat's reflectance.
+#[test]
+fn smooth_coat_is_a_delta_of_its_fresnel_weight() {
+    let p = coat(params(1.0, 0.0, 0.7, 1.0), 0.8, 0.0);
+    let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+    assert!(!bsdf.is_delta());
+    let mirror_base = Bsdf::new(
+        &coat(params(1.0, 1.0, 0.0, 1.0), 0.8, 0.0),
+        Vec3::Z,
+        Vec3::Z,
+    );
+    assert!(mirror_base.is_delta());
+    let mut rng = Lcg(47);
+    for cos_o in [0.9f32, 0.4, 0.1] {
+        let wo = dir(cos_o, 0.2);
+        let n = 200_000;
+        let (mut delta_sum, mut non_delta, mut sum2) = (0.0f64, 0.0f64, 0.0f64);
+        let mut delta_count = 0usize;
+        for _ in 0..n {
+            if let Some(s) = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance) {
+                let w = (s.f * s.wi.z.abs() / s.pdf).x as f64;
+                sum2 += w * w;
+                if s.delta {
+                    assert!((s.wi - Vec3::new(-wo.x, -wo.y, wo.z)).length() < 1e-5);
+                    delta_sum += w;
+                    delta_count += 1;
+                } else {
+                    non_delta += w;
+                }
+            }
+        }
+        let fc = 0.04 + 0.96 * (1.0 - cos_o as f64).powi(5);
+        let coat_share = delta_sum / n as f64;
+        // Every delta sample has the same weight c·F / P(coat): the share's only noise
+        // is the binomial count of coat samples.
+        let p_coat = delta_count as f64 / n as f64;
+        let tol = 4.0 * 0.8 * fc * ((1.0 - p_coat) / (p_coat * n as f64)).sqrt();
+        assert!(
+            (coat_share - 0.8 * fc).abs() < tol,
+            "cos {cos_o}: {coat_share} vs {} ± {tol}",
+            0.8 * fc
+        );
+        let total = coat_share + non_delta / n as f64;
+        let se = ((sum2 / n as f64 - total * total).max(0.0) / n as f64).sqrt();
+        assert!(
+            total <= 1.0 + 4.0 * se,
+            "cos {cos_o}: albedo {total} ± {se}"
+        );
+        if cos_o >= 0.4 {
+            assert!(total > 0.8, "cos {cos_o}: albedo {total}");
+        }
+    }
+}
+
+/// White furnace for the layered materials: over white bases, with white sheen at
+/// every roughness (down to the spike the specification's lobe has at 0.07) and white
+/// coats, the albedo is at most 1 at all angles, grazing included, and loses little.
+#[test]
+fn layered_white_furnace() {
+    let mut rng = Lcg(53);
+    let white_diffuse = params(1.0, 0.0, 1.0, 0.0);
+    let white_plastic = params(1.0, 0.0, 0.4, 1.0);
+    let white_metal = params(1.0, 1.0, 0.3, 1.0);
+    let mut cases = vec![];
+    for r in [0.0f32, 0.07, 0.2, 0.5, 1.0] {
+        cases.push((
+            format!("sheen {r} over white"),
+            sheen(white_diffuse, 1.0, r),
+        ));
+    }
+    for r in [0.05f32, 0.3, 1.0] {
+        cases.push((
+            format!("coat {r} over white plastic"),
+            coat(white_plastic, 1.0, r),
+        ));
+        cases.push((
+            format!("coat {r}, sheen 0.3, white metal"),
+            coat(sheen(white_metal, 1.0, 0.3), 1.0, r),
+        ));
+    }
+    for (name, p) in cases {
+        let p = BsdfParams {
+            sheen_color: p.sheen_color.max_element() * Vec3::ONE,
+            ..p
+        };
+        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        for cos_o in [1.0f32, 0.7, 0.3, 0.05, 0.01] {
+            let (mean, se) = albedo(&bsdf, dir(cos_o, 0.3), TransportMode::Radiance, &mut rng);
+            assert!(
+                mean <= 1.0 + 4.0 * se + 1e-6,
+                "{name} cos {cos_o}: albedo {mean} ± {se}"
+            );
+            if cos_o >= 0.3 {
+                assert!(mean > 0.75, "{name} cos {cos_o}: albedo {mean} ± {se}");
+            }
+        }
+    }
 }

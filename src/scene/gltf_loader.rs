@@ -28,6 +28,8 @@ pub const IMPLEMENTED_EXTENSIONS: &[&str] = &[
     "KHR_mesh_quantization",
     // Variants only select alternative materials; the default mapping is the scene.
     "KHR_materials_variants",
+    "KHR_materials_sheen",
+    "KHR_materials_clearcoat",
 ];
 
 #[derive(Clone, Debug, Default)]
@@ -367,14 +369,9 @@ impl<'a> Loader<'a> {
         Ok(tex)
     }
 
-    /// A material's texture reference, decoding the image the first time it is used
-    /// with this colour space.
-    fn texture_ref(
-        &mut self,
-        info: &gltf::texture::Info,
-        srgb: bool,
-    ) -> Result<TextureRef, LoadError> {
-        let tex = info.texture();
+    /// The id of texture `tex` in this colour space, decoding its image and reading
+    /// its sampler the first time.
+    fn texture_id(&mut self, tex: &gltf::texture::Texture, srgb: bool) -> Result<u32, LoadError> {
         let image_index = tex.source().index();
         let key = (tex.index(), srgb);
         let id = match self.texture_ids.get(&key) {
@@ -403,6 +400,17 @@ impl<'a> Loader<'a> {
                 id
             }
         };
+        Ok(id)
+    }
+
+    /// A material's texture reference, decoding the image the first time it is used
+    /// with this colour space.
+    fn texture_ref(
+        &mut self,
+        info: &gltf::texture::Info,
+        srgb: bool,
+    ) -> Result<TextureRef, LoadError> {
+        let id = self.texture_id(&info.texture(), srgb)?;
         let mut texcoord = info.tex_coord();
         let transform = info.texture_transform().map(|tt| {
             if let Some(tc) = tt.tex_coord() {
@@ -452,6 +460,7 @@ impl<'a> Loader<'a> {
             let info = TextureRefSource {
                 tex,
                 tex_coord: n.tex_coord(),
+                transform: n.extension_value("KHR_texture_transform"),
             };
             out.normal_tex = Some(self.plain_ref(info, false)?);
         }
@@ -459,6 +468,7 @@ impl<'a> Loader<'a> {
             let info = TextureRefSource {
                 tex: o.texture(),
                 tex_coord: o.tex_coord(),
+                transform: o.extension_value("KHR_texture_transform"),
             };
             out.occlusion_tex = Some(self.plain_ref(info, false)?);
         }
@@ -479,6 +489,7 @@ impl<'a> Loader<'a> {
             out.attenuation_distance = v.attenuation_distance();
         }
         let what = format!("materials[{}]", m.index().unwrap_or(0));
+        self.material_layers(m, &mut out, &what)?;
         let finite = out.base_color.is_finite()
             && out.emissive.is_finite()
             && out.metallic.is_finite()
@@ -517,23 +528,117 @@ impl<'a> Loader<'a> {
     fn plain_ref(&mut self, s: TextureRefSource, srgb: bool) -> Result<TextureRef, LoadError> {
         // Normal and occlusion textures are not `texture::Info` in the crate's API but
         // share its shape; KHR_texture_transform on them is read from the raw JSON.
-        let key = (s.tex.index(), srgb);
-        let id = match self.texture_ids.get(&key) {
-            Some(id) => *id,
-            None => {
-                let mut t = self.image(s.tex.source().index())?;
-                t.srgb = srgb;
-                let id = self.textures.len() as u32;
-                self.textures.push(t);
-                self.texture_ids.insert(key, id);
-                id
+        let id = self.texture_id(&s.tex, srgb)?;
+        let (transform, texcoord) = match s.transform {
+            Some(v) => {
+                let (m, tc) = raw_transform(v);
+                (Some(m), tc.unwrap_or(s.tex_coord))
             }
+            None => (None, s.tex_coord),
         };
         Ok(TextureRef {
             texture: id,
-            texcoord: s.tex_coord,
-            transform: None,
+            texcoord,
+            transform,
         })
+    }
+
+    /// A texture reference in an extension the crate does not type (its raw JSON
+    /// `{"index", "texCoord", "extensions"}`), checked here since the crate does not.
+    fn raw_texture(
+        &mut self,
+        info: Option<&serde_json::Value>,
+        srgb: bool,
+        what: &str,
+    ) -> Result<Option<TextureRef>, LoadError> {
+        let Some(info) = info else {
+            return Ok(None);
+        };
+        let index = info
+            .get("index")
+            .and_then(serde_json::Value::as_u64)
+            .ok_or_else(|| {
+                LoadError::invalid(self.file, what, "texture reference without an index")
+            })?;
+        let doc = self.doc.clone();
+        let tex = doc.textures().nth(index as usize).ok_or_else(|| {
+            LoadError::invalid(
+                self.file,
+                what,
+                format!("texture index {index} out of range"),
+            )
+        })?;
+        let source = TextureRefSource {
+            tex,
+            tex_coord: info
+                .get("texCoord")
+                .and_then(serde_json::Value::as_u64)
+                .unwrap_or(0)
+                .min(u32::MAX as u64) as u32,
+            transform: info
+                .get("extensions")
+                .and_then(|e| e.get("KHR_texture_transform")),
+        };
+        self.plain_ref(source, srgb).map(Some)
+    }
+
+    /// `KHR_materials_sheen` and `KHR_materials_clearcoat`, which the crate reads only
+    /// as raw JSON.
+    fn material_layers(
+        &mut self,
+        m: &gltf::Material,
+        out: &mut Material,
+        what: &str,
+    ) -> Result<(), LoadError> {
+        let file = self.file;
+        let number = |v: &serde_json::Value, key: &str, default: f32| match v.get(key) {
+            None => Ok(default),
+            Some(x) => x
+                .as_f64()
+                .map(|x| x as f32)
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    LoadError::invalid(file, what, format!("{key} is not a finite number"))
+                }),
+        };
+        if let Some(v) = m.extension_value("KHR_materials_sheen") {
+            let what = format!("{what}.KHR_materials_sheen");
+            out.sheen_color = match v.get("sheenColorFactor") {
+                None => Vec3::ZERO,
+                Some(c) => c
+                    .as_array()
+                    .filter(|a| a.len() == 3)
+                    .and_then(|a| {
+                        let c: Option<Vec<f32>> =
+                            a.iter().map(|x| x.as_f64().map(|x| x as f32)).collect();
+                        c.map(|c| Vec3::new(c[0], c[1], c[2]))
+                    })
+                    .filter(|c| c.is_finite())
+                    .ok_or_else(|| {
+                        LoadError::invalid(file, &what, "sheenColorFactor is not 3 finite numbers")
+                    })?,
+            }
+            .clamp(Vec3::ZERO, Vec3::ONE);
+            out.sheen_roughness = number(v, "sheenRoughnessFactor", 0.0)?.clamp(0.0, 1.0);
+            out.sheen_color_tex = self.raw_texture(v.get("sheenColorTexture"), true, &what)?;
+            out.sheen_roughness_tex =
+                self.raw_texture(v.get("sheenRoughnessTexture"), false, &what)?;
+        }
+        if let Some(v) = m.extension_value("KHR_materials_clearcoat") {
+            let what = format!("{what}.KHR_materials_clearcoat");
+            out.clearcoat = number(v, "clearcoatFactor", 0.0)?.clamp(0.0, 1.0);
+            out.clearcoat_roughness = number(v, "clearcoatRoughnessFactor", 0.0)?.clamp(0.0, 1.0);
+            out.clearcoat_tex = self.raw_texture(v.get("clearcoatTexture"), false, &what)?;
+            out.clearcoat_roughness_tex =
+                self.raw_texture(v.get("clearcoatRoughnessTexture"), false, &what)?;
+            if v.get("clearcoatNormalTexture").is_some() {
+                self.warn(format!(
+                    "{what}: clearcoatNormalTexture is ignored (the coat shares the base's \
+                     shading normal)"
+                ));
+            }
+        }
+        Ok(())
     }
 
     fn build(&mut self) -> Result<Scene, LoadError> {
@@ -1006,6 +1111,39 @@ impl<'a> Loader<'a> {
 struct TextureRefSource<'a> {
     tex: gltf::texture::Texture<'a>,
     tex_coord: u32,
+    /// The raw `KHR_texture_transform` object, if any.
+    transform: Option<&'a serde_json::Value>,
+}
+
+/// `KHR_texture_transform` from its raw JSON: the matrix and the `texCoord` override.
+/// Missing or malformed members take the extension's defaults.
+fn raw_transform(v: &serde_json::Value) -> ([f32; 6], Option<u32>) {
+    let pair = |key: &str, default: [f32; 2]| {
+        v.get(key)
+            .and_then(serde_json::Value::as_array)
+            .filter(|a| a.len() == 2)
+            .and_then(|a| Some([a[0].as_f64()? as f32, a[1].as_f64()? as f32]))
+            .filter(|p| p.iter().all(|x| x.is_finite()))
+            .unwrap_or(default)
+    };
+    let rotation = v
+        .get("rotation")
+        .and_then(serde_json::Value::as_f64)
+        .map(|r| r as f32)
+        .filter(|r| r.is_finite())
+        .unwrap_or(0.0);
+    let texcoord = v
+        .get("texCoord")
+        .and_then(serde_json::Value::as_u64)
+        .map(|t| t.min(u32::MAX as u64) as u32);
+    (
+        texture_transform(
+            pair("offset", [0.0, 0.0]),
+            rotation,
+            pair("scale", [1.0, 1.0]),
+        ),
+        texcoord,
+    )
 }
 
 struct Primitive {

@@ -55,16 +55,31 @@ pub struct Material {
     pub thickness_tex: Option<TextureRef>,
     pub attenuation_color: Vec3,
     pub attenuation_distance: f32,
+    /// `KHR_materials_sheen`: colour in RGB (sRGB texture), roughness in A.
+    pub sheen_color: Vec3,
+    pub sheen_color_tex: Option<TextureRef>,
+    pub sheen_roughness: f32,
+    pub sheen_roughness_tex: Option<TextureRef>,
+    /// `KHR_materials_clearcoat`: weight in R, roughness in G.
+    pub clearcoat: f32,
+    pub clearcoat_tex: Option<TextureRef>,
+    pub clearcoat_roughness: f32,
+    pub clearcoat_roughness_tex: Option<TextureRef>,
 }
 
 impl Material {
     /// Whether some point of it can scatter by a delta lobe (a mirror, smooth glass):
     /// its roughness can fall below the delta threshold (the factor does, or a texture
-    /// scales it) and it has a specular, metallic or transmitting part.
+    /// scales it) and it has a specular, metallic or transmitting part; or its clear
+    /// coat can be that smooth.
     pub fn may_be_delta(&self) -> bool {
         let can_be_smooth = self.roughness * self.roughness < crate::bsdf::DELTA_ALPHA
             || self.metallic_roughness_tex.is_some();
-        can_be_smooth && (self.metallic > 0.0 || self.specular > 0.0 || self.transmission > 0.0)
+        let coat_can_be_smooth = self.clearcoat_roughness * self.clearcoat_roughness
+            < crate::bsdf::DELTA_ALPHA
+            || self.clearcoat_roughness_tex.is_some();
+        (can_be_smooth && (self.metallic > 0.0 || self.specular > 0.0 || self.transmission > 0.0))
+            || (coat_can_be_smooth && self.clearcoat > 0.0)
     }
 }
 
@@ -97,6 +112,14 @@ impl Default for Material {
             thickness_tex: None,
             attenuation_color: Vec3::ONE,
             attenuation_distance: f32::INFINITY,
+            sheen_color: Vec3::ZERO,
+            sheen_color_tex: None,
+            sheen_roughness: 0.0,
+            sheen_roughness_tex: None,
+            clearcoat: 0.0,
+            clearcoat_tex: None,
+            clearcoat_roughness: 0.0,
+            clearcoat_roughness_tex: None,
         }
     }
 }

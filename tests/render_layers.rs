@@ -1,0 +1,136 @@
+//! Clear coat and sheen in the renders. A plane whose base is black, under one layer,
+//! sits inside the furnace's sphere turned black (the wall only emits, Le = 1) and is
+//! seen at cos θ = 0.5 through a narrow camera. Every direction above the plane sees
+//! the wall, so each pixel is Le times the layered BSDF's directional albedo at the
+//! view direction:
+//! - a smooth coat of weight c: c·F(cos θ), Schlick with f0 = 0.04 (exact);
+//! - a rough coat: c·E_c(cos θ), and a white sheen: E_s(cos θ), both by a fine
+//!   quadrature of the lobes as the extensions define them (`bsdf::layers`).
+//!
+//! If the renderer ignored a layer the plane would be black. The camera's 0.02 rad
+//! field moves cos θ by at most ±0.009 across the image; the albedos' curvature makes
+//! that a bias below 10⁻⁴, far inside the tolerances. Each integrator's image mean
+//! must match within 4 standard errors of the mean of its pixels. `pt` and `bdpt`
+//! (all strategies, MIS-weighted); light tracing alone would need about 10⁵ times
+//! more paths to hit the 10⁻⁴ m² the camera sees, and its adjoint BSDF is checked
+//! against the radiance BSDF in `bsdf::tests` instead.
+
+mod common;
+
+use glam::{Mat4, Vec3, Vec4};
+use halfway::accel::Backend;
+use halfway::bsdf::layers;
+use halfway::integrator::IntegratorKind;
+use halfway::render::RenderSettings;
+use halfway::scene::{Material, Projection, Scene};
+
+/// The furnace with a black wall and the layered plane, tilted 60° about x so that
+/// the camera (at the origin, looking down −z) sees it at cos θ = 0.5.
+fn furnace_with_plane(layer: impl FnOnce(&mut Material)) -> Scene {
+    let mut s = common::load("scenes/furnace/furnace.gltf");
+    s.materials[0].base_color = Vec4::new(0.0, 0.0, 0.0, 1.0);
+    let mut m = Material {
+        name: "layered plane".into(),
+        base_color: Vec4::new(0.0, 0.0, 0.0, 1.0),
+        metallic: 0.0,
+        roughness: 1.0,
+        specular: 0.0,
+        double_sided: true,
+        ..Default::default()
+    };
+    layer(&mut m);
+    s.materials.push(m);
+    let id = (s.materials.len() - 1) as u32;
+    let (sin, cos) = 60f32.to_radians().sin_cos();
+    // Spanned by x and the tilted y axis; its normal is (0, sin, cos)·(−1)… facing
+    // the camera: (0, sin 60°, cos 60°) has z > 0.
+    let ax = Vec3::X * 0.2;
+    let ay = Vec3::new(0.0, cos, -sin) * 0.2;
+    let c = Vec3::new(0.0, 0.0, -0.5);
+    common::add_triangles(
+        &mut s,
+        "plane",
+        &[
+            [c - ax - ay, c + ax - ay, c + ax + ay],
+            [c - ax - ay, c + ax + ay, c - ax + ay],
+        ],
+        id,
+    );
+    s.cameras[0].transform = Mat4::IDENTITY;
+    s.cameras[0].projection = Projection::Perspective {
+        yfov: 0.02,
+        aspect: Some(1.0),
+    };
+    s
+}
+
+fn check(name: &str, scene: &Scene, expected: f32, integrators: &[IntegratorKind]) {
+    for &integrator in integrators {
+        let settings = RenderSettings {
+            spp: Some(16),
+            integrator,
+            seed: 7,
+            ..Default::default()
+        };
+        let r = common::render_scene(scene, 16, 16, &settings, Backend::Bvh);
+        for ch in 0..3 {
+            let v: Vec<f64> = r.pixels.iter().map(|p| p[ch] as f64).collect();
+            let (mean, se) = common::mean_se(&v);
+            let tol = 4.0 * se + 1e-5 * expected as f64;
+            assert!(
+                (mean - expected as f64).abs() < tol,
+                "{name} {integrator:?} channel {ch}: {mean} vs {expected} ± {tol}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_smooth_coat_reflects_its_fresnel_weight() {
+    let scene = furnace_with_plane(|m| {
+        m.clearcoat = 0.8;
+        m.clearcoat_roughness = 0.0;
+    });
+    let expected = 0.8 * (0.04 + 0.96 * 0.5f32.powi(5));
+    check(
+        "smooth coat",
+        &scene,
+        expected,
+        &[IntegratorKind::Pt, IntegratorKind::Bdpt],
+    );
+}
+
+#[test]
+fn a_rough_coat_reflects_its_albedo() {
+    let scene = furnace_with_plane(|m| {
+        m.clearcoat = 0.8;
+        m.clearcoat_roughness = 0.4;
+    });
+    let expected = 0.8 * layers::coat_albedo_quadrature(0.5, 0.4, 400);
+    check(
+        "rough coat",
+        &scene,
+        expected,
+        &[IntegratorKind::Pt, IntegratorKind::Bdpt],
+    );
+}
+
+#[test]
+fn sheen_reflects_its_albedo() {
+    // Roughness 0.5: the lobe's albedo stays below 1 at every angle, so the renderer
+    // does not rescale it and its albedo is the extension's.
+    let scene = furnace_with_plane(|m| {
+        m.sheen_color = Vec3::ONE;
+        m.sheen_roughness = 0.5;
+    });
+    for c in [0.001f32, 0.01, 0.1, 0.5, 1.0] {
+        assert!(layers::sheen_albedo_quadrature(c, 0.5, 200) < 1.0);
+    }
+    let expected = layers::sheen_albedo_quadrature(0.5, 0.5, 400);
+    check(
+        "sheen",
+        &scene,
+        expected,
+        &[IntegratorKind::Pt, IntegratorKind::Bdpt],
+    );
+}
