@@ -577,16 +577,16 @@ fn render_cmd(
     let accel = accel::build(&scene, backend)?;
     let camera = with_lens(camera, lens, accel.query.as_ref(), &scene, verbose)?;
     let timed = accel::timed::TimedQuery(accel.query.as_ref());
-    let ctx = RenderContext {
-        scene: &scene,
-        accel: if outputs.time_rays {
+    let ctx = RenderContext::new(
+        &scene,
+        if outputs.time_rays {
             &timed
         } else {
             accel.query.as_ref()
         },
-        lights: &lights,
-        camera: &camera,
-    };
+        &lights,
+        &camera,
+    );
 
     let cancel = interrupt_flag();
     let bar = (verbose && std::io::stderr().is_terminal()).then(|| make_bar(settings));
@@ -953,12 +953,7 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
     }
     let lights = Lights::build(&scene);
     let accel = accel::build(&scene, backend)?;
-    let ctx = RenderContext {
-        scene: &scene,
-        accel: accel.query.as_ref(),
-        lights: &lights,
-        camera: &camera,
-    };
+    let ctx = RenderContext::new(&scene, accel.query.as_ref(), &lights, &camera);
     let cancel = interrupt_flag();
     let (reference, reference_desc, reference_noise) = if opts.reference == "auto" {
         auto_reference(&ctx, plan, opts, &cancel)?

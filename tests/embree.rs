@@ -278,12 +278,7 @@ fn raw_replay_answers_recorded_queries_as_the_render_did() {
     let recorder = RecordingQuery::new(accel.query.as_ref(), 20_000);
     let camera = common::camera(&scene, 24, 24);
     let lights = halfway::lights::Lights::build(&scene);
-    let ctx = halfway::integrator::RenderContext {
-        scene: &scene,
-        accel: &recorder,
-        lights: &lights,
-        camera: &camera,
-    };
+    let ctx = halfway::integrator::RenderContext::new(&scene, &recorder, &lights, &camera);
     let settings = RenderSettings {
         spp: Some(8),
         integrator: halfway::integrator::IntegratorKind::Bdpt,

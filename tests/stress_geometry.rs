@@ -604,12 +604,7 @@ fn near_touching_connections_are_bounded_by_the_weights() {
         let camera = common::camera(&s, SIZE, SIZE);
         let lights = halfway::lights::Lights::build(&s);
         let accel = halfway::accel::build(&s, Backend::Bvh).unwrap();
-        let ctx = RenderContext {
-            scene: &s,
-            accel: accel.query.as_ref(),
-            lights: &lights,
-            camera: &camera,
-        };
+        let ctx = RenderContext::new(&s, accel.query.as_ref(), &lights, &camera);
         // `nee` (light gathered by next-event estimation wherever it can join) has no
         // such bound: it shows the check can fail.
         for weights in [Weights::Power, Weights::Balance, Weights::Nee] {

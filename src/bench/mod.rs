@@ -294,6 +294,7 @@ pub fn ceiling(
     let recorder = RecordingQuery::new(ctx.accel, CEILING_QUERIES);
     let recording = RenderContext {
         accel: &recorder,
+        media: ctx.media.clone(),
         ..*ctx
     };
     let settings = plan.settings(config, Budget::Seconds(30.0), plan.seed);

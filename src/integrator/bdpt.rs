@@ -279,7 +279,10 @@ pub fn sample(
         } else {
             cam.generate_ray(raster)
         };
-        eye.push(Vertex::camera(ray.origin, cam.forward));
+        let mut camera = Vertex::camera(ray.origin, cam.forward);
+        camera.medium = ctx.media.camera.top();
+        camera.beyond = camera.medium;
+        eye.push(camera);
         let start = WalkStart {
             ray,
             pdf_dir: cam.pdf_direction(ray.origin, ray.dir),
@@ -287,6 +290,7 @@ pub fn sample(
             mode: TransportMode::Radiance,
             max_bounces: max_depth,
             reverse_pdfs: integrator != IntegratorKind::Pt,
+            media: ctx.media.camera,
         };
         random_walk(ctx, sampler, start, eye, stats);
     } else {
@@ -461,7 +465,7 @@ fn next_event(
     }
     let light_vertex = Vertex::at_light_sample(&ls, hit, le);
     let g = wi.dot(v.ns).abs() * cos_l / if directional.is_some() { 1.0 } else { d2 };
-    let tr = transmittance(ctx.scene, v.medium_towards(ctx.scene, wi), d2.sqrt());
+    let tr = transmittance(ctx.scene, v.medium_towards(wi), d2.sqrt());
     Some(Candidate {
         value: v.beta * f * le * tr * (g / ls.pdf_pos),
         shadow: Some(shadow_ray(
@@ -505,7 +509,7 @@ fn join(
     let g = w_el.dot(ee.ns).abs() * w_el.dot(le.ns).abs() / d2;
     // The segment runs through the eye vertex's volume, or the one it crosses into
     // at a rough boundary.
-    let tr = transmittance(ctx.scene, ee.medium_towards(ctx.scene, w_el), d2.sqrt());
+    let tr = transmittance(ctx.scene, ee.medium_towards(w_el), d2.sqrt());
     let value = ee.beta * fe * fl * le.beta * tr * g;
     if value == Vec3::ZERO {
         return None;
@@ -576,7 +580,7 @@ fn camera_join(
         return None;
     }
     let pixel = raster.y as u32 * cam.width + raster.x as u32;
-    let tr = transmittance(ctx.scene, v.medium_towards(ctx.scene, w), d2.sqrt());
+    let tr = transmittance(ctx.scene, v.medium_towards(w), d2.sqrt());
     Some((
         Candidate {
             value: throughput * tr * (we * cos_cam / d2),
@@ -702,12 +706,7 @@ mod tests {
         }
         let lights = Lights::build(&scene);
         let accel = crate::accel::build(&scene, crate::accel::Backend::Bvh).unwrap();
-        let ctx = RenderContext {
-            scene: &scene,
-            accel: accel.query.as_ref(),
-            lights: &lights,
-            camera: &camera,
-        };
+        let ctx = RenderContext::new(&scene, accel.query.as_ref(), &lights, &camera);
         let strategies = Strategies {
             integrator: IntegratorKind::Bdpt,
             weights: Weights::Power,

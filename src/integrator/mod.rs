@@ -4,6 +4,7 @@
 //! exist, and so in which walks are traced.
 
 pub mod bdpt;
+pub mod media;
 pub mod mis;
 pub mod vertex;
 pub mod walk;
@@ -65,6 +66,27 @@ pub struct RenderContext<'a> {
     pub accel: &'a dyn RayQuery,
     pub lights: &'a Lights,
     pub camera: &'a Camera,
+    /// The volumes the walks start in.
+    pub media: media::StartMedia,
+}
+
+impl<'a> RenderContext<'a> {
+    /// The context of a render, the walks' starting volumes probed (`media.rs`).
+    pub fn new(
+        scene: &'a Scene,
+        accel: &'a dyn RayQuery,
+        lights: &'a Lights,
+        camera: &'a Camera,
+    ) -> Self {
+        let media = media::StartMedia::build(scene, accel, lights, camera.origin);
+        RenderContext {
+            scene,
+            accel,
+            lights,
+            camera,
+            media,
+        }
+    }
 }
 
 /// Ray counts by kind, as the paper's Table 1 reports them.

@@ -39,6 +39,9 @@ pub struct Vertex {
     /// The absorbing volume (its material's index) that the segment arriving here ran
     /// through, on the side of `wo`; [`NO_MEDIUM`] outside every volume.
     pub medium: u32,
+    /// Surface vertices: the volume on the other side of the surface (the one a
+    /// transmission here runs into); `medium` where the surface bounds no volume.
+    pub beyond: u32,
 }
 
 /// No volume: light travels unattenuated.
@@ -60,23 +63,14 @@ pub fn transmittance(scene: &crate::scene::Scene, medium: u32, distance: f32) ->
 
 impl Vertex {
     /// The volume a segment leaving this vertex along `w` runs through: the one the
-    /// walk arrived through, unless `w` crosses the surface of a volume (rough glass
-    /// transmits into or out of it there).
-    pub fn medium_towards(&self, scene: &crate::scene::Scene, w: Vec3) -> u32 {
-        let Some(hit) = &self.hit else {
-            return self.medium;
-        };
+    /// walk arrived through, unless `w` crosses the surface (rough glass transmits
+    /// into or out of a volume there).
+    #[inline]
+    pub fn medium_towards(&self, w: Vec3) -> u32 {
         if self.kind != VertexKind::Surface || w.dot(self.ng) * self.wo.dot(self.ng) >= 0.0 {
-            return self.medium;
-        }
-        if scene.materials[hit.material as usize].thickness <= 0.0 {
-            return self.medium;
-        }
-        // Across the boundary: inside when leaving through the back.
-        if w.dot(self.ng) < 0.0 {
-            hit.material
+            self.medium
         } else {
-            NO_MEDIUM
+            self.beyond
         }
     }
 
@@ -95,6 +89,7 @@ impl Vertex {
             delta: false,
             emitter: u32::MAX,
             medium: NO_MEDIUM,
+            beyond: NO_MEDIUM,
         }
     }
 
@@ -125,6 +120,7 @@ impl Vertex {
             delta: delta_pos,
             emitter,
             medium: NO_MEDIUM,
+            beyond: NO_MEDIUM,
         }
     }
 

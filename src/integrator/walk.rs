@@ -5,7 +5,8 @@
 use glam::Vec3;
 
 use super::dims;
-use super::vertex::{transmittance, Vertex, VertexKind, NO_MEDIUM};
+use super::media::{is_volume, MediumStack};
+use super::vertex::{transmittance, Vertex, VertexKind};
 use super::{RayStats, RenderContext};
 use crate::accel::Ray;
 use crate::bsdf::TransportMode;
@@ -30,6 +31,8 @@ pub struct WalkStart {
     /// Record each vertex's reverse density (`pdf_rev`); only strategies with s ≥ 2
     /// read it from an eye walk, so `pt` skips the BSDF evaluation it costs.
     pub reverse_pdfs: bool,
+    /// The volumes the start vertex is inside (`StartMedia`).
+    pub media: MediumStack,
 }
 
 /// Extends `path` (which holds the start vertex) by surface vertices. At most `max_bounces`
@@ -50,13 +53,12 @@ pub fn random_walk(
         mode,
         max_bounces,
         reverse_pdfs,
+        mut media,
     } = start;
     let beta0 = beta.max_element();
     let mut bounces = 0u32;
-    // Walks start outside every volume (a camera or emitter inside one is not
-    // detected).
-    let mut medium = NO_MEDIUM;
     loop {
+        let medium = media.top();
         let hit = ctx.accel.intersect(&ray, f32::INFINITY);
         if path.len() == 1 && mode == TransportMode::Radiance {
             stats.camera += 1;
@@ -66,9 +68,17 @@ pub fn random_walk(
         let Some(hit) = hit else { break };
         let sh = surface_hit(ctx.scene, &hit);
         let bsdf = bsdf_at(ctx.scene, &sh);
-        if medium != NO_MEDIUM {
-            beta *= transmittance(ctx.scene, medium, hit.t * ray.dir.length());
-        }
+        beta *= transmittance(ctx.scene, medium, hit.t * ray.dir.length());
+        let wo = -ray.dir.normalize();
+        // A volume's surface: arriving through its front, the volume is beyond it;
+        // through its back, whatever encloses it.
+        let beyond = if !is_volume(ctx.scene, sh.material) {
+            medium
+        } else if wo.dot(sh.ng) > 0.0 {
+            sh.material
+        } else {
+            media.without(sh.material).top()
+        };
         let prev = path.last().expect("start vertex");
         let mut v = Vertex {
             kind: VertexKind::Surface,
@@ -77,13 +87,14 @@ pub fn random_walk(
             ns: sh.ns,
             hit: Some(sh),
             bsdf: Some(bsdf),
-            wo: -ray.dir.normalize(),
+            wo,
             beta,
             pdf_fwd: 0.0,
             pdf_rev: 0.0,
             delta: false,
             emitter: u32::MAX,
             medium,
+            beyond,
         };
         // Densities from the stored points, not the sampled direction (which left an
         // offset origin): every strategy then computes a path's densities from the
@@ -102,7 +113,6 @@ pub fn random_walk(
         if let Some(r) = rev {
             path[n - 2].pdf_rev = r;
         }
-        let wo = v.wo;
         path.push(v);
         if bounces >= max_bounces {
             break;
@@ -128,13 +138,13 @@ pub fn random_walk(
         // a delta event both stay zero.
         path[n - 2].pdf_rev = 0.0;
         pdf_dir = if s.delta { 0.0 } else { s.pdf };
-        if s.transmitted && ctx.scene.materials[sh.material as usize].thickness > 0.0 {
+        if s.transmitted && is_volume(ctx.scene, sh.material) {
             // Through a volume's boundary: into it from the front, out from the back.
-            medium = if wo.dot(sh.ng) > 0.0 {
-                sh.material
+            if wo.dot(sh.ng) > 0.0 {
+                media.enter(sh.material);
             } else {
-                NO_MEDIUM
-            };
+                media.leave(sh.material);
+            }
         }
         bounces += 1;
         if bounces >= ROULETTE_DEPTH {
@@ -169,6 +179,7 @@ pub fn light_walk(
     let Some(ls) = ctx.lights.sample(ctx.scene, u_sel, u_pos) else {
         return;
     };
+    let mut back = false;
     let (dir, pdf_dir, le, cos) = if ls.delta_pos {
         let (d, pdf) = ctx.lights.sample_punctual_dir(ls.emitter, u_dir);
         (d, pdf, ctx.lights.punctual_intensity(ls.emitter, d), 1.0)
@@ -179,6 +190,7 @@ pub fn light_walk(
             .double_sided;
         // Two-sided emitters emit from both faces: pick one with equal probability.
         let side = if m && u_side < 0.5 { -1.0 } else { 1.0 };
+        back = side < 0.0;
         let n = ls.n * side;
         let frame = crate::sampling::Frame::from_normal(n);
         let d = frame.to_world(local);
@@ -189,7 +201,10 @@ pub fn light_walk(
         return;
     }
     let hit = (!ls.delta_pos).then(|| surface_point(ctx.scene, ls.prim, ls.b.x, ls.b.y));
-    let origin = Vertex::at_light_sample(&ls, hit, le);
+    let media = ctx.media.emitter(ctx.scene, ctx.lights, ls.emitter, back);
+    let mut origin = Vertex::at_light_sample(&ls, hit, le);
+    origin.medium = media.top();
+    origin.beyond = origin.medium;
     path.push(origin);
     let start = WalkStart {
         ray: if ls.delta_pos {
@@ -202,6 +217,7 @@ pub fn light_walk(
         mode: TransportMode::Importance,
         max_bounces: max_depth.saturating_sub(1),
         reverse_pdfs: true,
+        media,
     };
     if max_depth > 0 {
         random_walk(ctx, sampler, start, path, stats);

@@ -97,12 +97,7 @@ pub fn render_scene(
     let camera = camera(scene, width, height);
     let lights = Lights::build(scene);
     let accel = accel::build(scene, backend).expect("backend");
-    let ctx = RenderContext {
-        scene,
-        accel: accel.query.as_ref(),
-        lights: &lights,
-        camera: &camera,
-    };
+    let ctx = RenderContext::new(scene, accel.query.as_ref(), &lights, &camera);
     let r = render(&ctx, settings, &AtomicBool::new(false), &|_| {}).expect("render");
     assert!(
         r.pixels.iter().flatten().all(|v| v.is_finite()),
