@@ -245,43 +245,22 @@ pub fn sampled_emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3) -> Vec3 {
     le * crate::alpha::coverage(scene, hit)
 }
 
-/// Origin for a ray leaving `p` towards `dir`: offset along the geometric normal by a
-/// few ulps of the coordinates (Wächter & Binder, Ray Tracing Gems ch. 6), which scales
-/// with the magnitude of the point instead of a fixed epsilon. Coordinates near zero
-/// get a fixed offset instead; the method's constants for that assume a scene of unit
-/// size, so here they scale with `scale`, the magnitude of the surface's triangle
-/// (`SurfaceHit::scale`): a coordinate near zero on a large triangle still carries the
-/// error of the triangle's other coordinates, and on a tiny one a unit-scale offset
-/// would jump across the scene.
+/// Origin for a ray leaving `p` towards `dir`: moved along the geometric normal, to
+/// `dir`'s side, by 256 ulps of the triangle's largest coordinate (`scale`, see
+/// `SurfaceHit::scale`), which bounds the rounding error of the hit point and of a
+/// ray's intersection with the triangle, instead of a fixed epsilon.
+///
+/// The move is along the normal itself, not a per-coordinate shift of 256 ulps of
+/// each coordinate (Wächter & Binder, Ray Tracing Gems ch. 6): coordinates of
+/// different magnitudes make that shift leave the normal, and at a corner of a closed
+/// box it pushed origins through the adjacent face by more than the hit point's own
+/// distance from it (a path out of a closed box, `tests/stress_geometry.rs`). Along
+/// the normal, the adjacent face sees only the addition's rounding, half an ulp.
 #[inline]
 pub fn offset_origin(p: Vec3, ng: Vec3, dir: Vec3, scale: f32) -> Vec3 {
-    let origin = scale / 32.0;
-    let float_offset = scale / 65536.0;
-    const INT_SCALE: f32 = 256.0;
     let n = if ng.dot(dir) < 0.0 { -ng } else { ng };
-    let of = (INT_SCALE * n).as_ivec3();
-    let shift = |x: f32, o: i32| -> f32 {
-        let bits = x.to_bits() as i32;
-        f32::from_bits((if x < 0.0 { bits - o } else { bits + o }) as u32)
-    };
-    let pi = Vec3::new(shift(p.x, of.x), shift(p.y, of.y), shift(p.z, of.z));
-    Vec3::new(
-        if p.x.abs() < origin {
-            p.x + float_offset * n.x
-        } else {
-            pi.x
-        },
-        if p.y.abs() < origin {
-            p.y + float_offset * n.y
-        } else {
-            pi.y
-        },
-        if p.z.abs() < origin {
-            p.z + float_offset * n.z
-        } else {
-            pi.z
-        },
-    )
+    let e = scale.max(p.abs().max_element()) * (256.0 * f32::EPSILON);
+    p + n * e
 }
 
 pub fn spawn_ray(p: Vec3, ng: Vec3, dir: Vec3, scale: f32) -> Ray {
@@ -323,8 +302,11 @@ pub fn shadow_ray(a: RayEnd, b: RayEnd) -> Ray {
     Ray::new(o, t - o)
 }
 
-/// Upper end of the shadow ray's range: just short of the target.
-pub const SHADOW_T_MAX: f32 = 1.0 - 1e-4;
+/// Upper end of the shadow ray's range: just short of the target, whose end point is
+/// already offset from its surface. The gap must stay below that offset: at 10⁻⁴ of
+/// the ray's length it let a join through a box's wall to a floor point 6·10⁻⁵ from
+/// it (`tests/stress_geometry.rs`).
+pub const SHADOW_T_MAX: f32 = 1.0 - 1e-6;
 
 #[cfg(test)]
 mod tests {

@@ -305,3 +305,58 @@ fn estimators_agree_with_rough_glass() {
         &[(IntegratorKind::Bdpt, Weights::Paper)],
     );
 }
+
+/// A diffuse plate inside a smooth glass block (with absorption) on the Cornell box's
+/// floor: every path to the plate refracts twice, so pt reaches it only through the
+/// light's refracted image and bdpt mostly through light walks. Long (about ten
+/// minutes on two cores): run with `--ignored`; it settles stop 11's question
+/// whether the two disagree there (HALFWAY_TEST_SEED for other seeds).
+#[test]
+#[ignore]
+fn estimators_agree_inside_a_glass_block() {
+    use glam::{Vec3, Vec4};
+    let mut scene = common::load("scenes/cornell-box/cornell-box.gltf");
+    scene.materials.push(halfway::scene::Material {
+        name: "glass block".into(),
+        base_color: Vec4::ONE,
+        metallic: 0.0,
+        roughness: 0.0,
+        transmission: 1.0,
+        thickness: 1.0,
+        attenuation_color: Vec3::new(0.7, 0.85, 0.95),
+        attenuation_distance: 1.0,
+        ..Default::default()
+    });
+    let glass = scene.materials.len() as u32 - 1;
+    scene.materials.push(halfway::scene::Material {
+        name: "plate".into(),
+        base_color: Vec4::new(0.8, 0.7, 0.3, 1.0),
+        metallic: 0.0,
+        roughness: 1.0,
+        specular: 0.0,
+        double_sided: true,
+        ..Default::default()
+    });
+    let plate = scene.materials.len() as u32 - 1;
+    common::add_box(
+        &mut scene,
+        Vec3::new(-0.45, 0.01, 0.6),
+        Vec3::new(0.35, 0.5, 1.4),
+        glass,
+    );
+    let v = Vec3::new;
+    common::add_triangles(
+        &mut scene,
+        "plate",
+        &[
+            [v(-0.3, 0.25, 0.75), v(0.2, 0.25, 0.75), v(0.2, 0.25, 1.25)],
+            [v(-0.3, 0.25, 0.75), v(0.2, 0.25, 1.25), v(-0.3, 0.25, 1.25)],
+        ],
+        plate,
+    );
+    check_configs(
+        "cornell-box with a plate in a glass block",
+        &scene,
+        &[(IntegratorKind::Bdpt, Weights::Paper)],
+    );
+}

@@ -5,7 +5,10 @@
 //! view direction:
 //! - a smooth coat of weight c: c·F(cos θ), Schlick with f0 = 0.04 (exact);
 //! - a rough coat: c·E_c(cos θ), and a white sheen: E_s(cos θ), both by a fine
-//!   quadrature of the lobes as the extensions define them (`bsdf::layers`).
+//!   quadrature of the lobes as the extensions define them (`bsdf::layers`);
+//! - a white diffuse base under a normal map tilted 50° away from the camera, so the
+//!   view is below the shading plane though above the surface: the albedo of its BSDF
+//!   at the renderer's own shading point, sampled here (no black facet: > 0.6).
 //!
 //! If the renderer ignored a layer the plane would be black. The camera's 0.02 rad
 //! field moves cos θ by at most ±0.009 across the image; the albedos' curvature makes
@@ -131,6 +134,59 @@ fn sheen_reflects_its_albedo() {
         "sheen",
         &scene,
         expected,
+        &[IntegratorKind::Pt, IntegratorKind::Bdpt],
+    );
+}
+
+#[test]
+fn a_steep_normal_map_seen_from_below_its_plane_is_not_black() {
+    use glam::Vec2;
+    use halfway::bsdf::TransportMode;
+    let mut scene = furnace_with_plane(|m| {
+        m.base_color = Vec4::ONE;
+    });
+    let alpha = 50f32.to_radians();
+    let texel = common::encode_normal(Vec3::new(0.0, alpha.sin(), alpha.cos()));
+    common::with_normal_map(&mut scene, 4, vec![texel; 16], 1.0);
+    // The plane's shading point where the camera looks, as the renderer computes it.
+    let plane = scene.geometry.triangle_material.len() as u32 - 1;
+    let sh = halfway::shading::surface_point(&scene, plane, 0.3, 0.3);
+    let wo = Vec3::Z;
+    assert!(
+        wo.dot(sh.ns) < -0.2 && wo.dot(sh.ng) > 0.4,
+        "{} {}",
+        sh.ns,
+        sh.ng
+    );
+    let p = halfway::shading::material_params(&scene, &sh);
+    assert_eq!(
+        (p.metallic, p.specular, p.base_color),
+        (0.0, 0.0, Vec3::ONE)
+    );
+    let bsdf = halfway::shading::bsdf_at(&scene, &sh);
+    // Its albedo from the view: the mean of f·|wi·ns|/pdf over many samples.
+    let mut state = 7u64;
+    let mut next = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 40) as f32) / (1u64 << 24) as f32
+    };
+    let n = 2_000_000;
+    let mut sum = 0.0f64;
+    for _ in 0..n {
+        let (a, b, c) = (next(), next(), next());
+        if let Some(s) = bsdf.sample(wo, a, Vec2::new(b, c), TransportMode::Radiance) {
+            sum += (s.f.x * s.wi.dot(sh.ns).abs() / s.pdf) as f64;
+        }
+    }
+    // Its standard error, about 3·10⁻⁴, is a twentieth of the render's tolerance.
+    let albedo = (sum / n as f64) as f32;
+    assert!(albedo > 0.6, "albedo {albedo}: a black facet");
+    check(
+        "steep normal map",
+        &scene,
+        albedo,
         &[IntegratorKind::Pt, IntegratorKind::Bdpt],
     );
 }

@@ -127,9 +127,75 @@ pub struct Bsdf {
     phong: Option<Phong>,
     /// Sheen and clear coat over the rest (`layers.rs`), when the material has them.
     layers: Option<Layers>,
+    /// Where the shading normal tilts from the geometric one: bent normals.
+    tilt: Option<Tilt>,
     /// Only the diffuse lobe exists (metallic 0, specular 0, no transmission, no
     /// layers): the common case gets a short path through eval, pdf and sample.
     lambertian: bool,
+}
+
+/// A bent shading normal keeps at least this fraction of each direction's geometric
+/// cosine (`Bsdf::bend_angle`).
+pub const KAPPA: f32 = 0.2;
+
+/// The shading normal's tilt from the geometric normal. A tilted shading normal
+/// leaves directions above the real surface but below its own plane (a steep normal
+/// map at grazing views: black facets if they got nothing). Instead, for each pair of
+/// directions the BSDF is evaluated at the shading normal turned towards the
+/// geometric one just far enough that both keep [`KAPPA`] of their geometric cosine
+/// (the same turn for (wo, wi) and (wi, wo): reciprocal); nothing turns where both
+/// are well above the shading plane. Each direction samples the lobes in the frame
+/// turned for it alone, plus, with probability `eps`, a lobe about the geometric
+/// normal that reaches the rest of the hemisphere. Delta lobes keep the shading
+/// normal itself.
+#[derive(Clone, Copy, Debug)]
+struct Tilt {
+    /// The geometric normal on the shading normal's side.
+    g: Vec3,
+    /// The unit vector perpendicular to ns towards g, in their plane.
+    u: Vec3,
+    /// The angle between ns and g.
+    angle: f32,
+    /// The geometric lobe's probability.
+    eps: f32,
+}
+
+impl Tilt {
+    /// None when the normals agree to within 10⁻⁴ rad: the wedge between the planes
+    /// is then too thin to matter, and the BSDF is zero there.
+    fn new(ns: Vec3, ng: Vec3) -> Option<Tilt> {
+        let g = if ns.dot(ng) < 0.0 { -ng } else { ng };
+        let u = g - ns * ns.dot(g);
+        let sin = u.length();
+        let angle = sin.atan2(ns.dot(g));
+        (angle > 1e-4 && angle.is_finite()).then(|| Tilt {
+            g,
+            u: u / sin,
+            angle,
+            eps: angle.min(0.25),
+        })
+    }
+}
+
+/// Whether `wi` is on the side of `frame`'s plane (relative to `wo`'s) that it is
+/// on of the geometric surface: reflections above, transmissions below.
+#[inline]
+fn lobe_side_agrees(frame: &Frame, ng: Vec3, wo: Vec3, wi: Vec3) -> bool {
+    let shading = wo.dot(frame.n) * wi.dot(frame.n);
+    let geometric = wo.dot(ng) * wi.dot(ng);
+    shading * geometric > 0.0
+}
+
+/// `wo` and `wi` in `frame`, both flipped so that `wo` is in +z.
+#[inline]
+fn local_pair(frame: &Frame, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
+    let mut o = frame.to_local(wo);
+    let mut i = frame.to_local(wi);
+    if o.z < 0.0 {
+        o.z = -o.z;
+        i.z = -i.z;
+    }
+    (o, i)
 }
 
 #[inline]
@@ -175,6 +241,7 @@ impl Bsdf {
         );
         Bsdf {
             frame: Frame::from_normal(ns),
+            tilt: Tilt::new(ns, ng),
             ng,
             base: p.base_color,
             metallic: p.metallic,
@@ -319,13 +386,56 @@ impl Bsdf {
     /// Local directions oriented so that `wo` is in +z.
     #[inline]
     fn oriented(&self, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
-        let mut o = self.frame.to_local(wo);
-        let mut i = self.frame.to_local(wi);
-        if o.z < 0.0 {
-            o.z = -o.z;
-            i.z = -i.z;
+        local_pair(&self.frame, wo, wi)
+    }
+
+    /// The angle by which the shading normal turns towards the geometric one for `w`
+    /// to keep at least [`KAPPA`] of its geometric cosine: n(θ) = cos θ·ns + sin θ·u,
+    /// and σ·(w·n(θ)) = a cos θ + b sin θ = R cos(θ − δ) ≥ κ·|w·g| at the smallest θ.
+    /// The geometric normal itself (θ = tilt) always satisfies it.
+    #[inline]
+    fn bend_angle(&self, t: &Tilt, w: Vec3) -> f32 {
+        let wg = w.dot(t.g);
+        let (sigma, c) = if wg < 0.0 { (-1.0, -wg) } else { (1.0, wg) };
+        let a = sigma * w.dot(self.frame.n);
+        let need = KAPPA * c;
+        if a >= need {
+            return 0.0;
         }
-        (o, i)
+        let b = sigma * w.dot(t.u);
+        let r = (a * a + b * b).sqrt();
+        if r == 0.0 {
+            return t.angle;
+        }
+        let theta = b.atan2(a) - (need / r).min(1.0).acos();
+        theta.clamp(0.0, t.angle)
+    }
+
+    /// The shading frame turned by `theta` towards the geometric normal.
+    #[inline]
+    fn frame_at(&self, t: &Tilt, theta: f32) -> Frame {
+        if theta == 0.0 {
+            self.frame
+        } else {
+            let (s, c) = theta.sin_cos();
+            Frame::from_normal((c * self.frame.n + s * t.u).normalize())
+        }
+    }
+
+    /// The cosine of `w` in the frame its own sampling uses (bent for it).
+    #[inline]
+    fn lobe_cos(&self, w: Vec3) -> f32 {
+        match &self.tilt {
+            None => w.dot(self.frame.n).abs(),
+            Some(t) => w.dot(self.frame_at(t, self.bend_angle(t, w)).n).abs(),
+        }
+    }
+
+    /// `wo` mirrored about the shading normal.
+    #[inline]
+    fn mirror(&self, wo: Vec3) -> Vec3 {
+        let n = self.frame.n;
+        (2.0 * wo.dot(n) * n - wo).normalize()
     }
 
     /// Geometric and shading hemispheres must agree, or the BSDF is zero: a shading
@@ -360,6 +470,9 @@ impl Bsdf {
 
     /// Solid-angle pdf with which `sample` produces `wi` from `wo` (non-delta lobes).
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+        if let Some(t) = &self.tilt {
+            return self.pdf_in(t, &self.frame_at(t, self.bend_angle(t, wo)), wo, wi);
+        }
         let (o, i) = self.oriented(wo, wi);
         if !self.consistent(wo, wi, o, i) {
             return 0.0;
@@ -369,6 +482,9 @@ impl Bsdf {
 
     /// `pdf(wo, wi)` and `pdf(wi, wo)` in one pass.
     pub fn pdf_pair(&self, wo: Vec3, wi: Vec3) -> (f32, f32) {
+        if self.tilt.is_some() {
+            return (self.pdf(wo, wi), self.pdf(wi, wo));
+        }
         let (o, i) = self.oriented(wo, wi);
         if !self.consistent(wo, wi, o, i) {
             return (0.0, 0.0);
@@ -506,6 +622,92 @@ impl Bsdf {
 
     /// The value and both pdfs (`wo`→`wi` and `wi`→`wo`) in one pass.
     pub fn eval_pdfs(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Vec3, f32, f32) {
+        match &self.tilt {
+            None => self.eval_pdfs_untilted(wo, wi, mode),
+            Some(t) => self.eval_pdfs_tilted(t, wo, wi, mode),
+        }
+    }
+
+    /// With bent normals (`Tilt`): the value at the normal bent for both directions,
+    /// each pdf in the frame bent for its own outgoing direction.
+    fn eval_pdfs_tilted(
+        &self,
+        t: &Tilt,
+        wo: Vec3,
+        wi: Vec3,
+        mode: TransportMode,
+    ) -> (Vec3, f32, f32) {
+        if !self.sides_allowed(wo, wi) {
+            return (Vec3::ZERO, 0.0, 0.0);
+        }
+        let cos_ns = wi.dot(self.frame.n).abs();
+        let (to, ti) = (self.bend_angle(t, wo), self.bend_angle(t, wi));
+        let (fo, fi) = (self.frame_at(t, to), self.frame_at(t, ti));
+        let fs = if to >= ti { &fo } else { &fi };
+        let (o, i) = local_pair(fs, wo, wi);
+        let pdf = self.pdf_in(t, &fo, wo, wi);
+        let pdf_rev = self.pdf_in(t, &fi, wi, wo);
+        let side = wo.dot(self.ng) * wi.dot(self.ng);
+        if o.z <= 0.0 || i.z * side <= 0.0 || cos_ns < 1e-7 {
+            return (Vec3::ZERO, pdf, pdf_rev);
+        }
+        let mut f = if self.lambertian {
+            self.base * FRAC_1_PI
+        } else {
+            self.base_eval(o, i, self.eta_for(wo), mode)
+        };
+        if let Some(l) = &self.layers {
+            f = l.combine(o, i, f);
+        }
+        // The integrators multiply by |wi·ns|; the bent normal's own cosine (and for
+        // importance the adjoint of it, Veach's correction at the bent normal)
+        // replaces it.
+        let factor = match mode {
+            TransportMode::Radiance => wi.dot(fs.n).abs() / cos_ns,
+            TransportMode::Importance => {
+                let den = wo.dot(self.ng).abs() * cos_ns;
+                if den == 0.0 {
+                    0.0
+                } else {
+                    wo.dot(fs.n).abs() * wi.dot(self.ng).abs() / den
+                }
+            }
+        };
+        (f * factor, pdf, pdf_rev)
+    }
+
+    /// Reflection stays on its side of the geometric surface; only rough glass
+    /// transmits through it (delta lobes are not evaluated).
+    #[inline]
+    fn sides_allowed(&self, wo: Vec3, wi: Vec3) -> bool {
+        let side = wo.dot(self.ng) * wi.dot(self.ng);
+        side > 0.0 || (self.rough_glass && side < 0.0)
+    }
+
+    /// The density of sampling `wi` from `wo` with bent normals: the lobes in `fo`
+    /// (the frame bent for `wo`), and the geometric lobe.
+    fn pdf_in(&self, t: &Tilt, fo: &Frame, wo: Vec3, wi: Vec3) -> f32 {
+        if !self.sides_allowed(wo, wi) {
+            return 0.0;
+        }
+        let (o, i) = local_pair(fo, wo, wi);
+        // The lobes' directions count only on the geometric side their lobe sends
+        // them to (`sample_in` drops the others).
+        let side = wo.dot(self.ng) * wi.dot(self.ng);
+        let lobes = if o.z > 0.0 && i.z * side > 0.0 {
+            self.pdf_local(o, i, self.eta_for(wo))
+        } else {
+            0.0
+        };
+        let geometric = if self.rough_glass {
+            0.25 * FRAC_1_PI
+        } else {
+            wi.dot(self.ng).abs() * FRAC_1_PI
+        };
+        (1.0 - t.eps) * lobes + t.eps * geometric
+    }
+
+    fn eval_pdfs_untilted(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Vec3, f32, f32) {
         let (o, i) = self.oriented(wo, wi);
         if !self.consistent(wo, wi, o, i) {
             return (Vec3::ZERO, 0.0, 0.0);
@@ -577,10 +779,53 @@ impl Bsdf {
         u: Vec2,
         mode: TransportMode,
     ) -> Option<BsdfSample> {
-        let Some(l) = &self.layers else {
-            return self.base_sample(wo, u_lobe, u, mode);
+        let Some(t) = &self.tilt else {
+            return self.sample_in(&self.frame, 1.0, wo, u_lobe, u, mode);
         };
-        let mut o = self.frame.to_local(wo);
+        if u_lobe < t.eps {
+            // The geometric lobe: it reaches the directions between the bent sampling
+            // frame's plane and the surface's, where the value is not zero.
+            let wi = if self.rough_glass {
+                crate::sampling::uniform_sphere(u)
+            } else {
+                let g = if wo.dot(t.g) < 0.0 { -t.g } else { t.g };
+                Frame::from_normal(g)
+                    .to_world(cosine_hemisphere(u))
+                    .normalize()
+            };
+            // Kept where the value is zero (rough glass has no facet for some
+            // pairs): the lobe's pdf counts every direction.
+            let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
+            return (pdf > 0.0).then_some(BsdfSample {
+                wi,
+                f,
+                pdf,
+                pdf_rev,
+                delta: false,
+                transmitted: wo.dot(self.ng) * wi.dot(self.ng) < 0.0,
+            });
+        }
+        let u_lobe = ((u_lobe - t.eps) / (1.0 - t.eps)).clamp(0.0, 1.0 - f32::EPSILON);
+        let frame = self.frame_at(t, self.bend_angle(t, wo));
+        self.sample_in(&frame, 1.0 - t.eps, wo, u_lobe, u, mode)
+    }
+
+    /// Sampling in `frame` (the shading frame bent for `wo`), the lobes' densities
+    /// scaled by `keep` (what the geometric lobe leaves).
+    #[allow(clippy::too_many_arguments)]
+    fn sample_in(
+        &self,
+        frame: &Frame,
+        keep: f32,
+        wo: Vec3,
+        u_lobe: f32,
+        u: Vec2,
+        mode: TransportMode,
+    ) -> Option<BsdfSample> {
+        let Some(l) = &self.layers else {
+            return self.base_sample_in(frame, keep, wo, u_lobe, u, mode);
+        };
+        let mut o = frame.to_local(wo);
         let flip = o.z < 0.0;
         if flip {
             o.z = -o.z;
@@ -593,10 +838,14 @@ impl Bsdf {
             if flip {
                 v.z = -v.z;
             }
-            self.frame.to_world(v).normalize()
+            frame.to_world(v).normalize()
         };
-        // A direction of a non-delta lobe, with the value and pdfs of them all.
+        // A direction of a non-delta lobe, with the value and pdfs of them all; none
+        // where the lobe's side of the frame is not that side of the surface.
         let non_delta = |wi: Vec3, transmitted: bool| {
+            if !lobe_side_agrees(frame, self.ng, wo, wi) {
+                return None;
+            }
             let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
             (pdf > 0.0 && f != Vec3::ZERO).then_some(BsdfSample {
                 wi,
@@ -609,18 +858,19 @@ impl Bsdf {
         };
         if u_lobe < w.coat {
             if l.coat_is_delta() {
-                let wi = unorient(Vec3::new(-o.x, -o.y, o.z));
+                let wi = self.mirror(wo);
                 if wo.dot(self.ng) * wi.dot(self.ng) <= 0.0 {
                     return None;
                 }
                 let cos_i = wi.dot(self.frame.n).abs();
-                // A mirror keeps the cosine: the reverse lobe probability is the same.
+                let ci = self.lobe_cos(wi);
+                let w_rev = l.weights(ci, self.probs(ci, self.eta_for(wi)).total);
                 return Some(BsdfSample {
                     wi,
-                    f: Vec3::splat(l.coat_mirror_weight(o.z) * self.adjoint_factor(wo, wi, mode))
+                    f: Vec3::splat(l.coat_mirror_weight(cos_i) * self.adjoint_factor(wo, wi, mode))
                         / cos_i,
-                    pdf: w.coat,
-                    pdf_rev: w.coat,
+                    pdf: keep * w.coat,
+                    pdf_rev: keep * w_rev.coat,
                     delta: true,
                     transmitted: false,
                 });
@@ -639,31 +889,36 @@ impl Bsdf {
             return None;
         }
         let u_base = ((u_lobe - w.coat - w.sheen) / w.base).clamp(0.0, 1.0 - f32::EPSILON);
-        let s = self.base_sample(wo, u_base, u, mode)?;
+        let s = self.base_sample_in(frame, keep, wo, u_base, u, mode)?;
         if !s.delta {
             // Already valued and weighed by `eval_pdfs`, layers included.
             return Some(s);
         }
-        // A delta lobe of the base, through the layers.
-        let ci = s.wi.dot(self.frame.n).abs();
+        // A delta lobe of the base, through the layers (which pass on by the cosines
+        // at the shading normal the delta lobes use).
+        let ci = self.lobe_cos(s.wi);
         let w_rev = l.weights(ci, self.probs(ci, self.eta_for(s.wi)).total);
+        let pass = l.pass(wo.dot(self.frame.n).abs(), s.wi.dot(self.frame.n).abs());
         Some(BsdfSample {
-            f: s.f * l.pass(o.z, ci),
+            f: s.f * pass,
             pdf: s.pdf * w.base,
             pdf_rev: s.pdf_rev * w_rev.base,
             ..s
         })
     }
 
-    /// Sampling of the base alone (no layers).
-    fn base_sample(
+    /// Sampling of the base alone (no layers), as `sample_in`.
+    #[allow(clippy::too_many_arguments)]
+    fn base_sample_in(
         &self,
+        frame: &Frame,
+        keep: f32,
         wo: Vec3,
         u_lobe: f32,
         u: Vec2,
         mode: TransportMode,
     ) -> Option<BsdfSample> {
-        let mut o = self.frame.to_local(wo);
+        let mut o = frame.to_local(wo);
         let flip = o.z < 0.0;
         if flip {
             o.z = -o.z;
@@ -677,12 +932,15 @@ impl Bsdf {
             if flip {
                 v.z = -v.z;
             }
-            self.frame.to_world(v).normalize()
+            frame.to_world(v).normalize()
         };
         // A sampled direction of a non-delta lobe (local `i`), with the value and
         // densities of all non-delta lobes there (one-sample MIS over the lobes).
         let non_delta = |i: Vec3| {
             let wi = unorient(i);
+            if !lobe_side_agrees(frame, self.ng, wo, wi) {
+                return None;
+            }
             let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
             (pdf > 0.0 && f != Vec3::ZERO).then_some(BsdfSample {
                 wi,
@@ -727,6 +985,19 @@ impl Bsdf {
             };
             return non_delta(i);
         }
+        // Delta lobes mirror and refract about the shading normal itself, never a
+        // bent one: then each direction of a pair is the other's image both ways.
+        let mut o = self.frame.to_local(wo);
+        let flip = o.z < 0.0;
+        if flip {
+            o.z = -o.z;
+        }
+        let unorient = |mut v: Vec3| {
+            if flip {
+                v.z = -v.z;
+            }
+            self.frame.to_world(v).normalize()
+        };
         let m = self.metallic;
         let t = self.transmission;
         let fe = if t > 0.0 {
@@ -750,11 +1021,11 @@ impl Bsdf {
                     + m * fresnel::schlick(self.base, o.z);
             }
             let cos_i = wi.dot(self.frame.n).abs();
-            let pdf_rev = self.probs(i.z, self.eta_for(wi)).r;
+            let pdf_rev = keep * self.probs(self.lobe_cos(wi), self.eta_for(wi)).r;
             return Some(BsdfSample {
                 wi,
                 f: weight * self.adjoint_factor(wo, wi, mode) / cos_i,
-                pdf: p.r,
+                pdf: keep * p.r,
                 pdf_rev,
                 delta: true,
                 transmitted: false,
@@ -778,11 +1049,11 @@ impl Bsdf {
             weight *= radiance_scale;
         }
         let cos_i = wi.dot(self.frame.n).abs();
-        let pdf_rev = self.probs(-i.z, self.eta_for(wi)).t;
+        let pdf_rev = keep * self.probs(self.lobe_cos(wi), self.eta_for(wi)).t;
         Some(BsdfSample {
             wi,
             f: weight * self.adjoint_factor(wo, wi, mode) / cos_i,
-            pdf: p.t,
+            pdf: keep * p.t,
             pdf_rev,
             delta: true,
             transmitted: true,

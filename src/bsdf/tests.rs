@@ -121,50 +121,51 @@ fn sampled_directions_follow_the_pdf_chi_square() {
             cases.push((name, p, cos_o));
         }
     }
-    let (nc, np) = (20usize, 40usize);
     for (name, p, cos_o) in cases {
-        {
-            let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
-            let wo = dir(cos_o, 0.7);
-            let mut rng = Lcg(17);
-            let n = 1_000_000;
-            let mut hist = vec![0.0f64; nc * np];
-            for _ in 0..n {
-                if let Some(s) = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance) {
-                    let c = ((s.wi.z + 1.0) * 0.5 * nc as f32) as usize;
-                    let phi = s.wi.y.atan2(s.wi.x).rem_euclid(2.0 * PI);
-                    let k = ((phi / (2.0 * PI)) * np as f32) as usize;
-                    hist[c.min(nc - 1) * np + k.min(np - 1)] += 1.0;
-                    assert!(!s.delta);
-                    // The sample's value and pdf are those eval and pdf give.
-                    let f = bsdf.eval(wo, s.wi, TransportMode::Radiance);
-                    assert!((f - s.f).abs().max_element() <= 1e-4 * f.max_element().max(1.0));
-                    assert!((bsdf.pdf(wo, s.wi) - s.pdf).abs() <= 1e-4 * s.pdf.max(1.0));
-                }
-            }
-            // Expected counts: midpoint quadrature of the pdf over each bin.
-            let sub = 16;
-            let mut expected = vec![0.0f64; nc * np];
-            for c in 0..nc {
-                for k in 0..np {
-                    let mut sum = 0.0f64;
-                    for a in 0..sub {
-                        for b in 0..sub {
-                            let ct =
-                                -1.0 + 2.0 * (c as f32 + (a as f32 + 0.5) / sub as f32) / nc as f32;
-                            let ph =
-                                2.0 * PI * (k as f32 + (b as f32 + 0.5) / sub as f32) / np as f32;
-                            sum += bsdf.pdf(wo, dir(ct, ph)) as f64;
-                        }
-                    }
-                    let area = (2.0 / nc as f64) * (2.0 * std::f64::consts::PI / np as f64);
-                    expected[c * np + k] = sum / (sub * sub) as f64 * area * n as f64;
-                }
-            }
-            let pval = chi_square_test(&hist, &expected, 5.0);
-            assert!(pval > 1e-4, "{name}, cos_o {cos_o}: chi-square p = {pval}");
+        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        check_sampling(&format!("{name}, cos_o {cos_o}"), &bsdf, dir(cos_o, 0.7));
+    }
+}
+
+/// A million samples from `wo` against the pdf, in 20 × 40 bins of (cos θ, φ) over
+/// the sphere; each sample's value and pdf must be what `eval` and `pdf` give.
+fn check_sampling(what: &str, bsdf: &Bsdf, wo: Vec3) {
+    let (nc, np) = (20usize, 40usize);
+    let mut rng = Lcg(17);
+    let n = 1_000_000;
+    let mut hist = vec![0.0f64; nc * np];
+    for _ in 0..n {
+        if let Some(s) = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance) {
+            let c = ((s.wi.z + 1.0) * 0.5 * nc as f32) as usize;
+            let phi = s.wi.y.atan2(s.wi.x).rem_euclid(2.0 * PI);
+            let k = ((phi / (2.0 * PI)) * np as f32) as usize;
+            hist[c.min(nc - 1) * np + k.min(np - 1)] += 1.0;
+            assert!(!s.delta);
+            // The sample's value and pdf are those eval and pdf give.
+            let f = bsdf.eval(wo, s.wi, TransportMode::Radiance);
+            assert!((f - s.f).abs().max_element() <= 1e-4 * f.max_element().max(1.0));
+            assert!((bsdf.pdf(wo, s.wi) - s.pdf).abs() <= 1e-4 * s.pdf.max(1.0));
         }
     }
+    // Expected counts: midpoint quadrature of the pdf over each bin.
+    let sub = 16;
+    let mut expected = vec![0.0f64; nc * np];
+    for c in 0..nc {
+        for k in 0..np {
+            let mut sum = 0.0f64;
+            for a in 0..sub {
+                for b in 0..sub {
+                    let ct = -1.0 + 2.0 * (c as f32 + (a as f32 + 0.5) / sub as f32) / nc as f32;
+                    let ph = 2.0 * PI * (k as f32 + (b as f32 + 0.5) / sub as f32) / np as f32;
+                    sum += bsdf.pdf(wo, dir(ct, ph)) as f64;
+                }
+            }
+            let area = (2.0 / nc as f64) * (2.0 * std::f64::consts::PI / np as f64);
+            expected[c * np + k] = sum / (sub * sub) as f64 * area * n as f64;
+        }
+    }
+    let pval = chi_square_test(&hist, &expected, 5.0);
+    assert!(pval > 1e-4, "{what}: chi-square p = {pval}");
 }
 
 #[test]
@@ -258,8 +259,9 @@ fn albedo(bsdf: &Bsdf, wo: Vec3, mode: TransportMode, rng: &mut Lcg) -> (f64, f6
     let n = 200_000;
     let (mut s, mut s2) = (0.0f64, 0.0f64);
     for _ in 0..n {
+        // The cosine the integrators multiply by: at the shading normal.
         let w = match bsdf.sample(wo, rng.next(), rng.v2(), mode) {
-            Some(smp) => (smp.f * smp.wi.z.abs() / smp.pdf).max_element() as f64,
+            Some(smp) => (smp.f * smp.wi.dot(bsdf.frame.n).abs() / smp.pdf).max_element() as f64,
             None => 0.0,
         };
         s += w;
@@ -601,6 +603,163 @@ fn layered_white_furnace() {
             );
             if cos_o >= 0.3 {
                 assert!(mean > 0.75, "{name} cos {cos_o}: albedo {mean} ± {se}");
+            }
+        }
+    }
+}
+
+/// Shading normals tilted 37° and 60° from the geometric one (towards +x).
+fn tilted_normals() -> [Vec3; 2] {
+    [Vec3::new(0.6, 0.0, 0.8), Vec3::new(0.866_025_4, 0.0, 0.5)]
+}
+
+/// Outgoing directions for tilted normals: well above both planes, grazing the
+/// shading plane, and between the planes (below the shading plane, above the
+/// surface: where a plain shading normal gives a black facet), from above and, for
+/// glass, from below.
+fn tilted_views(transmits: bool) -> Vec<Vec3> {
+    let mut v = vec![
+        Vec3::new(0.3, 0.2, 0.93).normalize(),
+        Vec3::new(-0.8, 0.1, 0.59).normalize(),
+        Vec3::new(-0.95, 0.05, 0.3).normalize(),
+        Vec3::new(-0.9, -0.3, 0.1).normalize(),
+    ];
+    if transmits {
+        v.push(Vec3::new(0.2, 0.3, -0.93).normalize());
+        v.push(Vec3::new(0.9, 0.1, -0.4).normalize());
+    }
+    v
+}
+
+fn tilted_materials() -> Vec<(&'static str, BsdfParams)> {
+    vec![
+        ("lambertian", params(0.8, 0.0, 1.0, 0.0)),
+        ("plastic rough 0.5", params(0.5, 0.0, 0.5, 1.0)),
+        ("metal rough 0.3", params(0.9, 1.0, 0.3, 1.0)),
+        (
+            "coat and sheen over plastic",
+            coat(sheen(params(0.7, 0.0, 0.6, 1.0), 0.6, 0.5), 0.5, 0.3),
+        ),
+        (
+            "rough glass 0.5",
+            BsdfParams {
+                transmission: 1.0,
+                volume: true,
+                ..params(1.0, 0.0, 0.5, 1.0)
+            },
+        ),
+    ]
+}
+
+/// Bent normals: sampling follows the pdf (the lobes in frames bent per direction
+/// plus the geometric lobe) from every kind of view, including between the planes.
+#[test]
+fn tilted_normals_sample_their_pdf_chi_square() {
+    for ns in tilted_normals() {
+        for (name, p) in tilted_materials() {
+            let bsdf = Bsdf::new(&p, ns, Vec3::Z);
+            for wo in tilted_views(p.transmission > 0.0) {
+                check_sampling(&format!("{name}, ns {ns}, wo {wo}"), &bsdf, wo);
+            }
+        }
+    }
+}
+
+/// Bent normals keep the adjoint relation exactly (the bend is the same for both
+/// orders of a pair), and a reflection never crosses the geometric surface.
+#[test]
+fn tilted_normals_are_adjoint_and_do_not_leak() {
+    for ns in tilted_normals() {
+        for (name, p) in tilted_materials() {
+            let bsdf = Bsdf::new(&p, ns, Vec3::Z);
+            let mut rng = Lcg(31);
+            let mut transmitted = 0;
+            for _ in 0..20_000 {
+                let a = crate::sampling::uniform_sphere(rng.v2());
+                let b = crate::sampling::uniform_sphere(rng.v2());
+                // A path's throughput at this vertex is the same traced either way:
+                // f*(a→b)·|b·ns|·|a·ng| = f(b→a)·|a·ns|·|b·ng| (the walks multiply by
+                // the shading cosine of the direction they leave along and convert
+                // the one they arrive along by its geometric cosine).
+                let light =
+                    bsdf.eval(a, b, TransportMode::Importance) * b.dot(ns).abs() * a.z.abs();
+                let eye = bsdf.eval(b, a, TransportMode::Radiance) * a.dot(ns).abs() * b.z.abs();
+                assert!(
+                    (light - eye).abs().max_element() <= 1e-4 * light.max_element().max(1e-3),
+                    "{name}, ns {ns}: {a} → {b}: {light} vs {eye}"
+                );
+                if a.z * b.z < 0.0 && light != Vec3::ZERO {
+                    transmitted += 1;
+                }
+            }
+            if p.transmission == 0.0 {
+                assert_eq!(transmitted, 0, "{name}: light through an opaque surface");
+            } else {
+                assert!(
+                    transmitted > 1000,
+                    "{name}: {transmitted} transmitting pairs"
+                );
+            }
+        }
+    }
+}
+
+/// No black facets: seen from between the planes, a white diffuse surface under a
+/// 60° tilted normal still reflects most of the light (a plain shading normal gives
+/// it under 2%), and from every view the albedo stays at most 1.
+#[test]
+fn tilted_normals_have_no_black_facets_and_keep_energy() {
+    let mut rng = Lcg(59);
+    for ns in tilted_normals() {
+        let white = Bsdf::new(&params(1.0, 0.0, 1.0, 0.0), ns, Vec3::Z);
+        let plastic = Bsdf::new(&params(1.0, 0.0, 0.4, 1.0), ns, Vec3::Z);
+        for wo in tilted_views(false) {
+            for (name, bsdf) in [("white", &white), ("white plastic", &plastic)] {
+                let (mean, se) = albedo(bsdf, wo, TransportMode::Radiance, &mut rng);
+                assert!(
+                    mean <= 1.0 + 4.0 * se + 1e-6,
+                    "{name}, ns {ns}, wo {wo}: albedo {mean} ± {se}"
+                );
+                if name == "white" {
+                    assert!(mean > 0.6, "{name}, ns {ns}, wo {wo}: albedo {mean} ± {se}");
+                }
+            }
+        }
+    }
+}
+
+/// Shading normals in every direction of the upper hemisphere (up to grazing):
+/// neither a sample nor an evaluation of an opaque material ever carries light
+/// through the geometric surface.
+#[test]
+fn tilted_normals_never_cross_the_surface() {
+    let mut rng = Lcg(77);
+    for (name, p) in tilted_materials()
+        .into_iter()
+        .filter(|m| m.1.transmission == 0.0)
+        .chain([("cornell-ish", params(0.7, 0.0, 0.9, 0.5))])
+    {
+        for _ in 0..2000 {
+            let mut ns = crate::sampling::uniform_sphere(rng.v2());
+            if ns.z < 0.0 {
+                ns = -ns;
+            }
+            let bsdf = Bsdf::new(&p, ns, Vec3::Z);
+            for _ in 0..50 {
+                let wo = crate::sampling::uniform_sphere(rng.v2());
+                if let Some(s) = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance) {
+                    if s.f != Vec3::ZERO && wo.z * s.wi.z < 0.0 {
+                        panic!(
+                            "{name}: sample leak ns {ns} wo {wo} wi {} f {} delta {}",
+                            s.wi, s.f, s.delta
+                        );
+                    }
+                }
+                let wi = crate::sampling::uniform_sphere(rng.v2());
+                if wo.z * wi.z < 0.0 {
+                    let f = bsdf.eval(wo, wi, TransportMode::Radiance);
+                    assert_eq!(f, Vec3::ZERO, "{name}: eval leak ns {ns} wo {wo} wi {wi}");
+                }
             }
         }
     }
