@@ -306,13 +306,15 @@ fn estimators_agree_with_rough_glass() {
     );
 }
 
-/// A diffuse plate inside a smooth glass block (with absorption) on the Cornell box's
-/// floor: every path to the plate refracts twice, so pt reaches it only through the
-/// light's refracted image and bdpt mostly through light walks. Long (about ten
-/// minutes on two cores): run with `--ignored`; it settles stop 11's question
-/// whether the two disagree there (HALFWAY_TEST_SEED for other seeds).
+/// A diffuse plate and a diffuse cube inside a smooth, absorbing glass block on the
+/// Cornell box's floor: every path to them refracts at least twice, so pt reaches
+/// them through the light's refracted image and bdpt largely through light walks.
+/// Stop 11 saw pt and bdpt differ here once (7.7σ at 32², K = 12, then 1.7–3.2 on
+/// other seeds); at 64² and K = 16 the worst |t| was 3.8 over three seeds with the
+/// plate alone and 3.7 over two with the cube (limit 7.2): a heavy tail, not a bias.
+/// Joins with both ends inside the block are rare (a light walk must refract in
+/// first), so this checks the walks through the glass more than those joins.
 #[test]
-#[ignore]
 fn estimators_agree_inside_a_glass_block() {
     use glam::{Vec3, Vec4};
     let mut scene = common::load("scenes/cornell-box/cornell-box.gltf");
@@ -323,8 +325,9 @@ fn estimators_agree_inside_a_glass_block() {
         roughness: 0.0,
         transmission: 1.0,
         thickness: 1.0,
-        attenuation_color: Vec3::new(0.7, 0.85, 0.95),
-        attenuation_distance: 1.0,
+        // Strong: a path to the plate and out loses a third or more of its light.
+        attenuation_color: Vec3::new(0.5, 0.7, 0.9),
+        attenuation_distance: 0.3,
         ..Default::default()
     });
     let glass = scene.materials.len() as u32 - 1;
@@ -352,6 +355,12 @@ fn estimators_agree_inside_a_glass_block() {
             [v(-0.3, 0.25, 0.75), v(0.2, 0.25, 0.75), v(0.2, 0.25, 1.25)],
             [v(-0.3, 0.25, 0.75), v(0.2, 0.25, 1.25), v(-0.3, 0.25, 1.25)],
         ],
+        plate,
+    );
+    common::add_box(
+        &mut scene,
+        Vec3::new(0.05, 0.02, 0.8),
+        Vec3::new(0.25, 0.2, 1.0),
         plate,
     );
     check_configs(
