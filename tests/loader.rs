@@ -722,7 +722,6 @@ fn texture_transform_moves_the_rendered_texture() {
 /// rejected sample, lit by a point light at the camera.
 #[test]
 fn rough_transmission_corpus_files_render() {
-    use glam::Vec3;
     for name in ["15_transmission", "17_ior"] {
         let path =
             common::root().join(format!("tests/corpus/blender-roundtrip/{name}/{name}.gltf"));
@@ -733,30 +732,7 @@ fn rough_transmission_corpus_files_render() {
             .filter(|m| m.transmission > 0.0 && m.roughness > 0.0)
             .count();
         assert!(rough > 0, "{name}: no rough transmitting material");
-        let camera = common::camera(&scene, 32, 32);
-        let size = scene.geometry.bounds().extent().length();
-        scene.punctual_lights.push(halfway::scene::PunctualLight {
-            name: "at the camera".into(),
-            kind: halfway::scene::PunctualKind::Point,
-            position: camera.origin,
-            direction: -Vec3::Z,
-            intensity: Vec3::splat(size * size),
-            range: None,
-        });
-        for integrator in [
-            halfway::integrator::IntegratorKind::Pt,
-            halfway::integrator::IntegratorKind::Lt,
-            halfway::integrator::IntegratorKind::Bdpt,
-        ] {
-            let settings = halfway::render::RenderSettings {
-                spp: Some(8),
-                integrator,
-                ..Default::default()
-            };
-            let r = common::render_scene(&scene, 32, 32, &settings, halfway::accel::Backend::Bvh);
-            let sum: f32 = r.pixels.iter().flatten().sum();
-            assert!(sum > 0.0, "{name} {integrator:?}: black");
-        }
+        render_lit_from_the_camera(name, &mut scene, false);
     }
 }
 
@@ -928,34 +904,39 @@ fn sheen_and_clearcoat_corpus_files_render() {
         );
     }
     for (name, mut scene) in [("19_sheen", sheen), ("22_factors", factors)] {
-        let camera = common::camera(&scene, 32, 32);
-        let size = scene.geometry.bounds().extent().length();
-        scene.punctual_lights.push(halfway::scene::PunctualLight {
-            name: "at the camera".into(),
-            kind: halfway::scene::PunctualKind::Point,
-            position: camera.origin,
-            direction: -Vec3::Z,
-            intensity: Vec3::splat(size * size),
-            range: None,
-        });
-        for integrator in [
-            halfway::integrator::IntegratorKind::Pt,
-            halfway::integrator::IntegratorKind::Lt,
-            halfway::integrator::IntegratorKind::Bdpt,
-        ] {
-            let settings = halfway::render::RenderSettings {
-                spp: Some(8),
-                integrator,
-                ..Default::default()
-            };
-            let r = common::render_scene(&scene, 32, 32, &settings, halfway::accel::Backend::Bvh);
-            // 22_factors' one texture is black in RGB, so its cube renders black
-            // whatever its factors say; 19_sheen's spheres are lit.
-            let sum: f32 = r.pixels.iter().flatten().sum();
-            assert!(
-                name == "22_factors" || sum > 0.0,
-                "{name} {integrator:?}: black"
-            );
-        }
+        // 22_factors' one texture is black in RGB, so its cube renders black whatever
+        // its factors say; 19_sheen's spheres are lit.
+        render_lit_from_the_camera(name, &mut scene, name == "22_factors");
+    }
+}
+
+/// Renders `scene` with every integrator (32², 8 spp), lit by a point light at the
+/// camera: no NaN, Inf or rejected sample (checked by the helper), and unless
+/// `may_be_black` some light.
+fn render_lit_from_the_camera(name: &str, scene: &mut halfway::scene::Scene, may_be_black: bool) {
+    use glam::Vec3;
+    let camera = common::camera(scene, 32, 32);
+    let size = scene.geometry.bounds().extent().length();
+    scene.punctual_lights.push(halfway::scene::PunctualLight {
+        name: "at the camera".into(),
+        kind: halfway::scene::PunctualKind::Point,
+        position: camera.origin,
+        direction: -Vec3::Z,
+        intensity: Vec3::splat(size * size),
+        range: None,
+    });
+    for integrator in [
+        halfway::integrator::IntegratorKind::Pt,
+        halfway::integrator::IntegratorKind::Lt,
+        halfway::integrator::IntegratorKind::Bdpt,
+    ] {
+        let settings = halfway::render::RenderSettings {
+            spp: Some(8),
+            integrator,
+            ..Default::default()
+        };
+        let r = common::render_scene(scene, 32, 32, &settings, halfway::accel::Backend::Bvh);
+        let sum: f32 = r.pixels.iter().flatten().sum();
+        assert!(may_be_black || sum > 0.0, "{name} {integrator:?}: black");
     }
 }

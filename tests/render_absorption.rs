@@ -83,31 +83,13 @@ fn a_glass_slab_absorbs_the_analytic_fraction() {
         .collect();
     // The absorption is not a detail: without it the slab would pass 92% of the light.
     assert!(expected[0].x < 0.5 && expected[0].z > expected[0].x);
-    let (k, block) = (12u32, 4usize);
-    let n = SIZE as usize;
-    let integrators = [IntegratorKind::Pt, IntegratorKind::Bdpt];
-    let tests = integrators.len() * 3 * (n / block) * (n / block);
-    let limit = student_t_quantile(1e-3 / tests as f64, (k - 1) as f64);
-    for (ii, integrator) in integrators.into_iter().enumerate() {
-        let runs = common::render_runs(&s, SIZE, k, |i| RenderSettings {
-            spp: Some(64),
-            integrator,
-            seed: 100 * ii as u32 + i,
-            ..Default::default()
-        });
-        let mut worst = 0.0f64;
-        for c in 0..3 {
-            let exact: Vec<f64> = expected.iter().map(|e| e[c] as f64).collect();
-            for (e, m, se) in common::blocks_against_exact(&runs, c, &exact, n, block) {
-                worst = worst.max(((m - e) / se.max(1e-6)).abs());
-            }
-        }
-        eprintln!(
-            "absorbing slab, {integrator:?}: worst |t| {worst:.2} (limit {limit:.2}); centre {:?}",
-            expected[(n / 2) * n + n / 2]
-        );
-        assert!(worst < limit, "{integrator:?}: |t| {worst:.2}");
-    }
+    check_against(
+        &s,
+        &expected,
+        &[IntegratorKind::Pt, IntegratorKind::Bdpt],
+        "absorbing slab",
+        (12, 64),
+    );
 }
 
 /// A clear (ior 1, so nothing refracts or reflects) absorbing volume: a box of
@@ -150,15 +132,23 @@ fn add_emitter(s: &mut Scene, z: f32, half: f32, material: u32) {
     );
 }
 
-/// Each integrator's renders against `expected` (per pixel), per block and channel.
-fn check_against(s: &Scene, expected: &[Vec3], integrators: &[IntegratorKind], what: &str) {
-    let (k, block) = (8u32, 4usize);
+/// Each integrator's `k` renders at `spp` against `expected` (per pixel), per 4²
+/// block and channel: Student's t with k − 1 degrees of freedom, Bonferroni over
+/// every block, channel and integrator.
+fn check_against(
+    s: &Scene,
+    expected: &[Vec3],
+    integrators: &[IntegratorKind],
+    what: &str,
+    (k, spp): (u32, u32),
+) {
+    let block = 4usize;
     let n = SIZE as usize;
     let tests = integrators.len() * 3 * (n / block) * (n / block);
     let limit = student_t_quantile(1e-3 / tests as f64, (k - 1) as f64);
     for (ii, &integrator) in integrators.iter().enumerate() {
         let runs = common::render_runs(s, SIZE, k, |i| RenderSettings {
-            spp: Some(16),
+            spp: Some(spp),
             integrator,
             seed: 100 * ii as u32 + i,
             ..Default::default()
@@ -217,6 +207,7 @@ fn a_camera_and_an_emitter_inside_a_volume_are_absorbed() {
         &expected,
         &[IntegratorKind::Pt, IntegratorKind::Lt, IntegratorKind::Bdpt],
         "camera and emitter in water",
+        (8, 16),
     );
 }
 
@@ -254,5 +245,6 @@ fn a_volume_inside_a_volume_returns_to_the_outer_medium() {
         &expected,
         &[IntegratorKind::Pt, IntegratorKind::Bdpt],
         "nested volumes",
+        (8, 16),
     );
 }

@@ -186,6 +186,34 @@ fn lobe_side_agrees(frame: &Frame, ng: Vec3, wo: Vec3, wi: Vec3) -> bool {
     shading * geometric > 0.0
 }
 
+/// `wo` in a frame, flipped into +z, and the way back to world space.
+struct LocalView<'a> {
+    frame: &'a Frame,
+    o: Vec3,
+    flip: bool,
+}
+
+impl<'a> LocalView<'a> {
+    #[inline]
+    fn new(frame: &'a Frame, wo: Vec3) -> Self {
+        let mut o = frame.to_local(wo);
+        let flip = o.z < 0.0;
+        if flip {
+            o.z = -o.z;
+        }
+        LocalView { frame, o, flip }
+    }
+
+    /// A local direction of the flipped frame in world space.
+    #[inline]
+    fn to_world(&self, mut v: Vec3) -> Vec3 {
+        if self.flip {
+            v.z = -v.z;
+        }
+        self.frame.to_world(v).normalize()
+    }
+}
+
 /// `wo` and `wi` in `frame`, both flipped so that `wo` is in +z.
 #[inline]
 fn local_pair(frame: &Frame, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
@@ -810,6 +838,32 @@ impl Bsdf {
         self.sample_in(&frame, 1.0 - t.eps, wo, u_lobe, u, mode)
     }
 
+    /// A direction `wi` of a non-delta lobe sampled in `frame`, with the value and
+    /// densities of all non-delta lobes there (one-sample MIS over the lobes); none
+    /// where the lobe's side of the frame is not that side of the surface, or where
+    /// the value is zero.
+    fn non_delta(
+        &self,
+        frame: &Frame,
+        wo: Vec3,
+        wi: Vec3,
+        mode: TransportMode,
+        transmitted: bool,
+    ) -> Option<BsdfSample> {
+        if !lobe_side_agrees(frame, self.ng, wo, wi) {
+            return None;
+        }
+        let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
+        (pdf > 0.0 && f != Vec3::ZERO).then_some(BsdfSample {
+            wi,
+            f,
+            pdf,
+            pdf_rev,
+            delta: false,
+            transmitted,
+        })
+    }
+
     /// Sampling in `frame` (the shading frame bent for `wo`), the lobes' densities
     /// scaled by `keep` (what the geometric lobe leaves).
     #[allow(clippy::too_many_arguments)]
@@ -825,37 +879,15 @@ impl Bsdf {
         let Some(l) = &self.layers else {
             return self.base_sample_in(frame, keep, wo, u_lobe, u, mode);
         };
-        let mut o = frame.to_local(wo);
-        let flip = o.z < 0.0;
-        if flip {
-            o.z = -o.z;
-        }
+        let view = LocalView::new(frame, wo);
+        let o = view.o;
         if o.z == 0.0 {
             return None;
         }
         let w = l.weights(o.z, self.probs(o.z, self.eta_for(wo)).total);
-        let unorient = |mut v: Vec3| {
-            if flip {
-                v.z = -v.z;
-            }
-            frame.to_world(v).normalize()
-        };
-        // A direction of a non-delta lobe, with the value and pdfs of them all; none
-        // where the lobe's side of the frame is not that side of the surface.
-        let non_delta = |wi: Vec3, transmitted: bool| {
-            if !lobe_side_agrees(frame, self.ng, wo, wi) {
-                return None;
-            }
-            let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
-            (pdf > 0.0 && f != Vec3::ZERO).then_some(BsdfSample {
-                wi,
-                f,
-                pdf,
-                pdf_rev,
-                delta: false,
-                transmitted,
-            })
-        };
+        let unorient = |v: Vec3| view.to_world(v);
+        let non_delta =
+            |wi: Vec3, transmitted: bool| self.non_delta(frame, wo, wi, mode, transmitted);
         if u_lobe < w.coat {
             if l.coat_is_delta() {
                 let wi = self.mirror(wo);
@@ -918,39 +950,15 @@ impl Bsdf {
         u: Vec2,
         mode: TransportMode,
     ) -> Option<BsdfSample> {
-        let mut o = frame.to_local(wo);
-        let flip = o.z < 0.0;
-        if flip {
-            o.z = -o.z;
-        }
+        let view = LocalView::new(frame, wo);
+        let o = view.o;
         if o.z == 0.0 {
             return None;
         }
         let eta = self.eta_for(wo);
         let p = self.probs(o.z, eta);
-        let unorient = |mut v: Vec3| {
-            if flip {
-                v.z = -v.z;
-            }
-            frame.to_world(v).normalize()
-        };
-        // A sampled direction of a non-delta lobe (local `i`), with the value and
-        // densities of all non-delta lobes there (one-sample MIS over the lobes).
-        let non_delta = |i: Vec3| {
-            let wi = unorient(i);
-            if !lobe_side_agrees(frame, self.ng, wo, wi) {
-                return None;
-            }
-            let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
-            (pdf > 0.0 && f != Vec3::ZERO).then_some(BsdfSample {
-                wi,
-                f,
-                pdf,
-                pdf_rev,
-                delta: false,
-                transmitted: i.z < 0.0,
-            })
-        };
+        // A sampled direction of a non-delta lobe (local `i`).
+        let non_delta = |i: Vec3| self.non_delta(frame, wo, view.to_world(i), mode, i.z < 0.0);
         if u_lobe < p.d + p.s {
             let i = if u_lobe < p.d {
                 cosine_hemisphere(u)
@@ -987,17 +995,9 @@ impl Bsdf {
         }
         // Delta lobes mirror and refract about the shading normal itself, never a
         // bent one: then each direction of a pair is the other's image both ways.
-        let mut o = self.frame.to_local(wo);
-        let flip = o.z < 0.0;
-        if flip {
-            o.z = -o.z;
-        }
-        let unorient = |mut v: Vec3| {
-            if flip {
-                v.z = -v.z;
-            }
-            self.frame.to_world(v).normalize()
-        };
+        let view = LocalView::new(&self.frame, wo);
+        let o = view.o;
+        let unorient = |v: Vec3| view.to_world(v);
         let m = self.metallic;
         let t = self.transmission;
         let fe = if t > 0.0 {
