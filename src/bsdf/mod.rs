@@ -1061,5 +1061,7 @@ impl Bsdf {
     }
 }
 
-#[cfg(test)]
+// Backend-independent and the slowest unit tests (2.5 min): the Embree build would
+// only repeat them, so like the consistency suite they run in the default build.
+#[cfg(all(test, not(feature = "embree")))]
 mod tests;
