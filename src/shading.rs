@@ -108,6 +108,50 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
     }
 }
 
+/// The interpolated vertex normal at barycentrics `b` of triangle `prim` where it is
+/// smooth, else (or where the normals cancel) the geometric normal `ng`.
+#[inline]
+fn vertex_normal(scene: &Scene, prim: u32, b: [f32; 3], ng: Vec3) -> Vec3 {
+    let g = &scene.geometry;
+    if !g.triangle_smooth[prim as usize] {
+        return ng;
+    }
+    let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
+    let vn =
+        (b[0] * g.normals[i0] + b[1] * g.normals[i1] + b[2] * g.normals[i2]).normalize_or_zero();
+    if vn == Vec3::ZERO {
+        ng
+    } else {
+        vn
+    }
+}
+
+/// The clear coat's normal at a hit (`KHR_materials_clearcoat`): the interpolated
+/// vertex normal, perturbed by the coat's own normal texture if it has one, never by
+/// the base's normal map; on `ng`'s side. Derived here, only for coated materials,
+/// rather than stored with every hit.
+#[cold]
+#[inline(never)]
+pub fn coat_normal(scene: &Scene, hit: &SurfaceHit) -> Vec3 {
+    let g = &scene.geometry;
+    let m = &scene.materials[hit.material as usize];
+    let b = [1.0 - hit.b.x - hit.b.y, hit.b.x, hit.b.y];
+    let mut n = vertex_normal(scene, hit.prim, b, hit.ng);
+    if g.has_tangents {
+        if let Some(texel) = lookup(scene, &m.clearcoat_normal_tex, hit) {
+            let [i0, i1, i2] = g.indices[hit.prim as usize].map(|i| i as usize);
+            let t = b[0] * g.tangents[i0] + b[1] * g.tangents[i1] + b[2] * g.tangents[i2];
+            let scale = m.clearcoat_normal_scale;
+            n = normal_mapped(n, hit.ng, t, g.tangents[i0].w, texel, scale);
+        }
+    }
+    if n.dot(hit.ng) < 0.0 {
+        -n
+    } else {
+        n
+    }
+}
+
 /// The shading normal a glTF normal map gives: the texel decoded to a tangent-space
 /// direction (`(2·rgb − 1)`, x and y times `scale`), taken into the frame of the vertex
 /// normal `n`, the interpolated tangent `t` (orthogonalised against `n`) and the
@@ -218,7 +262,12 @@ pub fn material_params(scene: &Scene, hit: &SurfaceHit) -> BsdfParams {
 }
 
 pub fn bsdf_at(scene: &Scene, hit: &SurfaceHit) -> Bsdf {
-    Bsdf::new(&material_params(scene, hit), hit.ns, hit.ng)
+    let p = material_params(scene, hit);
+    let mut bsdf = Bsdf::new(&p, hit.ns, hit.ng);
+    if p.clearcoat > 0.0 {
+        bsdf.set_coat_normal(coat_normal(scene, hit));
+    }
+    bsdf
 }
 
 /// Radiance emitted from the hit towards `wo` (front side only unless double-sided).

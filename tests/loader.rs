@@ -940,3 +940,37 @@ fn render_lit_from_the_camera(name: &str, scene: &mut halfway::scene::Scene, may
         assert!(may_be_black || sum > 0.0, "{name} {integrator:?}: black");
     }
 }
+
+/// `clearcoatNormalTexture` is read with its scale (22_factors with one added), and a
+/// scale that is not a number is an error naming the file and the material.
+#[test]
+fn clearcoat_normal_texture_is_read() {
+    let src = common::root().join("tests/corpus/blender-roundtrip/22_factors");
+    let dir = tempfile::tempdir().unwrap();
+    for f in ["22_factors.bin", "Untitled.png"] {
+        std::fs::copy(src.join(f), dir.path().join(f)).unwrap();
+    }
+    let mut doc: Value =
+        serde_json::from_slice(&std::fs::read(src.join("22_factors.gltf")).unwrap()).unwrap();
+    let coat = &mut doc["materials"][0]["extensions"]["KHR_materials_clearcoat"];
+    assert!(coat.is_object());
+    coat["clearcoatNormalTexture"] = json!({"index": 1, "scale": 0.5});
+    let p = write(dir.path(), "coat.gltf", &doc);
+    let s = load(&p, &LoadOptions::default()).unwrap();
+    let m = s.materials.iter().find(|m| m.name == "Material").unwrap();
+    assert!(m.clearcoat_normal_tex.is_some());
+    assert_eq!(m.clearcoat_normal_scale, 0.5);
+    assert!(
+        !s.warnings.iter().any(|w| w.contains("clearcoat")),
+        "{:?}",
+        s.warnings
+    );
+    doc["materials"][0]["extensions"]["KHR_materials_clearcoat"]["clearcoatNormalTexture"]
+        ["scale"] = json!("steep");
+    let p = write(dir.path(), "bad.gltf", &doc);
+    let e = load(&p, &LoadOptions::default()).unwrap_err().to_string();
+    assert!(
+        e.contains("bad.gltf") && e.contains("KHR_materials_clearcoat") && e.contains("scale"),
+        "{e}"
+    );
+}

@@ -190,3 +190,61 @@ fn a_steep_normal_map_seen_from_below_its_plane_is_not_black() {
         &[IntegratorKind::Pt, IntegratorKind::Bdpt],
     );
 }
+
+/// The clear coat's own normal. The plane, black, under a smooth coat of weight 0.8,
+/// gets a map tilting a normal 45° towards the camera: cos θ = 0.966 there instead of
+/// 0.5, and the mirror direction stays above the plane, 15° past its normal, where the
+/// coat does not fade (without the map: 60° past it). Each pixel is then exactly 0.8·F of the view's cosine at the
+/// normal the coat uses:
+/// - the map as the base's normal texture: the coat keeps the plane's own normal,
+///   0.8·F(0.5) = 0.056;
+/// - the map as `clearcoatNormalTexture`: the coat uses it, 0.8·F(0.966) = 0.032.
+///
+/// A coat sharing the base's normal would swap the two.
+#[test]
+fn a_coat_uses_its_own_normal_not_the_base_normal_map() {
+    let alpha = 45f32.to_radians();
+    // Towards the camera is −bitangent in the helper's tangent frame.
+    let texel = common::encode_normal(Vec3::new(0.0, -alpha.sin(), alpha.cos()));
+    let fresnel = |c: f32| 0.04 + 0.96 * (1.0 - c).powi(5);
+    for coat_map in [false, true] {
+        let mut scene = furnace_with_plane(|m| {
+            m.clearcoat = 0.8;
+            m.clearcoat_roughness = 0.0;
+        });
+        common::with_normal_map(&mut scene, 4, vec![texel; 16], 1.0);
+        let plane = scene.materials.len() - 1;
+        for (k, m) in scene.materials.iter_mut().enumerate() {
+            if k != plane {
+                m.normal_tex = None;
+            } else if coat_map {
+                m.clearcoat_normal_tex = m.normal_tex.take();
+            }
+        }
+        let tri = scene.geometry.triangle_material.len() as u32 - 1;
+        let sh = halfway::shading::surface_point(&scene, tri, 0.3, 0.3);
+        let wo = Vec3::Z;
+        let nc = halfway::shading::coat_normal(&scene, &sh);
+        let (mapped, flat) = if coat_map { (nc, sh.ns) } else { (sh.ns, nc) };
+        assert!((wo.dot(flat) - 0.5).abs() < 1e-4, "{flat}");
+        let cos = wo.dot(mapped);
+        assert!((cos - 15f32.to_radians().cos()).abs() < 0.01, "{mapped}");
+        // The mirror about the coat's normal is well above the plane and the coat's
+        // (no fade).
+        let wi = 2.0 * wo.dot(nc) * nc - wo;
+        assert!(wi.dot(sh.ng) > 0.45 && wi.dot(nc) > 0.45, "{wi}");
+        let expected = 0.8 * fresnel(wo.dot(nc));
+        let other = 0.8 * fresnel(if coat_map { 0.5 } else { cos });
+        assert!((expected - other).abs() > 0.02);
+        check(
+            if coat_map {
+                "clearcoatNormalTexture"
+            } else {
+                "base normal map under a coat"
+            },
+            &scene,
+            expected,
+            &[IntegratorKind::Pt, IntegratorKind::Bdpt],
+        );
+    }
+}

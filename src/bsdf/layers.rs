@@ -12,7 +12,8 @@
 //! scaling; for the coat it replaces the Fresnel factor, which a rough coat's albedo
 //! exceeds at normal incidence).
 //!
-//! All in the local frame of the shading normal, both directions above it.
+//! The sheen is in the local frame of the shading normal, the coat in its own (the
+//! same one unless the coat has its own normal, see `Bsdf::with_coat_normal`).
 
 use glam::Vec3;
 use std::f32::consts::{FRAC_1_PI, PI};
@@ -260,7 +261,7 @@ impl Layers {
 
     /// The coat's weighted albedo c·E_c at a cosine (exact Schlick for a mirror coat).
     #[inline]
-    fn coat_albedo(&self, cos: f32) -> f32 {
+    pub fn coat_albedo(&self, cos: f32) -> f32 {
         match &self.coat {
             None => 0.0,
             Some(c) if self.coat_delta => c.weight * fresnel::schlick(Vec3::splat(COAT_F0), cos).x,
@@ -282,44 +283,56 @@ impl Layers {
         self.sheen_max * self.sheen_e(cos).min(1.0)
     }
 
-    /// What the coat passes on between the two directions (cosines |o.z|, |i.z|).
-    #[inline]
-    fn coat_pass(&self, co: f32, ci: f32) -> f32 {
-        1.0 - self.coat_albedo(co).max(self.coat_albedo(ci))
-    }
-
     #[inline]
     fn sheen_pass(&self, co: f32, ci: f32) -> f32 {
         1.0 - self.sheen_albedo(co).max(self.sheen_albedo(ci))
     }
 
     /// The layered value from the base's value `base` between `o` (o.z > 0) and `i`
-    /// (below the plane for a transmission, which only the base does).
+    /// (below the plane for a transmission, which only the base does), the coat in
+    /// the same frame.
     pub fn combine(&self, o: Vec3, i: Vec3, base: Vec3) -> Vec3 {
         let (co, ci) = (o.z, i.z.abs());
+        Vec3::splat(self.coat_lobe(o, i))
+            + self.under(o, i, base, self.coat_albedo(co), self.coat_albedo(ci))
+    }
+
+    /// The rough coat's own lobe, c·f_coat, between `o` and `i` in the coat's frame
+    /// (zero unless both are above it).
+    pub fn coat_lobe(&self, o: Vec3, i: Vec3) -> f32 {
+        match &self.coat {
+            Some(c) if !self.coat_delta && o.z > 0.0 && i.z > 0.0 => {
+                c.weight * coat_value(&self.coat_ggx, o, i)
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// The base's value `base` with the sheen over it, times what the coat passes on:
+    /// `1 − max(eco, eci)`, the coat's weighted albedos at the two directions (the
+    /// coat's reflection from either is at most that).
+    pub fn under(&self, o: Vec3, i: Vec3, base: Vec3, eco: f32, eci: f32) -> Vec3 {
+        let (co, ci) = (o.z, i.z.abs());
         let mut under = base * self.sheen_pass(co, ci);
-        let mut top = Vec3::ZERO;
         if i.z > 0.0 {
             if let Some(s) = &self.sheen {
                 let norm = 1.0f32.max(self.sheen_e(co)).max(self.sheen_e(ci));
                 under += s.color * (sheen_value(self.sheen_alpha, o, i) / norm);
             }
-            if let (Some(c), false) = (&self.coat, self.coat_delta) {
-                top = Vec3::splat(c.weight * coat_value(&self.coat_ggx, o, i));
-            }
         }
-        top + under * self.coat_pass(co, ci)
+        under * (1.0 - eco.max(eci))
     }
 
-    /// The factor a delta lobe of the base keeps between `o` and `i` (both cosines).
-    pub fn pass(&self, co: f32, ci: f32) -> f32 {
-        self.coat_pass(co, ci) * self.sheen_pass(co, ci)
+    /// The factor a delta lobe of the base keeps between two directions of shading
+    /// cosines `co`, `ci` and weighted coat albedos `eco`, `eci`.
+    pub fn pass(&self, co: f32, ci: f32, eco: f32, eci: f32) -> f32 {
+        (1.0 - eco.max(eci)) * self.sheen_pass(co, ci)
     }
 
-    /// Lobe probabilities for outgoing cosine `co`, from each part's albedo estimate
-    /// (`base_albedo` the base's own lobe-weight sum).
-    pub fn weights(&self, co: f32, base_albedo: f32) -> LayerWeights {
-        let coat = self.coat_albedo(co);
+    /// Lobe probabilities for an outgoing direction of shading cosine `co` and
+    /// weighted coat albedo `coat`, from each part's albedo estimate (`base_albedo`
+    /// the base's own lobe-weight sum).
+    pub fn weights(&self, co: f32, coat: f32, base_albedo: f32) -> LayerWeights {
         let sheen = (1.0 - coat)
             * self
                 .sheen
@@ -336,18 +349,18 @@ impl Layers {
         }
     }
 
-    /// The pdf of the layers' own non-delta lobes, each within its lobe (o.z > 0):
-    /// (coat, sheen).
-    pub fn lobe_pdfs(&self, o: Vec3, i: Vec3) -> (f32, f32) {
-        if i.z <= 0.0 {
-            return (0.0, 0.0);
-        }
-        let coat = if self.coat.is_some() && !self.coat_delta {
+    /// The rough coat's pdf within its lobe, in its frame (o.z > 0).
+    pub fn coat_pdf(&self, o: Vec3, i: Vec3) -> f32 {
+        if i.z > 0.0 && self.has_rough_coat() {
             self.coat_ggx.pdf_reflect(o, i)
         } else {
             0.0
-        };
-        (coat, i.z * FRAC_1_PI)
+        }
+    }
+
+    /// The sheen's pdf within its lobe (cosine-weighted, o.z > 0).
+    pub fn sheen_pdf(&self, i: Vec3) -> f32 {
+        i.z.max(0.0) * FRAC_1_PI
     }
 
     /// A direction from the coat's visible normals (rough coat, o.z > 0).
@@ -368,9 +381,8 @@ impl Layers {
         self.coat.is_some() && !self.coat_delta
     }
 
-    /// The mirror coat's weight for a direction at cosine `co` (c·F).
-    pub fn coat_mirror_weight(&self, co: f32) -> f32 {
-        self.coat_albedo(co)
+    pub fn has_coat(&self) -> bool {
+        self.coat.is_some()
     }
 
     /// The coat's GGX α (for the specularity W).

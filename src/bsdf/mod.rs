@@ -129,6 +129,10 @@ pub struct Bsdf {
     layers: Option<Layers>,
     /// Where the shading normal tilts from the geometric one: bent normals.
     tilt: Option<Tilt>,
+    /// The clear coat's own normal, when it differs from the shading normal
+    /// (`set_coat_normal`; zero otherwise: the coat is in the base's frames). Its
+    /// frame is built where it is needed, to keep the common BSDF small.
+    coat_normal: Vec3,
     /// Only the diffuse lobe exists (metallic 0, specular 0, no transmission, no
     /// layers): the common case gets a short path through eval, pdf and sample.
     lambertian: bool,
@@ -150,8 +154,6 @@ pub const KAPPA: f32 = 0.2;
 /// normal itself.
 #[derive(Clone, Copy, Debug)]
 struct Tilt {
-    /// The geometric normal on the shading normal's side.
-    g: Vec3,
     /// The unit vector perpendicular to ns towards g, in their plane.
     u: Vec3,
     /// The angle between ns and g.
@@ -169,7 +171,6 @@ impl Tilt {
         let sin = u.length();
         let angle = sin.atan2(ns.dot(g));
         (angle > 1e-4 && angle.is_finite()).then(|| Tilt {
-            g,
             u: u / sin,
             angle,
             eps: angle.min(0.25),
@@ -270,6 +271,7 @@ impl Bsdf {
         Bsdf {
             frame: Frame::from_normal(ns),
             tilt: Tilt::new(ns, ng),
+            coat_normal: Vec3::ZERO,
             ng,
             base: p.base_color,
             metallic: p.metallic,
@@ -301,6 +303,156 @@ impl Bsdf {
         }
     }
 
+    /// The clear coat's own normal (`KHR_materials_clearcoat` gives the coat the vertex
+    /// normal, or its `clearcoatNormalTexture`, not the base's normal map). Where it
+    /// differs from the shading normal the coat lobe is evaluated and sampled in its
+    /// own frame, its cosine converted to the shading normal's as bent normals do.
+    /// Unbent: where the coat normal leaves a direction below its plane though above
+    /// the surface, the coat neither reflects nor holds back light from it, and it
+    /// fades to that linearly over the last [`KAPPA`] of the direction's geometric
+    /// cosine (`coat_view`), so that the base shows through instead of a black facet
+    /// and nothing jumps at the coat's horizon.
+    pub fn set_coat_normal(&mut self, nc: Vec3) {
+        let has_coat = self.layers.is_some_and(|l| l.has_coat());
+        let nc = nc.normalize_or_zero();
+        if has_coat && nc.is_finite() && nc.cross(self.frame.n).length() > 1e-4 {
+            self.coat_normal = if nc.dot(self.ng) < 0.0 { -nc } else { nc };
+        }
+    }
+
+    /// `self` with the coat's own normal (`set_coat_normal`).
+    pub fn with_coat_normal(mut self, nc: Vec3) -> Bsdf {
+        self.set_coat_normal(nc);
+        self
+    }
+
+    /// The coat's own frame, if it has one.
+    #[inline]
+    fn coat_frame(&self) -> Option<Frame> {
+        (self.coat_normal != Vec3::ZERO).then(|| Frame::from_normal(self.coat_normal))
+    }
+
+    /// For a direction `w`: its cosine at the coat's own normal on `w`'s side of the
+    /// surface (negative below the coat's plane), and the coat's fade there,
+    /// clamp(cos / (κ·|w·ng|), 0, 1), 1 wherever the coat normal keeps `w` as high as
+    /// κ times its geometric cosine.
+    #[inline]
+    fn coat_view(&self, w: Vec3) -> (f32, f32) {
+        let g = w.dot(self.ng);
+        let n = self.coat_normal;
+        let cos = if g < 0.0 { -w.dot(n) } else { w.dot(n) };
+        let fade = if g == 0.0 {
+            0.0
+        } else {
+            (cos / (KAPPA * g.abs())).clamp(0.0, 1.0)
+        };
+        (cos, fade)
+    }
+
+    /// The coat's weighted albedo seen from `w` (what it reflects at most from there,
+    /// and so what it holds back from the layers below); `cos` is `w`'s cosine in the
+    /// frame the coat shares with the base, when it does.
+    #[inline]
+    fn coat_albedo_at(&self, l: &Layers, w: Vec3, cos: f32) -> f32 {
+        if self.coat_normal == Vec3::ZERO {
+            return l.coat_albedo(cos);
+        }
+        let (c, fade) = self.coat_view(w);
+        if fade > 0.0 {
+            fade * l.coat_albedo(c)
+        } else {
+            0.0
+        }
+    }
+
+    /// The layers' lobe probabilities for outgoing `wo` at cosine `co` in the frame
+    /// it samples in, the base's lobe-weight sum `total`.
+    #[inline]
+    fn layer_weights(&self, l: &Layers, wo: Vec3, co: f32, total: f32) -> layers::LayerWeights {
+        l.weights(co, self.coat_albedo_at(l, wo, co), total)
+    }
+
+    /// `wo` and `wi` in the coat's own frame (flipped so that `o.z > 0`) with their
+    /// fades, when the coat can join them: both on one side of the surface and above
+    /// the coat's plane there.
+    #[inline]
+    fn coat_pair(&self, fc: &Frame, wo: Vec3, wi: Vec3) -> Option<(Vec3, Vec3, f32, f32)> {
+        if wo.dot(self.ng) * wi.dot(self.ng) <= 0.0 {
+            return None;
+        }
+        let ((co, fo), (ci, fi)) = (self.coat_view(wo), self.coat_view(wi));
+        if co <= 0.0 || ci <= 0.0 {
+            return None;
+        }
+        let (o, i) = local_pair(fc, wo, wi);
+        Some((o, i, fo, fi))
+    }
+
+    /// The coat lobe's value in its own frame, converted to the integrators' shading
+    /// cosine |wi·ns| (and for importance, the adjoint at the coat normal).
+    #[inline(never)]
+    fn own_coat_value(
+        &self,
+        l: &Layers,
+        fc: &Frame,
+        wo: Vec3,
+        wi: Vec3,
+        mode: TransportMode,
+    ) -> Vec3 {
+        let Some((o, i, fade_o, fade_i)) = self.coat_pair(fc, wo, wi) else {
+            return Vec3::ZERO;
+        };
+        let cos_ns = wi.dot(self.frame.n).abs();
+        if cos_ns < 1e-7 {
+            return Vec3::ZERO;
+        }
+        let factor = match mode {
+            TransportMode::Radiance => i.z / cos_ns,
+            TransportMode::Importance => {
+                let den = wo.dot(self.ng).abs() * cos_ns;
+                if den == 0.0 {
+                    0.0
+                } else {
+                    o.z * wi.dot(self.ng).abs() / den
+                }
+            }
+        };
+        Vec3::splat(l.coat_lobe(o, i) * fade_o * fade_i * factor)
+    }
+
+    /// The rough coat's pdf within its lobe when it samples in its own frame.
+    #[inline(never)]
+    fn own_coat_pdf(&self, l: &Layers, fc: &Frame, wo: Vec3, wi: Vec3) -> f32 {
+        self.coat_pair(fc, wo, wi)
+            .map_or(0.0, |(o, i, _, _)| l.coat_pdf(o, i))
+    }
+
+    /// The layered value from the base's value `f` at local `o`, `i`: the layers in
+    /// the same frame, or the sheen here and the coat's hold-back from its own frame
+    /// (its own lobe is added by `own_coat_value`).
+    #[inline]
+    fn layered(&self, l: &Layers, o: Vec3, i: Vec3, f: Vec3, wo: Vec3, wi: Vec3) -> Vec3 {
+        if self.coat_normal == Vec3::ZERO {
+            return l.combine(o, i, f);
+        }
+        let eco = self.coat_albedo_at(l, wo, o.z);
+        let eci = self.coat_albedo_at(l, wi, i.z.abs());
+        l.under(o, i, f, eco, eci)
+    }
+
+    /// What the layers pass on to a delta lobe of the base from `wo` to `wi` (at the
+    /// shading normal, which delta lobes use).
+    #[inline]
+    fn delta_pass(&self, l: &Layers, wo: Vec3, wi: Vec3) -> f32 {
+        let (co, ci) = (wo.dot(self.frame.n).abs(), wi.dot(self.frame.n).abs());
+        l.pass(
+            co,
+            ci,
+            self.coat_albedo_at(l, wo, co),
+            self.coat_albedo_at(l, wi, ci),
+        )
+    }
+
     /// The paper's specularity W ∈ [0, 1] (ALGORITHM.md §3) at this point. It depends
     /// on the material only, not on directions, so every strategy that builds a path
     /// sees the same value: the lobe probabilities at normal incidence, delta lobes
@@ -312,7 +464,7 @@ impl Bsdf {
         let Some(l) = &self.layers else {
             return base;
         };
-        let w = l.weights(1.0, p.total);
+        let w = l.weights(1.0, l.coat_albedo(1.0), p.total);
         let coat = if l.coat_is_delta() {
             1.0
         } else {
@@ -423,7 +575,14 @@ impl Bsdf {
     /// The geometric normal itself (θ = tilt) always satisfies it.
     #[inline]
     fn bend_angle(&self, t: &Tilt, w: Vec3) -> f32 {
-        let wg = w.dot(t.g);
+        // At the geometric normal on the shading normal's side (not stored with the
+        // tilt: the BSDF is copied with every path vertex).
+        let wg = w.dot(self.ng);
+        let wg = if self.frame.n.dot(self.ng) < 0.0 {
+            -wg
+        } else {
+            wg
+        };
         let (sigma, c) = if wg < 0.0 { (-1.0, -wg) } else { (1.0, wg) };
         let a = sigma * w.dot(self.frame.n);
         let need = KAPPA * c;
@@ -459,13 +618,6 @@ impl Bsdf {
         }
     }
 
-    /// `wo` mirrored about the shading normal.
-    #[inline]
-    fn mirror(&self, wo: Vec3) -> Vec3 {
-        let n = self.frame.n;
-        (2.0 * wo.dot(n) * n - wo).normalize()
-    }
-
     /// Geometric and shading hemispheres must agree, or the BSDF is zero: a shading
     /// normal never moves a direction to the other side of the real surface. Both
     /// directions on one side is a reflection; on opposite sides, a transmission
@@ -479,11 +631,17 @@ impl Bsdf {
     /// Veach's adjoint correction for shading normals, applied to importance transport.
     #[inline]
     fn adjoint_factor(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
+        self.adjoint_about(self.frame.n, wo, wi, mode)
+    }
+
+    /// The adjoint correction for a lobe about normal `n`.
+    #[inline]
+    fn adjoint_about(&self, n: Vec3, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
         if mode == TransportMode::Radiance {
             return 1.0;
         }
-        let num = wo.dot(self.frame.n).abs() * wi.dot(self.ng).abs();
-        let den = wo.dot(self.ng).abs() * wi.dot(self.frame.n).abs();
+        let num = wo.dot(n).abs() * wi.dot(self.ng).abs();
+        let den = wo.dot(self.ng).abs() * wi.dot(n).abs();
         if den == 0.0 {
             0.0
         } else {
@@ -505,7 +663,7 @@ impl Bsdf {
         if !self.consistent(wo, wi, o, i) {
             return 0.0;
         }
-        self.pdf_local(o, i, self.eta_for(wo))
+        self.pdf_local(o, i, self.eta_for(wo), wo, wi, true)
     }
 
     /// `pdf(wo, wi)` and `pdf(wi, wo)` in one pass.
@@ -518,28 +676,46 @@ impl Bsdf {
             return (0.0, 0.0);
         }
         (
-            self.pdf_local(o, i, self.eta_for(wo)),
-            self.pdf_local(i, o, self.eta_for(wi)),
+            self.pdf_local(o, i, self.eta_for(wo), wo, wi, true),
+            self.pdf_local(i, o, self.eta_for(wi), wi, wo, true),
         )
     }
 
-    /// The pdf of sampling local direction `i` from `o`; either may be below the
-    /// shading plane (both are flipped so that `o` is above).
-    fn pdf_local(&self, mut o: Vec3, mut i: Vec3, eta: f32) -> f32 {
+    /// The pdf of sampling local direction `i` from `o` (world `wo`, `wi`); either
+    /// may be below the frame's plane (both are flipped so that `o` is above).
+    /// `in_frame`: whether the lobes sampled in this frame can reach `i` at all; a coat
+    /// in its own frame may still.
+    fn pdf_local(
+        &self,
+        mut o: Vec3,
+        mut i: Vec3,
+        eta: f32,
+        wo: Vec3,
+        wi: Vec3,
+        in_frame: bool,
+    ) -> f32 {
+        let own_coat = self.coat_normal != Vec3::ZERO;
+        if !in_frame && !own_coat {
+            return 0.0;
+        }
         if o.z < 0.0 {
             o.z = -o.z;
             i.z = -i.z;
         }
         let p = self.probs(o.z, eta);
-        let base = self.base_pdf(o, i, eta, &p);
-        match &self.layers {
-            None => base,
-            Some(l) => {
-                let w = l.weights(o.z, p.total);
-                let (coat, sheen) = l.lobe_pdfs(o, i);
-                w.base * base + w.coat * coat + w.sheen * sheen
-            }
+        let Some(l) = &self.layers else {
+            return self.base_pdf(o, i, eta, &p);
+        };
+        let w = self.layer_weights(l, wo, o.z, p.total);
+        let coat = match &self.coat_frame() {
+            None => l.coat_pdf(o, i),
+            Some(fc) => self.own_coat_pdf(l, fc, wo, wi),
+        };
+        let mut pdf = w.coat * coat;
+        if in_frame {
+            pdf += w.base * self.base_pdf(o, i, eta, &p) + w.sheen * l.sheen_pdf(i);
         }
+        pdf
     }
 
     /// The base's pdf (o.z > 0), its lobe probabilities `p` at `o`.
@@ -685,7 +861,7 @@ impl Bsdf {
             self.base_eval(o, i, self.eta_for(wo), mode)
         };
         if let Some(l) = &self.layers {
-            f = l.combine(o, i, f);
+            f = self.layered(l, o, i, f, wo, wi);
         }
         // The integrators multiply by |wi·ns|; the bent normal's own cosine (and for
         // importance the adjoint of it, Veach's correction at the bent normal)
@@ -701,7 +877,20 @@ impl Bsdf {
                 }
             }
         };
-        (f * factor, pdf, pdf_rev)
+        (f * factor + self.own_coat(wo, wi, mode), pdf, pdf_rev)
+    }
+
+    /// The coat's own lobe when it has its own frame (zero otherwise: then
+    /// `Layers::combine` has it).
+    #[inline]
+    fn own_coat(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Vec3 {
+        if self.coat_normal == Vec3::ZERO {
+            return Vec3::ZERO;
+        }
+        match (&self.layers, self.coat_frame()) {
+            (Some(l), Some(fc)) => self.own_coat_value(l, &fc, wo, wi, mode),
+            _ => Vec3::ZERO,
+        }
     }
 
     /// Reflection stays on its side of the geometric surface; only rough glass
@@ -722,11 +911,14 @@ impl Bsdf {
         // The lobes' directions count only on the geometric side their lobe sends
         // them to (`sample_in` drops the others).
         let side = wo.dot(self.ng) * wi.dot(self.ng);
-        let lobes = if o.z > 0.0 && i.z * side > 0.0 {
-            self.pdf_local(o, i, self.eta_for(wo))
-        } else {
-            0.0
-        };
+        let lobes = self.pdf_local(
+            o,
+            i,
+            self.eta_for(wo),
+            wo,
+            wi,
+            o.z > 0.0 && i.z * side > 0.0,
+        );
         let geometric = if self.rough_glass {
             0.25 * FRAC_1_PI
         } else {
@@ -752,12 +944,12 @@ impl Bsdf {
         let eta = self.eta_for(wo);
         let mut f = self.base_eval(o, i, eta, mode);
         if let Some(l) = &self.layers {
-            f = l.combine(o, i, f);
+            f = self.layered(l, o, i, f, wo, wi);
         }
         (
-            f * self.adjoint_factor(wo, wi, mode),
-            self.pdf_local(o, i, eta),
-            self.pdf_local(i, o, self.eta_for(wi)),
+            f * self.adjoint_factor(wo, wi, mode) + self.own_coat(wo, wi, mode),
+            self.pdf_local(o, i, eta, wo, wi, true),
+            self.pdf_local(i, o, self.eta_for(wi), wi, wo, true),
         )
     }
 
@@ -816,7 +1008,11 @@ impl Bsdf {
             let wi = if self.rough_glass {
                 crate::sampling::uniform_sphere(u)
             } else {
-                let g = if wo.dot(t.g) < 0.0 { -t.g } else { t.g };
+                let g = if wo.dot(self.ng) < 0.0 {
+                    -self.ng
+                } else {
+                    self.ng
+                };
                 Frame::from_normal(g)
                     .to_world(cosine_hemisphere(u))
                     .normalize()
@@ -884,32 +1080,47 @@ impl Bsdf {
         if o.z == 0.0 {
             return None;
         }
-        let w = l.weights(o.z, self.probs(o.z, self.eta_for(wo)).total);
+        let w = self.layer_weights(l, wo, o.z, self.probs(o.z, self.eta_for(wo)).total);
         let unorient = |v: Vec3| view.to_world(v);
         let non_delta =
             |wi: Vec3, transmitted: bool| self.non_delta(frame, wo, wi, mode, transmitted);
         if u_lobe < w.coat {
             if l.coat_is_delta() {
-                let wi = self.mirror(wo);
-                if wo.dot(self.ng) * wi.dot(self.ng) <= 0.0 {
-                    return None;
-                }
+                // A mirror about the coat's normal itself, never a bent one.
+                let own = self.coat_frame();
+                let n = own.as_ref().unwrap_or(&self.frame).n;
+                let wi = (2.0 * wo.dot(n) * n - wo).normalize();
                 let cos_i = wi.dot(self.frame.n).abs();
+                let weight = match &own {
+                    None if wo.dot(self.ng) * wi.dot(self.ng) > 0.0 => l.coat_albedo(cos_i),
+                    None => return None,
+                    Some(fc) => {
+                        let (_, _, fade_o, fade_i) = self.coat_pair(fc, wo, wi)?;
+                        fade_o * fade_i * l.coat_albedo(wo.dot(n).abs())
+                    }
+                };
                 let ci = self.lobe_cos(wi);
-                let w_rev = l.weights(ci, self.probs(ci, self.eta_for(wi)).total);
+                let w_rev = self.layer_weights(l, wi, ci, self.probs(ci, self.eta_for(wi)).total);
                 return Some(BsdfSample {
                     wi,
-                    f: Vec3::splat(l.coat_mirror_weight(cos_i) * self.adjoint_factor(wo, wi, mode))
-                        / cos_i,
+                    f: Vec3::splat(weight * self.adjoint_about(n, wo, wi, mode)) / cos_i,
                     pdf: keep * w.coat,
                     pdf_rev: keep * w_rev.coat,
                     delta: true,
                     transmitted: false,
                 });
             }
-            let i = l.sample_coat(o, u);
+            let own = self.coat_frame();
+            // Below the coat's own plane the coat has no lobe (and no weight: w.coat
+            // is then zero).
+            if own.is_some() && self.coat_view(wo).0 <= 0.0 {
+                return None;
+            }
+            let coat_frame = own.as_ref().unwrap_or(frame);
+            let coat_view = LocalView::new(coat_frame, wo);
+            let i = l.sample_coat(coat_view.o, u);
             return if i.z > 0.0 {
-                non_delta(unorient(i), false)
+                self.non_delta(coat_frame, wo, coat_view.to_world(i), mode, false)
             } else {
                 None
             };
@@ -929,8 +1140,8 @@ impl Bsdf {
         // A delta lobe of the base, through the layers (which pass on by the cosines
         // at the shading normal the delta lobes use).
         let ci = self.lobe_cos(s.wi);
-        let w_rev = l.weights(ci, self.probs(ci, self.eta_for(s.wi)).total);
-        let pass = l.pass(wo.dot(self.frame.n).abs(), s.wi.dot(self.frame.n).abs());
+        let w_rev = self.layer_weights(l, s.wi, ci, self.probs(ci, self.eta_for(s.wi)).total);
+        let pass = self.delta_pass(l, wo, s.wi);
         Some(BsdfSample {
             f: s.f * pass,
             pdf: s.pdf * w.base,

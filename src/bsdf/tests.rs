@@ -764,3 +764,142 @@ fn tilted_normals_never_cross_the_surface() {
         }
     }
 }
+
+/// The coat's own normal (`Bsdf::with_coat_normal`) against the shading normal, as
+/// (ns, nc): a coat normal map over a flat surface (tilted 40° towards −x); a base
+/// normal map under a coat on the flat vertex normal (ns 37° towards +x); and both,
+/// tilted opposite ways, so that each direction can be between one plane and the
+/// surface while above the other.
+fn coat_normal_cases() -> [(Vec3, Vec3); 3] {
+    let coat_tilted = Vec3::new(-0.642_787_6, 0.0, 0.766_044_4);
+    let ns = tilted_normals()[0];
+    [(Vec3::Z, coat_tilted), (ns, Vec3::Z), (ns, coat_tilted)]
+}
+
+/// Views for them: high, grazing on either side, and the two wedges (below the coat's
+/// plane on +x, below the shading plane on −x).
+fn coat_normal_views() -> [Vec3; 4] {
+    [
+        Vec3::new(0.3, 0.2, 0.93).normalize(),
+        Vec3::new(0.95, 0.05, 0.3).normalize(),
+        Vec3::new(0.9, -0.3, 0.1).normalize(),
+        Vec3::new(-0.95, 0.05, 0.3).normalize(),
+    ]
+}
+
+fn coat_normal_materials() -> [(&'static str, BsdfParams); 3] {
+    [
+        (
+            "rough coat over plastic",
+            coat(params(0.7, 0.0, 0.8, 1.0), 1.0, 0.3),
+        ),
+        (
+            "half coat, sheen, metal",
+            coat(sheen(params(0.9, 1.0, 0.5, 1.0), 0.6, 0.8), 0.5, 0.5),
+        ),
+        (
+            "rough coat over black",
+            coat(params(0.0, 0.0, 1.0, 0.0), 1.0, 0.2),
+        ),
+    ]
+}
+
+/// A coat with its own normal samples its lobe in its own frame: the mixture still
+/// follows the pdf from every view, wedges included.
+#[test]
+fn own_coat_normal_samples_its_pdf_chi_square() {
+    for (ns, nc) in coat_normal_cases() {
+        for (name, p) in coat_normal_materials().into_iter().take(2) {
+            let bsdf = Bsdf::new(&p, ns, Vec3::Z).with_coat_normal(nc);
+            assert!(bsdf.coat_frame().is_some());
+            for wo in coat_normal_views() {
+                check_sampling(&format!("{name}, ns {ns}, nc {nc}, wo {wo}"), &bsdf, wo);
+            }
+        }
+    }
+}
+
+/// The coat at its own normal keeps the adjoint relation and never carries light
+/// through the surface, and its lobe is where that normal puts it: for a coat over
+/// black, the mirror of a view about the coat normal gets more than its mirror about
+/// the shading normal.
+#[test]
+fn own_coat_normal_is_adjoint_does_not_leak_and_is_used() {
+    for (ns, nc) in coat_normal_cases() {
+        for (name, p) in coat_normal_materials() {
+            let bsdf = Bsdf::new(&p, ns, Vec3::Z).with_coat_normal(nc);
+            let mut rng = Lcg(71);
+            for _ in 0..20_000 {
+                let a = crate::sampling::uniform_sphere(rng.v2());
+                let b = crate::sampling::uniform_sphere(rng.v2());
+                let light =
+                    bsdf.eval(a, b, TransportMode::Importance) * b.dot(ns).abs() * a.z.abs();
+                let eye = bsdf.eval(b, a, TransportMode::Radiance) * a.dot(ns).abs() * b.z.abs();
+                assert!(
+                    (light - eye).abs().max_element() <= 1e-4 * light.max_element().max(1e-3),
+                    "{name}, ns {ns}, nc {nc}: {a} → {b}: {light} vs {eye}"
+                );
+                if a.z * b.z < 0.0 {
+                    assert_eq!(light, Vec3::ZERO, "{name}: light through the surface");
+                }
+                let s = bsdf.sample(a, rng.next(), rng.v2(), TransportMode::Radiance);
+                if let Some(s) = s.filter(|s| s.f != Vec3::ZERO) {
+                    assert!(a.z * s.wi.z > 0.0, "{name}: sample through the surface");
+                }
+            }
+        }
+        let black = Bsdf::new(&coat_normal_materials()[2].1, ns, Vec3::Z).with_coat_normal(nc);
+        let wo = Vec3::new(0.1, 0.3, 0.95).normalize();
+        let mirror = |n: Vec3| 2.0 * wo.dot(n) * n - wo;
+        let at_coat = black.eval(wo, mirror(nc), TransportMode::Radiance).x;
+        let at_shading = black.eval(wo, mirror(ns), TransportMode::Radiance).x;
+        assert!(
+            at_coat > 10.0 * at_shading,
+            "ns {ns}, nc {nc}: {at_coat} vs {at_shading}"
+        );
+    }
+}
+
+/// Energy and no black facets with the coat's own normal: over a white base the
+/// albedo is at most 1 from every view, and from below the coat's plane (where the
+/// coat fades out) the base shows through: above 0.75 for white diffuse. A smooth
+/// coat (a delta about its own normal) too, whose delta samples are the mirror about
+/// the coat normal with weight c·F there.
+#[test]
+fn own_coat_normal_keeps_energy_and_has_no_black_facets() {
+    let mut rng = Lcg(73);
+    for (ns, nc) in coat_normal_cases() {
+        for (name, r) in [("rough coat", 0.3f32), ("smooth coat", 0.0)] {
+            let bsdf = Bsdf::new(&coat(params(1.0, 0.0, 1.0, 0.0), 1.0, r), ns, Vec3::Z)
+                .with_coat_normal(nc);
+            for wo in coat_normal_views() {
+                let (mean, se) = albedo(&bsdf, wo, TransportMode::Radiance, &mut rng);
+                assert!(
+                    mean <= 1.0 + 4.0 * se + 1e-6,
+                    "{name}, ns {ns}, nc {nc}, wo {wo}: albedo {mean} ± {se}"
+                );
+                if wo.dot(nc) < 0.0 {
+                    assert!(
+                        mean > 0.75,
+                        "{name}, ns {ns}, nc {nc}, wo {wo}: albedo {mean}"
+                    );
+                }
+                for _ in 0..1000 {
+                    let Some(s) = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance)
+                    else {
+                        continue;
+                    };
+                    if s.delta {
+                        let want = 2.0 * wo.dot(nc) * nc - wo;
+                        assert!((s.wi - want).length() < 1e-5, "{}: {}", s.wi, want);
+                        let fc = 0.04 + 0.96 * (1.0 - wo.dot(nc)).powi(5);
+                        let fade = |w: Vec3| (w.dot(nc) / (KAPPA * w.z)).clamp(0.0, 1.0);
+                        let weight = s.f.x * s.wi.dot(ns).abs();
+                        let want = fc * fade(wo) * fade(s.wi);
+                        assert!((weight - want).abs() < 1e-5, "{weight} vs {want}");
+                    }
+                }
+            }
+        }
+    }
+}

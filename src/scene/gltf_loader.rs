@@ -631,11 +631,23 @@ impl<'a> Loader<'a> {
             out.clearcoat_tex = self.raw_texture(v.get("clearcoatTexture"), false, &what)?;
             out.clearcoat_roughness_tex =
                 self.raw_texture(v.get("clearcoatRoughnessTexture"), false, &what)?;
-            if v.get("clearcoatNormalTexture").is_some() {
-                self.warn(format!(
-                    "{what}: clearcoatNormalTexture is ignored (the coat shares the base's \
-                     shading normal)"
-                ));
+            let normal = v.get("clearcoatNormalTexture");
+            out.clearcoat_normal_tex = self.raw_texture(normal, false, &what)?;
+            if let Some(n) = normal {
+                out.clearcoat_normal_scale = match n.get("scale") {
+                    None => 1.0,
+                    Some(x) => x
+                        .as_f64()
+                        .map(|x| x as f32)
+                        .filter(|x| x.is_finite())
+                        .ok_or_else(|| {
+                            LoadError::invalid(
+                                file,
+                                &what,
+                                "clearcoatNormalTexture.scale is not a finite number",
+                            )
+                        })?,
+                };
             }
         }
         Ok(())
@@ -1093,7 +1105,11 @@ impl<'a> Loader<'a> {
             material,
         };
         let mat = &materials[material as usize];
-        if let (Some(nt), None) = (mat.normal_tex, &p.tangents) {
+        // MikkTSpace tangents for the normal map, or else for the coat's own one.
+        let mapped = mat
+            .normal_tex
+            .or(mat.clearcoat_normal_tex.filter(|_| mat.clearcoat > 0.0));
+        if let (Some(nt), None) = (mapped, &p.tangents) {
             let uvs = if nt.texcoord == 0 { &p.uv0 } else { &p.uv1 };
             if uvs.is_some() {
                 p = p.with_mikktspace_tangents(nt.texcoord);

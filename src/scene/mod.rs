@@ -65,6 +65,9 @@ pub struct Material {
     pub clearcoat_tex: Option<TextureRef>,
     pub clearcoat_roughness: f32,
     pub clearcoat_roughness_tex: Option<TextureRef>,
+    /// The coat's own normal map (tangent space, like `normal_tex`) and its scale.
+    pub clearcoat_normal_tex: Option<TextureRef>,
+    pub clearcoat_normal_scale: f32,
 }
 
 impl Material {
@@ -120,6 +123,8 @@ impl Default for Material {
             clearcoat_tex: None,
             clearcoat_roughness: 0.0,
             clearcoat_roughness_tex: None,
+            clearcoat_normal_tex: None,
+            clearcoat_normal_scale: 1.0,
         }
     }
 }
