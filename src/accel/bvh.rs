@@ -594,13 +594,24 @@ impl Bvh {
                         continue;
                     }
                     // Several: push them farthest first and descend into the nearest.
+                    // Shadow rays take leaves before inner nodes (a leaf may end the
+                    // query without loading another node); their stack distances are
+                    // never used to cull, since `closest` stays at t_max until a hit
+                    // ends the query.
+                    let key = |i: usize| {
+                        if any && node.count[i] == 0 {
+                            t_near[i] + f32::MAX
+                        } else {
+                            t_near[i]
+                        }
+                    };
                     let mut order = [(0usize, 0f32); WIDTH];
-                    order[0] = (first, t_near[first]);
+                    order[0] = (first, key(first));
                     let mut k = 1;
                     while mask != 0 {
                         let i = mask.trailing_zeros() as usize;
                         mask &= mask - 1;
-                        let t = t_near[i];
+                        let t = key(i);
                         let mut j = k;
                         while j > 0 && order[j - 1].1 < t {
                             order[j] = order[j - 1];
@@ -609,11 +620,11 @@ impl Bvh {
                         order[j] = (i, t);
                         k += 1;
                     }
-                    for &(i, t) in &order[..k - 1] {
+                    for &(i, _) in &order[..k - 1] {
                         stack[sp] = StackEntry {
                             child: node.child[i],
                             count: node.count[i],
-                            t_near: t,
+                            t_near: t_near[i],
                         };
                         sp += 1;
                     }
