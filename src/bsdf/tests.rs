@@ -665,6 +665,21 @@ fn tilted_normals_sample_their_pdf_chi_square() {
     }
 }
 
+/// A path's throughput at a vertex of geometric normal +z and shading normal `ns` is
+/// the same traced either way: f*(a→b)·|b·ns|·|a·ng| = f(b→a)·|a·ns|·|b·ng| (the walks
+/// multiply by the shading cosine of the direction they leave along and convert the
+/// one they arrive along by its geometric cosine). Asserts it for (a, b) and returns
+/// the light walk's side.
+fn adjoint_pair(what: &str, bsdf: &Bsdf, ns: Vec3, a: Vec3, b: Vec3) -> Vec3 {
+    let light = bsdf.eval(a, b, TransportMode::Importance) * b.dot(ns).abs() * a.z.abs();
+    let eye = bsdf.eval(b, a, TransportMode::Radiance) * a.dot(ns).abs() * b.z.abs();
+    assert!(
+        (light - eye).abs().max_element() <= 1e-4 * light.max_element().max(1e-3),
+        "{what}: {a} → {b}: {light} vs {eye}"
+    );
+    light
+}
+
 /// Bent normals keep the adjoint relation exactly (the bend is the same for both
 /// orders of a pair), and a reflection never crosses the geometric surface.
 #[test]
@@ -677,17 +692,7 @@ fn tilted_normals_are_adjoint_and_do_not_leak() {
             for _ in 0..20_000 {
                 let a = crate::sampling::uniform_sphere(rng.v2());
                 let b = crate::sampling::uniform_sphere(rng.v2());
-                // A path's throughput at this vertex is the same traced either way:
-                // f*(a→b)·|b·ns|·|a·ng| = f(b→a)·|a·ns|·|b·ng| (the walks multiply by
-                // the shading cosine of the direction they leave along and convert
-                // the one they arrive along by its geometric cosine).
-                let light =
-                    bsdf.eval(a, b, TransportMode::Importance) * b.dot(ns).abs() * a.z.abs();
-                let eye = bsdf.eval(b, a, TransportMode::Radiance) * a.dot(ns).abs() * b.z.abs();
-                assert!(
-                    (light - eye).abs().max_element() <= 1e-4 * light.max_element().max(1e-3),
-                    "{name}, ns {ns}: {a} → {b}: {light} vs {eye}"
-                );
+                let light = adjoint_pair(&format!("{name}, ns {ns}"), &bsdf, ns, a, b);
                 if a.z * b.z < 0.0 && light != Vec3::ZERO {
                     transmitted += 1;
                 }
@@ -832,13 +837,7 @@ fn own_coat_normal_is_adjoint_does_not_leak_and_is_used() {
             for _ in 0..20_000 {
                 let a = crate::sampling::uniform_sphere(rng.v2());
                 let b = crate::sampling::uniform_sphere(rng.v2());
-                let light =
-                    bsdf.eval(a, b, TransportMode::Importance) * b.dot(ns).abs() * a.z.abs();
-                let eye = bsdf.eval(b, a, TransportMode::Radiance) * a.dot(ns).abs() * b.z.abs();
-                assert!(
-                    (light - eye).abs().max_element() <= 1e-4 * light.max_element().max(1e-3),
-                    "{name}, ns {ns}, nc {nc}: {a} → {b}: {light} vs {eye}"
-                );
+                let light = adjoint_pair(&format!("{name}, ns {ns}, nc {nc}"), &bsdf, ns, a, b);
                 if a.z * b.z < 0.0 {
                     assert_eq!(light, Vec3::ZERO, "{name}: light through the surface");
                 }
