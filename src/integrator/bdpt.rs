@@ -233,10 +233,19 @@ pub fn strategy_count(depth: u32) -> usize {
 struct Candidate {
     value: Vec3,
     shadow: Option<Ray>,
-    fresh_light: Option<Vertex>,
-    /// For t = 1 through a thin lens: the camera vertex at the lens point sampled.
-    fresh_camera: Option<Vertex>,
+    /// Which end, if any, is a vertex sampled for this strategy alone, left in the
+    /// caller's `fresh` slot: the light point of s = 1, or for t = 1 through a thin lens
+    /// the camera vertex at the lens point. Kept out of the candidate, which every
+    /// strategy returns by value: two optional vertices made it 0.9 KB to copy.
+    fresh: Fresh,
     pdfs: JoinPdfs,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Fresh {
+    None,
+    Light,
+    Camera,
 }
 
 /// One pixel sample: the radiance for the sample's own pixel, plus splats (t = 1) for
@@ -304,6 +313,8 @@ pub fn sample(
 
     let heuristic = matches!(strategies.weights, Weights::Power | Weights::Balance);
     let mut l = Vec3::ZERO;
+    // The vertex a candidate sampled for itself (`Candidate::fresh`).
+    let mut fresh = Vertex::camera(cam.origin, cam.forward);
     for t in 1..=eye.len() {
         for s in 0..=light.len().max(1) {
             let n = s + t;
@@ -319,11 +330,11 @@ pub fn sample(
                     None
                 }
             } else if s == 1 && t >= 2 {
-                next_event(ctx, sampler, eye, t)
+                next_event(ctx, sampler, eye, t, &mut fresh)
             } else if s > light.len() {
                 None
             } else if t == 1 {
-                camera_join(ctx, sampler, light, s).map(|(c, p)| {
+                camera_join(ctx, sampler, light, s, &mut fresh).map(|(c, p)| {
                     pixel = Some(p);
                     c
                 })
@@ -340,13 +351,13 @@ pub fn sample(
                 continue;
             }
             let mut weigh = || {
-                let light_side = match &c.fresh_light {
-                    Some(v) => std::slice::from_ref(v),
-                    None => &light[..],
+                let light_side = match c.fresh {
+                    Fresh::Light => std::slice::from_ref(&fresh),
+                    _ => &light[..],
                 };
-                let eye_side = match &c.fresh_camera {
-                    Some(v) => std::slice::from_ref(v),
-                    None => &eye[..],
+                let eye_side = match c.fresh {
+                    Fresh::Camera => std::slice::from_ref(&fresh),
+                    _ => &eye[..],
                 };
                 let paper = strategies.weights == Weights::Paper;
                 let ends = build_path(ctx, eye_side, light_side, (s, t), c.pdfs, paper, path);
@@ -408,8 +419,7 @@ fn emitter_hit(ctx: &RenderContext, eye: &[Vertex], t: usize) -> Option<Candidat
     Some(Candidate {
         value: v.beta * le,
         shadow: None,
-        fresh_light: None,
-        fresh_camera: None,
+        fresh: Fresh::None,
         pdfs: JoinPdfs::default(),
     })
 }
@@ -420,6 +430,7 @@ fn next_event(
     sampler: &mut Sampler,
     eye: &[Vertex],
     t: usize,
+    fresh: &mut Vertex,
 ) -> Option<Candidate> {
     let v = &eye[t - 1];
     let bsdf = v.bsdf?;
@@ -463,17 +474,13 @@ fn next_event(
     if f == Vec3::ZERO {
         return None;
     }
-    let light_vertex = Vertex::at_light_sample(&ls, hit, le);
+    *fresh = Vertex::at_light_sample(&ls, hit, le);
     let g = wi.dot(v.ns).abs() * cos_l / if directional.is_some() { 1.0 } else { d2 };
     let tr = transmittance(ctx.scene, v.medium_towards(wi), d2.sqrt());
     Some(Candidate {
         value: v.beta * f * le * tr * (g / ls.pdf_pos),
-        shadow: Some(shadow_ray(
-            v.ray_end(ls.p - v.p),
-            light_vertex.ray_end(v.p - ls.p),
-        )),
-        fresh_light: Some(light_vertex),
-        fresh_camera: None,
+        shadow: Some(shadow_ray(v.ray_end(ls.p - v.p), fresh.ray_end(v.p - ls.p))),
+        fresh: Fresh::Light,
         pdfs: JoinPdfs {
             eye: Some((towards, back)),
             light: None,
@@ -517,8 +524,7 @@ fn join(
     Some(Candidate {
         value,
         shadow: Some(shadow_ray(ee.ray_end(le.p - ee.p), le.ray_end(ee.p - le.p))),
-        fresh_light: None,
-        fresh_camera: None,
+        fresh: Fresh::None,
         pdfs: JoinPdfs {
             eye: Some((e_towards, e_back)),
             light: Some((l_towards, l_back)),
@@ -534,6 +540,7 @@ fn camera_join(
     sampler: &mut Sampler,
     light: &[Vertex],
     s: usize,
+    fresh: &mut Vertex,
 ) -> Option<(Candidate, u32)> {
     let cam = ctx.camera;
     if !cam.is_perspective() {
@@ -585,11 +592,12 @@ fn camera_join(
         Candidate {
             value: throughput * tr * (we * cos_cam / d2),
             shadow: Some(shadow_ray(v.ray_end(from - v.p), RayEnd::exact(from))),
-            fresh_light: None,
-            fresh_camera: cam
-                .lens
-                .is_some()
-                .then(|| Vertex::camera(from, cam.forward)),
+            fresh: if cam.lens.is_some() {
+                *fresh = Vertex::camera(from, cam.forward);
+                Fresh::Camera
+            } else {
+                Fresh::None
+            },
             pdfs,
         },
         pixel,
