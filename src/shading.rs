@@ -67,13 +67,8 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
     let p = b0 * p0 + b1 * p1 + b2 * p2;
     let scale = p0.abs().max(p1.abs()).max(p2.abs()).max_element();
     let ng = face_normal(p0, p1, p2);
-    let mut n = ng;
-    if g.triangle_smooth[prim as usize] {
-        let vn = (b0 * g.normals[i0] + b1 * g.normals[i1] + b2 * g.normals[i2]).normalize_or_zero();
-        if vn != Vec3::ZERO {
-            n = vn;
-        }
-    }
+    let b = [b0, b1, b2];
+    let n = vertex_normal(scene, prim, b, ng);
     let uv0 = b0 * g.uv0[i0] + b1 * g.uv0[i1] + b2 * g.uv0[i2];
     let uv1 = if g.has_uv1 {
         b0 * g.uv1[i0] + b1 * g.uv1[i1] + b2 * g.uv1[i2]
@@ -81,13 +76,17 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
         Vec2::ZERO
     };
     let material = g.triangle_material[prim as usize];
-    if g.has_tangents {
-        let m = &scene.materials[material as usize];
-        if let Some(texel) = lookup_uv(scene, &m.normal_tex, &[uv0, uv1]) {
-            let t = b0 * g.tangents[i0] + b1 * g.tangents[i1] + b2 * g.tangents[i2];
-            n = normal_mapped(n, ng, t, g.tangents[i0].w, texel, m.normal_scale);
-        }
-    }
+    let m = &scene.materials[material as usize];
+    let n = mapped_normal(
+        scene,
+        prim,
+        b,
+        n,
+        ng,
+        &m.normal_tex,
+        m.normal_scale,
+        &[uv0, uv1],
+    );
     // Vertex normals may disagree with the winding; keep them on its side.
     let ns = if n.dot(ng) < 0.0 { -n } else { n };
     let color = if g.has_colors {
@@ -126,6 +125,33 @@ fn vertex_normal(scene: &Scene, prim: u32, b: [f32; 3], ng: Vec3) -> Vec3 {
     }
 }
 
+/// `n` perturbed by the normal map `tex` (of `scale`) at barycentrics `b` of triangle
+/// `prim`, texture coordinates `uv`, in the frame of the interpolated tangent; `n`
+/// itself where there is no map or the scene has no tangents.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn mapped_normal(
+    scene: &Scene,
+    prim: u32,
+    b: [f32; 3],
+    n: Vec3,
+    ng: Vec3,
+    tex: &Option<TextureRef>,
+    scale: f32,
+    uv: &[Vec2; 2],
+) -> Vec3 {
+    let g = &scene.geometry;
+    if !g.has_tangents {
+        return n;
+    }
+    let Some(texel) = lookup_uv(scene, tex, uv) else {
+        return n;
+    };
+    let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
+    let t = b[0] * g.tangents[i0] + b[1] * g.tangents[i1] + b[2] * g.tangents[i2];
+    normal_mapped(n, ng, t, g.tangents[i0].w, texel, scale)
+}
+
 /// The clear coat's normal at a hit (`KHR_materials_clearcoat`): the interpolated
 /// vertex normal, perturbed by the coat's own normal texture if it has one, never by
 /// the base's normal map; on `ng`'s side. Derived here, only for coated materials,
@@ -133,18 +159,11 @@ fn vertex_normal(scene: &Scene, prim: u32, b: [f32; 3], ng: Vec3) -> Vec3 {
 #[cold]
 #[inline(never)]
 pub fn coat_normal(scene: &Scene, hit: &SurfaceHit) -> Vec3 {
-    let g = &scene.geometry;
     let m = &scene.materials[hit.material as usize];
     let b = [1.0 - hit.b.x - hit.b.y, hit.b.x, hit.b.y];
-    let mut n = vertex_normal(scene, hit.prim, b, hit.ng);
-    if g.has_tangents {
-        if let Some(texel) = lookup(scene, &m.clearcoat_normal_tex, hit) {
-            let [i0, i1, i2] = g.indices[hit.prim as usize].map(|i| i as usize);
-            let t = b[0] * g.tangents[i0] + b[1] * g.tangents[i1] + b[2] * g.tangents[i2];
-            let scale = m.clearcoat_normal_scale;
-            n = normal_mapped(n, hit.ng, t, g.tangents[i0].w, texel, scale);
-        }
-    }
+    let n = vertex_normal(scene, hit.prim, b, hit.ng);
+    let (tex, scale) = (&m.clearcoat_normal_tex, m.clearcoat_normal_scale);
+    let n = mapped_normal(scene, hit.prim, b, n, hit.ng, tex, scale, &hit.uv);
     if n.dot(hit.ng) < 0.0 {
         -n
     } else {

@@ -594,13 +594,14 @@ impl Bvh {
                         continue;
                     }
                     // Several: push them farthest first and descend into the nearest.
-                    // Shadow rays take leaves before inner nodes (a leaf may end the
-                    // query without loading another node); their stack distances are
-                    // never used to cull, since `closest` stays at t_max until a hit
-                    // ends the query.
+                    // Shadow rays take leaves first, nearest first, and the inner
+                    // children after them in slot order (one key for all): a leaf may
+                    // end the query without loading another node. The order alone
+                    // changes; their stack distances are never used to cull, since
+                    // `closest` stays at t_max until a hit ends the query.
                     let key = |i: usize| {
                         if any && node.count[i] == 0 {
-                            t_near[i] + f32::MAX
+                            f32::MAX
                         } else {
                             t_near[i]
                         }

@@ -406,17 +406,7 @@ impl Bsdf {
         if cos_ns < 1e-7 {
             return Vec3::ZERO;
         }
-        let factor = match mode {
-            TransportMode::Radiance => i.z / cos_ns,
-            TransportMode::Importance => {
-                let den = wo.dot(self.ng).abs() * cos_ns;
-                if den == 0.0 {
-                    0.0
-                } else {
-                    o.z * wi.dot(self.ng).abs() / den
-                }
-            }
-        };
+        let factor = self.cosine_at(fc.n, wo, wi, cos_ns, mode);
         Vec3::splat(l.coat_lobe(o, i) * fade_o * fade_i * factor)
     }
 
@@ -863,21 +853,26 @@ impl Bsdf {
         if let Some(l) = &self.layers {
             f = self.layered(l, o, i, f, wo, wi);
         }
-        // The integrators multiply by |wi·ns|; the bent normal's own cosine (and for
-        // importance the adjoint of it, Veach's correction at the bent normal)
-        // replaces it.
-        let factor = match mode {
-            TransportMode::Radiance => wi.dot(fs.n).abs() / cos_ns,
+        let factor = self.cosine_at(fs.n, wo, wi, cos_ns, mode);
+        (f * factor + self.own_coat(wo, wi, mode), pdf, pdf_rev)
+    }
+
+    /// The integrators multiply by |wi·ns| (`cos_ns`); a lobe about another normal
+    /// `n` (a bent one, the coat's) needs its own cosine instead, and for importance
+    /// the adjoint of it (Veach's correction at `n`): the factor that converts.
+    #[inline]
+    fn cosine_at(&self, n: Vec3, wo: Vec3, wi: Vec3, cos_ns: f32, mode: TransportMode) -> f32 {
+        match mode {
+            TransportMode::Radiance => wi.dot(n).abs() / cos_ns,
             TransportMode::Importance => {
                 let den = wo.dot(self.ng).abs() * cos_ns;
                 if den == 0.0 {
                     0.0
                 } else {
-                    wo.dot(fs.n).abs() * wi.dot(self.ng).abs() / den
+                    wo.dot(n).abs() * wi.dot(self.ng).abs() / den
                 }
             }
-        };
-        (f * factor + self.own_coat(wo, wi, mode), pdf, pdf_rev)
+        }
     }
 
     /// The coat's own lobe when it has its own frame (zero otherwise: then
