@@ -1,6 +1,8 @@
 //! The built-in BVH: binned SAH build (parallel for large inputs) into a binary tree,
 //! collapsed into 8-wide nodes whose leaves are packs of four triangles; the boxes are
-//! tested four at a time and each pack with one SIMD watertight triangle test.
+//! tested four at a time and each pack with one SIMD watertight triangle test. The
+//! children a visit pushes on the stack are prefetched as they are pushed: a traversal
+//! waits mostly on its node loads, and this overlaps them with the nearer subtree.
 //!
 //! Instances are flattened into world space before the build rather than kept as a
 //! two-level structure: a single-level tree over world triangles needs no per-instance
@@ -542,6 +544,24 @@ impl Bvh {
             + self.packs.len() * std::mem::size_of::<Tri4>()
     }
 
+    /// Asks for a pushed child's cache lines: its visit waits on them otherwise, and a
+    /// pushed child is usually visited after its nearer siblings' subtrees.
+    #[inline(always)]
+    fn prefetch(&self, child: u32, count: u32) {
+        if count == 0 {
+            let n = &self.wide[child as usize];
+            prefetch(&n.bounds[0]);
+            prefetch(&n.bounds[2]);
+            prefetch(&n.bounds[4]);
+            prefetch(&n.child);
+        } else {
+            let p = &self.packs[child as usize];
+            prefetch(&p.v[0]);
+            prefetch(&p.v[4]);
+            prefetch(&p.v[8]);
+        }
+    }
+
     /// Walks the wide tree nearest child first; `any` stops at the first hit.
     #[inline(always)]
     fn traverse(&self, ray: &Ray, t_max: f32, any: bool) -> Option<Hit> {
@@ -622,6 +642,7 @@ impl Bvh {
                         k += 1;
                     }
                     for &(i, _) in &order[..k - 1] {
+                        self.prefetch(node.child[i], node.count[i]);
                         stack[sp] = StackEntry {
                             child: node.child[i],
                             count: node.count[i],
@@ -710,3 +731,22 @@ pub fn brute_force(geometry: &Geometry, ray: &Ray, t_max: f32) -> Option<Hit> {
     }
     best
 }
+
+/// A cache-line prefetch (`prefetcht0`): a hint that cannot fault, issued through
+/// `safe_arch`, which keeps the intrinsic's `unsafe` out of this crate.
+#[cfg(all(
+    any(target_arch = "x86", target_arch = "x86_64"),
+    target_feature = "sse"
+))]
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    safe_arch::prefetch_t0(x);
+}
+
+/// Elsewhere the hardware's own prefetchers are all there is.
+#[cfg(not(all(
+    any(target_arch = "x86", target_arch = "x86_64"),
+    target_feature = "sse"
+)))]
+#[inline(always)]
+fn prefetch<T>(_: &T) {}
