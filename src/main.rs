@@ -209,11 +209,14 @@ enum Command {
         #[arg(long, value_delimiter = ',', default_values_t = [100_000u32, 1_000_000])]
         triangles: Vec<u32>,
         /// Rays per measurement.
-        #[arg(long, default_value_t = 2_000_000)]
+        #[arg(long, default_value_t = 2_000_000, value_parser = clap::value_parser!(u32).range(1..))]
         rays: u32,
         /// Thread counts to measure (default: 1 and all cores).
-        #[arg(long, value_delimiter = ',')]
-        threads: Vec<usize>,
+        #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u64).range(1..))]
+        threads: Vec<u64>,
+        /// Interleaved rounds per measurement; each figure is the median over them.
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
+        rounds: u32,
     },
 }
 
@@ -386,7 +389,8 @@ fn main() -> ExitCode {
             triangles,
             rays,
             threads,
-        } => halfway_bench_rays(&triangles, rays, &threads),
+            rounds,
+        } => halfway_bench_rays(&triangles, rays, &threads, rounds as usize),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -877,7 +881,7 @@ fn compare(image: &Path, reference: &Path) -> Result<()> {
     emit(&out)
 }
 
-fn halfway_bench_rays(triangles: &[u32], rays: u32, threads: &[usize]) -> Result<()> {
+fn halfway_bench_rays(triangles: &[u32], rays: u32, threads: &[u64], rounds: usize) -> Result<()> {
     let threads = if threads.is_empty() {
         vec![
             1,
@@ -886,9 +890,11 @@ fn halfway_bench_rays(triangles: &[u32], rays: u32, threads: &[usize]) -> Result
                 .unwrap_or(1),
         ]
     } else {
-        threads.to_vec()
+        threads.iter().map(|&t| t as usize).collect()
     };
-    emit(&halfway::accel::bench::run(triangles, rays, &threads))
+    emit(&halfway::accel::bench::run(
+        triangles, rays, &threads, rounds,
+    ))
 }
 
 /// The bench command's settings besides its plan.

@@ -163,10 +163,48 @@ fn usage_errors_exit_2() {
         vec!["render", CORNELL],
         vec!["frobnicate"],
         vec!["render", CORNELL, "-o", "x.exr", "--time", "-3"],
+        vec!["bench-rays", "--rays", "0"],
+        vec!["bench-rays", "--threads", "0"],
+        vec!["bench-rays", "--rounds", "0"],
     ] {
         let o = halfway(&args);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(!stderr(&o).is_empty());
+    }
+}
+
+#[test]
+fn bench_rays_prints_one_row_per_backend_and_query() {
+    let o = halfway(&[
+        "bench-rays",
+        "--triangles",
+        "2000",
+        "--rays",
+        "20000",
+        "--threads",
+        "1",
+        "--rounds",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(out.contains("Medians of 2 interleaved round(s)"), "{out}");
+    for query in ["closest-hit", "any-hit"] {
+        let row = out
+            .lines()
+            .find(|l| l.contains(query) && l.contains("built-in BVH"))
+            .unwrap_or_else(|| panic!("no built-in BVH row for {query}: {out}"));
+        let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+        let rate: f64 = cells[6].parse().unwrap();
+        assert!(rate > 0.0 && rate.is_finite(), "{row}");
+        if cfg!(feature = "embree") {
+            let ratio: f64 = cells[7].parse().unwrap();
+            assert!(ratio > 0.0 && ratio.is_finite(), "{row}");
+            assert!(
+                out.contains(&format!("| {query} | raw Embree (rtc*1) |")),
+                "{out}"
+            );
+        }
     }
 }
 

@@ -120,10 +120,35 @@ fn through_interface(accel: &dyn RayQuery, any: bool) -> impl Fn(&[(Ray, f32)]) 
     }
 }
 
+/// One backend of the table: its row label, build time and query loop.
+struct Backend<'a> {
+    label: &'static str,
+    build: f64,
+    trace: Box<TraceFn<'a>>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
 /// The benchmark table: for each mesh and thread count, closest-hit and any-hit rays
-/// per second of each backend, and (with Embree) ratios to raw Embree.
-pub fn run(triangles: &[u32], rays: u32, threads: &[usize]) -> String {
+/// per second of each backend, and (with Embree) ratios to raw Embree. The backends are
+/// measured in `rounds` interleaved rounds, each in a rotated order, because a shared
+/// machine drifts in speed by tens of percent over a minute: a rate is the median over
+/// the rounds, and a ratio the median of each round's own ratio.
+pub fn run(triangles: &[u32], rays: u32, threads: &[usize], rounds: usize) -> String {
+    let rounds = rounds.max(1);
     let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "Medians of {rounds} interleaved round(s); a ratio is the median of the rounds' ratios.\n"
+    );
     let _ = writeln!(
         out,
         "| mesh | threads | query | backend | build (s) | Mrays/s | ratio to raw Embree |"
@@ -150,6 +175,7 @@ pub fn run(triangles: &[u32], rays: u32, threads: &[usize]) -> String {
                 EmbreeScene::build(device, &g, fast).expect("Embree scene"),
             )
         };
+        let tri = g.triangle_count();
         for &th in threads {
             for any in [false, true] {
                 let query = if any { "any-hit" } else { "closest-hit" };
@@ -159,35 +185,59 @@ pub fn run(triangles: &[u32], rays: u32, threads: &[usize]) -> String {
                 } else {
                     rays.iter().map(|(r, _)| (*r, f32::INFINITY)).collect()
                 };
-                let bvh_rate = measure(&queries, th, &through_interface(&bvh, any));
+                // The first backend is the one the ratios divide by, when there is Embree.
+                let mut backends: Vec<Backend> = Vec::new();
                 #[cfg(feature = "embree")]
                 {
-                    let raw = measure(&queries, th, &|c| embree.raw_loop(c, any));
-                    let wrapped = measure(&queries, th, &through_interface(&embree, any));
                     let eb = embree.build_time.as_secs_f64();
-                    let tri = g.triangle_count();
-                    let _ = writeln!(
-                        out,
-                        "| {tri} | {th} | {query} | raw Embree (rtc*1) | {eb:.3} | {:.2} | 1.00 |",
-                        raw / 1e6
-                    );
-                    let fast = measure(&queries, th, &|c| embree_fast.raw_loop(c, any));
-                    let fb = embree_fast.build_time.as_secs_f64();
-                    let _ = writeln!(out, "| {tri} | {th} | {query} | raw Embree, robust flag off | {fb:.3} | {:.2} | {:.2} |", fast / 1e6, fast / raw);
-                    let _ = writeln!(out, "| {tri} | {th} | {query} | Embree via RayQuery | {eb:.3} | {:.2} | {:.2} |", wrapped / 1e6, wrapped / raw);
+                    let (robust, fast) = (&embree, &embree_fast);
+                    backends.push(Backend {
+                        label: "raw Embree (rtc*1)",
+                        build: eb,
+                        trace: Box::new(move |c| robust.raw_loop(c, any)),
+                    });
+                    backends.push(Backend {
+                        label: "raw Embree, robust flag off",
+                        build: embree_fast.build_time.as_secs_f64(),
+                        trace: Box::new(move |c| fast.raw_loop(c, any)),
+                    });
+                    backends.push(Backend {
+                        label: "Embree via RayQuery",
+                        build: eb,
+                        trace: Box::new(through_interface(robust, any)),
+                    });
                     if any {
-                        let p8 = measure(&queries, th, &|c| embree.occluded8(c));
-                        let _ = writeln!(out, "| {tri} | {th} | {query} | raw Embree rtcOccluded8 | {eb:.3} | {:.2} | {:.2} |", p8 / 1e6, p8 / raw);
+                        backends.push(Backend {
+                            label: "raw Embree rtcOccluded8",
+                            build: eb,
+                            trace: Box::new(move |c| robust.occluded8(c)),
+                        });
                     }
-                    let _ = writeln!(out, "| {tri} | {th} | {query} | built-in BVH | {bvh_build:.3} | {:.2} | {:.2} |", bvh_rate / 1e6, bvh_rate / raw);
                 }
-                #[cfg(not(feature = "embree"))]
-                {
+                backends.push(Backend {
+                    label: "built-in BVH",
+                    build: bvh_build,
+                    trace: Box::new(through_interface(&bvh, any)),
+                });
+                let mut rates = vec![Vec::with_capacity(rounds); backends.len()];
+                for r in 0..rounds {
+                    for k in 0..backends.len() {
+                        let b = (k + r) % backends.len();
+                        rates[b].push(measure(&queries, th, &*backends[b].trace));
+                    }
+                }
+                for (b, backend) in backends.iter().enumerate() {
+                    let rate = median(rates[b].clone()) / 1e6;
+                    let ratio = if cfg!(feature = "embree") {
+                        let per_round = rates[b].iter().zip(&rates[0]).map(|(x, raw)| x / raw);
+                        format!("{:.2}", median(per_round.collect()))
+                    } else {
+                        "(no Embree in this build)".to_string()
+                    };
                     let _ = writeln!(
                         out,
-                        "| {} | {th} | {query} | built-in BVH | {bvh_build:.3} | {:.2} | (no Embree in this build) |",
-                        g.triangle_count(),
-                        bvh_rate / 1e6
+                        "| {tri} | {th} | {query} | {} | {:.3} | {rate:.2} | {ratio} |",
+                        backend.label, backend.build
                     );
                 }
             }
