@@ -185,27 +185,35 @@ pub fn run(triangles: &[u32], rays: u32, threads: &[usize], rounds: usize) -> St
                 } else {
                     rays.iter().map(|(r, _)| (*r, f32::INFINITY)).collect()
                 };
-                // The first backend is the one the ratios divide by, when there is Embree.
-                let mut backends: Vec<Backend> = Vec::new();
+                let built_in = Backend {
+                    label: "built-in BVH",
+                    build: bvh_build,
+                    trace: Box::new(through_interface(&bvh, any)),
+                };
+                #[cfg(not(feature = "embree"))]
+                let backends = [built_in];
+                // The first backend is the one the ratios divide by.
                 #[cfg(feature = "embree")]
-                {
+                let backends = {
                     let eb = embree.build_time.as_secs_f64();
                     let (robust, fast) = (&embree, &embree_fast);
-                    backends.push(Backend {
-                        label: "raw Embree (rtc*1)",
-                        build: eb,
-                        trace: Box::new(move |c| robust.raw_loop(c, any)),
-                    });
-                    backends.push(Backend {
-                        label: "raw Embree, robust flag off",
-                        build: embree_fast.build_time.as_secs_f64(),
-                        trace: Box::new(move |c| fast.raw_loop(c, any)),
-                    });
-                    backends.push(Backend {
-                        label: "Embree via RayQuery",
-                        build: eb,
-                        trace: Box::new(through_interface(robust, any)),
-                    });
+                    let mut backends = vec![
+                        Backend {
+                            label: "raw Embree (rtc*1)",
+                            build: eb,
+                            trace: Box::new(move |c| robust.raw_loop(c, any)),
+                        },
+                        Backend {
+                            label: "raw Embree, robust flag off",
+                            build: embree_fast.build_time.as_secs_f64(),
+                            trace: Box::new(move |c| fast.raw_loop(c, any)),
+                        },
+                        Backend {
+                            label: "Embree via RayQuery",
+                            build: eb,
+                            trace: Box::new(through_interface(robust, any)),
+                        },
+                    ];
                     if any {
                         backends.push(Backend {
                             label: "raw Embree rtcOccluded8",
@@ -213,12 +221,9 @@ pub fn run(triangles: &[u32], rays: u32, threads: &[usize], rounds: usize) -> St
                             trace: Box::new(move |c| robust.occluded8(c)),
                         });
                     }
-                }
-                backends.push(Backend {
-                    label: "built-in BVH",
-                    build: bvh_build,
-                    trace: Box::new(through_interface(&bvh, any)),
-                });
+                    backends.push(built_in);
+                    backends
+                };
                 let mut rates = vec![Vec::with_capacity(rounds); backends.len()];
                 for r in 0..rounds {
                     for k in 0..backends.len() {
