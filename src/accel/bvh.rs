@@ -562,6 +562,48 @@ impl Bvh {
         }
     }
 
+    /// Tests leaf `count` packs from `first` against hits nearer than `closest`; true
+    /// when one was found (and made the new closest).
+    #[inline(always)]
+    fn test_leaf(
+        &self,
+        ray: &Ray,
+        shear: &mut Option<RayShear>,
+        first: u32,
+        count: u32,
+        closest: &mut f32,
+        best: &mut Option<Hit>,
+    ) -> bool {
+        let shear = shear.get_or_insert_with(|| RayShear::new(ray.origin, ray.dir));
+        let first = first as usize;
+        let mut found = false;
+        for pack in &self.packs[first..first + count as usize] {
+            let hits = triangle::intersect4(shear, pack, *closest);
+            let mut mask = hits.mask;
+            while mask != 0 {
+                let lane = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                if hits.t[lane] < *closest {
+                    let hit = Hit {
+                        t: hits.t[lane],
+                        prim: pack.prim[lane],
+                        u: hits.b1[lane],
+                        v: hits.b2[lane],
+                    };
+                    if let Some(f) = &self.filter {
+                        if !f.accepts(ray, &hit) {
+                            continue;
+                        }
+                    }
+                    *closest = hit.t;
+                    *best = Some(hit);
+                    found = true;
+                }
+            }
+        }
+        found
+    }
+
     /// Walks the wide tree nearest child first; `any` stops at the first hit.
     #[inline(always)]
     fn traverse(&self, ray: &Ray, t_max: f32, any: bool) -> Option<Hit> {
@@ -613,76 +655,82 @@ impl Bvh {
                         (child, count) = (node.child[first], node.count[first]);
                         continue;
                     }
-                    // Several: push them farthest first and descend into the nearest.
-                    // Shadow rays take leaves first, nearest first, and the inner
-                    // children after them in slot order (one key for all): a leaf may
-                    // end the query without loading another node. The order alone
-                    // changes; their stack distances are never used to cull, since
-                    // `closest` stays at t_max until a hit ends the query.
-                    let key = |i: usize| {
-                        if any && node.count[i] == 0 {
-                            f32::MAX
-                        } else {
-                            t_near[i]
-                        }
-                    };
-                    let mut order = [(0usize, 0f32); WIDTH];
-                    order[0] = (first, key(first));
-                    let mut k = 1;
-                    while mask != 0 {
-                        let i = mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
-                        let t = key(i);
-                        let mut j = k;
-                        while j > 0 && order[j - 1].1 < t {
-                            order[j] = order[j - 1];
-                            j -= 1;
-                        }
-                        order[j] = (i, t);
-                        k += 1;
-                    }
-                    for &(i, _) in &order[..k - 1] {
-                        self.prefetch(node.child[i], node.count[i]);
-                        stack[sp] = StackEntry {
-                            child: node.child[i],
-                            count: node.count[i],
-                            t_near: t_near[i],
-                        };
-                        sp += 1;
-                    }
-                    let nearest = order[k - 1].0;
-                    (child, count) = (node.child[nearest], node.count[nearest]);
-                    continue;
-                }
-            } else {
-                let first = child as usize;
-                let shear = shear.get_or_insert_with(|| RayShear::new(ray.origin, ray.dir));
-                for pack in &self.packs[first..first + count as usize] {
-                    let hits = triangle::intersect4(shear, pack, closest);
-                    let mut mask = hits.mask;
-                    while mask != 0 {
-                        let lane = mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
-                        if hits.t[lane] < closest {
-                            let hit = Hit {
-                                t: hits.t[lane],
-                                prim: pack.prim[lane],
-                                u: hits.b1[lane],
-                                v: hits.b2[lane],
-                            };
-                            if let Some(f) = &self.filter {
-                                if !f.accepts(ray, &hit) {
-                                    continue;
-                                }
+                    mask |= 1 << first;
+                    if any {
+                        // A shadow ray tests every leaf it enters here, their packs
+                        // fetched together, before loading another node: any hit ends
+                        // it. The inner children go on the stack in slot order (no
+                        // distance can cull them before a hit ends the query).
+                        let mut leaves = 0u32;
+                        let mut inner = 0u32;
+                        let mut m = mask;
+                        while m != 0 {
+                            let i = m.trailing_zeros() as usize;
+                            m &= m - 1;
+                            self.prefetch(node.child[i], node.count[i]);
+                            if node.count[i] == 0 {
+                                inner |= 1 << i;
+                            } else {
+                                leaves |= 1 << i;
                             }
-                            closest = hit.t;
-                            best = Some(hit);
-                            if any {
+                        }
+                        while leaves != 0 {
+                            let i = leaves.trailing_zeros() as usize;
+                            leaves &= leaves - 1;
+                            let (c, n) = (node.child[i], node.count[i]);
+                            if self.test_leaf(ray, &mut shear, c, n, &mut closest, &mut best) {
                                 return best;
                             }
                         }
+                        if inner != 0 {
+                            let last = 31 - inner.leading_zeros() as usize;
+                            inner &= !(1 << last);
+                            while inner != 0 {
+                                let i = inner.trailing_zeros() as usize;
+                                inner &= inner - 1;
+                                stack[sp] = StackEntry {
+                                    child: node.child[i],
+                                    count: 0,
+                                    t_near: t_near[i],
+                                };
+                                sp += 1;
+                            }
+                            (child, count) = (node.child[last], 0);
+                            continue;
+                        }
+                    } else {
+                        // Several: push them farthest first and descend into the nearest.
+                        let mut order = [(0usize, 0f32); WIDTH];
+                        let mut k = 0;
+                        while mask != 0 {
+                            let i = mask.trailing_zeros() as usize;
+                            mask &= mask - 1;
+                            let t = t_near[i];
+                            let mut j = k;
+                            while j > 0 && order[j - 1].1 < t {
+                                order[j] = order[j - 1];
+                                j -= 1;
+                            }
+                            order[j] = (i, t);
+                            k += 1;
+                        }
+                        for &(i, _) in &order[..k - 1] {
+                            self.prefetch(node.child[i], node.count[i]);
+                            stack[sp] = StackEntry {
+                                child: node.child[i],
+                                count: node.count[i],
+                                t_near: t_near[i],
+                            };
+                            sp += 1;
+                        }
+                        let nearest = order[k - 1].0;
+                        (child, count) = (node.child[nearest], node.count[nearest]);
+                        continue;
                     }
                 }
+            } else if self.test_leaf(ray, &mut shear, child, count, &mut closest, &mut best) && any
+            {
+                return best;
             }
             // Next from the stack, skipping boxes that lie beyond the closest hit.
             loop {

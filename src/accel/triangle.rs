@@ -100,7 +100,7 @@ pub fn intersect(
 /// `axis` of vertex `i` of each lane. A leaf with fewer than four triangles repeats
 /// its last one, which can only report the same hit again.
 #[derive(Clone, Copy, Debug)]
-#[repr(C, align(16))]
+#[repr(C, align(32))]
 pub struct Tri4 {
     pub v: [[f32; 4]; 9],
     /// Scene triangle id of each lane.
