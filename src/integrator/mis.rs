@@ -130,6 +130,23 @@ fn nee_raw(s: usize, t: usize) -> f64 {
     }
 }
 
+/// The power heuristic with exponent `BETA` of strategy (·, t) over the feasible
+/// strategies `ok` admits, from the density ratios of the neighbouring strategies.
+fn heuristic_weight<const BETA: i32>(
+    path: &[PathVertex],
+    t: usize,
+    s_max: usize,
+    ok: impl Fn(usize, usize) -> bool,
+) -> f32 {
+    let mut sum = 1.0f64;
+    for_each_ratio(path, t, s_max, |s2, t2, r| {
+        if ok(s2, t2) {
+            sum += r.powi(BETA);
+        }
+    });
+    (1.0 / sum) as f32
+}
+
 /// The weight of strategy (s, t) for the path. Raw weights are normalised over the
 /// feasible strategies that exist; where they sum to zero, the balance heuristic over
 /// those strategies is used instead (ALGORITHM.md §3).
@@ -145,19 +162,19 @@ pub fn weight(
         return 0.0;
     }
     let ok = |s2: usize, t2: usize| exists(integrator, s2, t2) && feasible(path, ends, s2, t2);
+    let s_max = match integrator {
+        IntegratorKind::Pt => 1,
+        _ => path.len(),
+    };
     let heuristic = |beta: i32| -> f32 {
-        let mut sum = 1.0f64;
-        let s_max = match integrator {
-            IntegratorKind::Pt => 1,
-            _ => path.len(),
-        };
-        for_each_ratio(path, t, s_max, |s2, t2, r| {
-            if ok(s2, t2) {
-                // r·r, not powi: a runtime exponent is a libm call per strategy.
-                sum += if beta == 2 { r * r } else { r.powi(beta) };
-            }
-        });
-        (1.0 / sum) as f32
+        // The exponent is a constant in each call, so r.powi(β) is r·r or r; a
+        // runtime exponent (even behind `β == 2 ? r·r : …`, which LLVM folds into the
+        // call) is a compiler-runtime call per strategy.
+        if beta == 2 {
+            heuristic_weight::<2>(path, t, s_max, ok)
+        } else {
+            heuristic_weight::<1>(path, t, s_max, ok)
+        }
     };
     let raw_weights = |raw: &dyn Fn(usize, usize) -> f64| -> f32 {
         let own = raw(s, t);
