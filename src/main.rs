@@ -212,8 +212,8 @@ enum Command {
         #[arg(long, default_value_t = 2_000_000, value_parser = clap::value_parser!(u32).range(1..))]
         rays: u32,
         /// Thread counts to measure (default: 1 and all cores).
-        #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u64).range(1..))]
-        threads: Vec<u64>,
+        #[arg(long, value_delimiter = ',', value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+        threads: Vec<usize>,
         /// Interleaved rounds per measurement; each figure is the median over them.
         #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
         rounds: u32,
@@ -881,7 +881,12 @@ fn compare(image: &Path, reference: &Path) -> Result<()> {
     emit(&out)
 }
 
-fn halfway_bench_rays(triangles: &[u32], rays: u32, threads: &[u64], rounds: usize) -> Result<()> {
+fn halfway_bench_rays(
+    triangles: &[u32],
+    rays: u32,
+    threads: &[usize],
+    rounds: usize,
+) -> Result<()> {
     let threads = if threads.is_empty() {
         vec![
             1,
@@ -890,7 +895,7 @@ fn halfway_bench_rays(triangles: &[u32], rays: u32, threads: &[u64], rounds: usi
                 .unwrap_or(1),
         ]
     } else {
-        threads.iter().map(|&t| t as usize).collect()
+        threads.to_vec()
     };
     emit(&halfway::accel::bench::run(
         triangles, rays, &threads, rounds,

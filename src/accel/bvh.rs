@@ -604,7 +604,8 @@ impl Bvh {
         found
     }
 
-    /// Walks the wide tree nearest child first; `any` stops at the first hit.
+    /// Walks the wide tree: a closest-hit query nearest child first, an any-hit one
+    /// leaves first, stopping at the first hit.
     #[inline(always)]
     fn traverse(&self, ray: &Ray, t_max: f32, any: bool) -> Option<Hit> {
         if self.wide.is_empty() || t_max.is_nan() || t_max <= 0.0 {
@@ -648,14 +649,12 @@ impl Bvh {
                 let node = &self.wide[child as usize];
                 let (t_near, mut mask) = boxes.enter::<AXIS_PARALLEL>(node, closest);
                 if mask != 0 {
-                    let first = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
-                    if mask == 0 {
+                    if mask & (mask - 1) == 0 {
                         // One child entered: descend without touching the stack.
-                        (child, count) = (node.child[first], node.count[first]);
+                        let only = mask.trailing_zeros() as usize;
+                        (child, count) = (node.child[only], node.count[only]);
                         continue;
                     }
-                    mask |= 1 << first;
                     if any {
                         // A shadow ray tests every leaf it enters here, their packs
                         // fetched together, before loading another node: any hit ends
