@@ -105,6 +105,10 @@ pub struct Sampler {
     dim: u32,
     /// Strata per side for the stratified sampler (group size `side²`).
     side: u32,
+    /// The sample's stratum slot within its group, `index % side²`, and the
+    /// reciprocal that divides by `side` (`div_side`), once per sample and render.
+    slot: u32,
+    side_recip: u32,
     /// Hashes of (seed, pixel, index) and (seed, pixel, group), computed once per sample.
     sample_key: u32,
     group_key: u32,
@@ -130,6 +134,8 @@ impl Sampler {
             index: 0,
             dim: 0,
             side,
+            slot: 0,
+            side_recip: (1 << 16) / side + 1,
             sample_key: 0,
             group_key: 0,
             pixel_key: 0,
@@ -142,6 +148,7 @@ impl Sampler {
         self.pixel = pixel;
         self.index = index;
         self.dim = 0;
+        self.slot = index % (self.side * self.side);
         self.pixel_key = hash_combine(self.seed, pixel);
         self.sample_key = hash_combine(self.pixel_key, index);
         self.group_key = hash_combine(self.pixel_key ^ 0x5bd1e995, index / (self.side * self.side));
@@ -152,6 +159,13 @@ impl Sampler {
     #[inline]
     pub fn set_dimension(&mut self, dim: u32) {
         self.dim = dim;
+    }
+
+    /// `x / side` for a stratum `x < side²` by a multiply: exact for x below
+    /// 2¹⁶ / side², far more than the 16 strata there are.
+    #[inline]
+    fn div_side(&self, x: u32) -> u32 {
+        (x * self.side_recip) >> 16
     }
 
     #[inline]
@@ -179,7 +193,7 @@ impl Sampler {
             SamplerKind::Sobol => self.sobol(d),
             SamplerKind::Stratified => {
                 let n = self.side * self.side;
-                let stratum = permute(self.index % n, n, hash_combine(self.group_key, d));
+                let stratum = permute(self.slot, n, hash_combine(self.group_key, d));
                 ((stratum as f32 + self.random(d)) / n as f32).min(1.0 - f32::EPSILON / 2.0)
             }
         }
@@ -192,12 +206,9 @@ impl Sampler {
             SamplerKind::Sobol => Vec2::new(self.sobol(d), self.sobol(d + 1)),
             SamplerKind::Stratified => {
                 let n = self.side * self.side;
-                let stratum = permute(
-                    self.index % n,
-                    n,
-                    hash_combine(self.group_key ^ 0x68e31da4, d),
-                );
-                let (sx, sy) = (stratum % self.side, stratum / self.side);
+                let stratum = permute(self.slot, n, hash_combine(self.group_key ^ 0x68e31da4, d));
+                let sy = self.div_side(stratum);
+                let sx = stratum - sy * self.side;
                 let j = Vec2::new(self.random(d), self.random(d + 1));
                 let one = 1.0 - f32::EPSILON / 2.0;
                 ((Vec2::new(sx as f32, sy as f32) + j) / self.side as f32).min(Vec2::splat(one))
@@ -220,6 +231,16 @@ mod tests {
                     assert!(!seen[j]);
                     seen[j] = true;
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn strata_divide_exactly() {
+        for spp in 1..=MAX_STRATA_SIDE * MAX_STRATA_SIDE {
+            let s = Sampler::new(SamplerKind::Stratified, 0, spp);
+            for x in 0..s.side * s.side {
+                assert_eq!(s.div_side(x), x / s.side, "side {} stratum {x}", s.side);
             }
         }
     }

@@ -109,7 +109,7 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
 
 /// The interpolated vertex normal at barycentrics `b` of triangle `prim` where it is
 /// smooth, else (or where the normals cancel) the geometric normal `ng`.
-#[inline]
+#[inline(always)]
 fn vertex_normal(scene: &Scene, prim: u32, b: [f32; 3], ng: Vec3) -> Vec3 {
     let g = &scene.geometry;
     if !g.triangle_smooth[prim as usize] {
@@ -129,7 +129,7 @@ fn vertex_normal(scene: &Scene, prim: u32, b: [f32; 3], ng: Vec3) -> Vec3 {
 /// `prim`, texture coordinates `uv`, in the frame of the interpolated tangent; `n`
 /// itself where there is no map or the scene has no tangents.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn mapped_normal(
     scene: &Scene,
     prim: u32,
@@ -141,12 +141,28 @@ fn mapped_normal(
     uv: &[Vec2; 2],
 ) -> Vec3 {
     let g = &scene.geometry;
-    if !g.has_tangents {
-        return n;
-    }
-    let Some(texel) = lookup_uv(scene, tex, uv) else {
+    let (true, Some(tex)) = (g.has_tangents, tex) else {
         return n;
     };
+    mapped_normal_at(scene, prim, b, n, ng, tex, scale, uv)
+}
+
+/// `mapped_normal` where there is a map: kept out of line, so that the common case
+/// (no map) inlines into every hit.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn mapped_normal_at(
+    scene: &Scene,
+    prim: u32,
+    b: [f32; 3],
+    n: Vec3,
+    ng: Vec3,
+    tex: &TextureRef,
+    scale: f32,
+    uv: &[Vec2; 2],
+) -> Vec3 {
+    let g = &scene.geometry;
+    let texel = lookup_ref(scene, tex, uv);
     let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
     let t = b[0] * g.tangents[i0] + b[1] * g.tangents[i1] + b[2] * g.tangents[i2];
     normal_mapped(n, ng, t, g.tangents[i0].w, texel, scale)
@@ -217,10 +233,13 @@ fn lookup(scene: &Scene, r: &Option<TextureRef>, hit: &SurfaceHit) -> Option<Vec
 /// The texture `r` names, looked up at its texture coordinates among `uv`.
 #[inline]
 fn lookup_uv(scene: &Scene, r: &Option<TextureRef>, uv: &[Vec2; 2]) -> Option<Vec4> {
-    r.as_ref().map(|r| {
-        let uv = uv[(r.texcoord as usize).min(1)];
-        scene.textures[r.texture as usize].lookup(r.apply(uv))
-    })
+    r.as_ref().map(|r| lookup_ref(scene, r, uv))
+}
+
+#[inline]
+fn lookup_ref(scene: &Scene, r: &TextureRef, uv: &[Vec2; 2]) -> Vec4 {
+    let uv = uv[(r.texcoord as usize).min(1)];
+    scene.textures[r.texture as usize].lookup(r.apply(uv))
 }
 
 /// Material parameters at the hit, every texture applied.

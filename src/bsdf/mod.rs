@@ -167,9 +167,15 @@ impl Tilt {
     /// is then too thin to matter, and the BSDF is zero there.
     fn new(ns: Vec3, ng: Vec3) -> Option<Tilt> {
         let g = if ns.dot(ng) < 0.0 { -ng } else { ng };
-        let u = g - ns * ns.dot(g);
+        let cos = ns.dot(g);
+        let u = g - ns * cos;
         let sin = u.length();
-        let angle = sin.atan2(ns.dot(g));
+        // Most hits have no tilt: atan2(sin, cos) ≤ sin / cos, so below this the
+        // angle is under the threshold without computing it.
+        if sin < 0.99e-4 * cos {
+            return None;
+        }
+        let angle = sin.atan2(cos);
         (angle > 1e-4 && angle.is_finite()).then(|| Tilt {
             u: u / sin,
             angle,

@@ -117,7 +117,7 @@ fn build_path(
     out.clear();
     let spec = |v: &Vertex| {
         if paper_weights {
-            v.bsdf.map(|b| b.specularity()).unwrap_or(0.0)
+            v.bsdf.as_ref().map_or(0.0, |b| b.specularity())
         } else {
             0.0
         }
@@ -152,12 +152,12 @@ fn build_path(
         // The eye walk hit an emitter at z_{t−1}: the light walk would have started
         // there by `pdf_pos` and emitted towards z_{t−2}.
         let end = &eye[t - 1];
-        let hit = end.hit.expect("surface vertex");
+        let hit = end.hit.as_ref().expect("surface vertex");
         out[t - 1].pdf_light = ctx.lights.pdf_pos(hit.prim, hit.b);
         if t >= 2 {
             let prev = &eye[t - 2];
             let light_vertex =
-                Vertex::light(Some(hit), end.p, end.ng, Vec3::ZERO, 0.0, false, u32::MAX);
+                Vertex::light(Some(*hit), end.p, end.ng, Vec3::ZERO, 0.0, false, u32::MAX);
             out[t - 2].pdf_light = pdf_towards(ctx, None, &light_vertex, prev);
         }
         delta_light = false;
@@ -411,8 +411,8 @@ pub fn sample(
 /// s = 0: the eye walk reached an emitter at z_{t−1}.
 fn emitter_hit(ctx: &RenderContext, eye: &[Vertex], t: usize) -> Option<Candidate> {
     let v = &eye[t - 1];
-    let hit = v.hit?;
-    let le = emission(ctx.scene, &hit, v.wo);
+    let hit = v.hit.as_ref()?;
+    let le = emission(ctx.scene, hit, v.wo);
     if le == Vec3::ZERO {
         return None;
     }
@@ -433,7 +433,7 @@ fn next_event(
     fresh: &mut Vertex,
 ) -> Option<Candidate> {
     let v = &eye[t - 1];
-    let bsdf = v.bsdf?;
+    let bsdf = v.bsdf.as_ref()?;
     if bsdf.is_delta() || ctx.lights.is_empty() {
         return None;
     }
@@ -456,22 +456,33 @@ fn next_event(
         Some((travel, _)) => -travel,
         None => d / d2.sqrt(),
     };
-    let (le, cos_l, hit) = if ls.delta_pos {
-        (ctx.lights.punctual_intensity(ls.emitter, -wi), 1.0, None)
+    // The cheap tests first: most light points of a room face away from most of its
+    // surfaces, or lie below them. `ls.n` is the hit's `ng` (the same face normal).
+    let cos_l = if ls.delta_pos {
+        1.0
     } else {
-        let hit = crate::shading::surface_point(ctx.scene, ls.prim, ls.b.x, ls.b.y);
-        (
-            sampled_emission(ctx.scene, &hit, -wi),
-            ls.n.dot(-wi).abs(),
-            Some(hit),
-        )
+        let m =
+            &ctx.scene.materials[ctx.scene.geometry.triangle_material[ls.prim as usize] as usize];
+        if !m.double_sided && ls.n.dot(-wi) <= 0.0 {
+            return None;
+        }
+        ls.n.dot(-wi).abs()
     };
-    if le == Vec3::ZERO || cos_l == 0.0 {
+    if cos_l == 0.0 {
         return None;
     }
     let wo = towards_prev(eye, t - 1);
     let (f, towards, back) = bsdf.eval_pdfs(wo, wi, TransportMode::Radiance);
     if f == Vec3::ZERO {
+        return None;
+    }
+    let (le, hit) = if ls.delta_pos {
+        (ctx.lights.punctual_intensity(ls.emitter, -wi), None)
+    } else {
+        let hit = crate::shading::surface_point(ctx.scene, ls.prim, ls.b.x, ls.b.y);
+        (sampled_emission(ctx.scene, &hit, -wi), Some(hit))
+    };
+    if le == Vec3::ZERO {
         return None;
     }
     *fresh = Vertex::at_light_sample(&ls, hit, le);
@@ -497,7 +508,7 @@ fn join(
     t: usize,
 ) -> Option<Candidate> {
     let (le, ee) = (&light[s - 1], &eye[t - 1]);
-    let (bl, be) = (le.bsdf?, ee.bsdf?);
+    let (bl, be) = (le.bsdf.as_ref()?, ee.bsdf.as_ref()?);
     if bl.is_delta() || be.is_delta() {
         return None;
     }
@@ -572,7 +583,7 @@ fn camera_join(
             sampled_emission(ctx.scene, &hit, w) / v.pdf_fwd * w.dot(v.ng).abs()
         }
         VertexKind::Surface => {
-            let bsdf = v.bsdf.expect("surface vertex");
+            let bsdf = v.bsdf.as_ref().expect("surface vertex");
             if bsdf.is_delta() {
                 return None;
             }

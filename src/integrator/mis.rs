@@ -298,6 +298,58 @@ mod tests {
         assert!(checked > 500_000);
     }
 
+    /// `pt`'s eye walk records a vertex's forward density only at emitters and no
+    /// reverse densities (`WalkStart::reverse_pdfs`): path tracing's weights must read
+    /// neither, only the last eye vertex's densities (s = 0) and the light end's
+    /// (s = 1). Zeroing everything else leaves every weighting's value unchanged.
+    #[test]
+    fn path_tracing_weights_read_only_the_densities_its_walk_records() {
+        let mut r = Lcg(7);
+        for _ in 0..20_000 {
+            let n = 2 + (r.f() * 11.0) as usize;
+            let path: Vec<PathVertex> = (0..n)
+                .map(|k| PathVertex {
+                    pdf_cam: 10f32.powf(r.f() * 6.0 - 3.0),
+                    pdf_light: 10f32.powf(r.f() * 6.0 - 3.0),
+                    delta: k > 0 && k < n - 1 && r.f() < 0.2,
+                    specularity: r.f(),
+                })
+                .collect();
+            let ends = PathEnds {
+                delta_light: r.f() < 0.2,
+                pinhole: true,
+            };
+            for s in 0..=1 {
+                let t = n - s;
+                if t < 2 {
+                    continue;
+                }
+                // What the walk leaves: the camera's, and the eye end's forward density
+                // only if it is the emitter (s = 0); the reverse densities of all but
+                // the eye end, which the strategy's own join supplies.
+                let mut walked = path.clone();
+                for (k, v) in walked.iter_mut().enumerate().take(t) {
+                    if k > 0 && (s == 1 || k < t - 1) {
+                        v.pdf_cam = 0.0;
+                    }
+                    if k + 2 < t {
+                        v.pdf_light = 0.0;
+                    }
+                }
+                for weights in [
+                    Weights::Power,
+                    Weights::Balance,
+                    Weights::Nee,
+                    Weights::Paper,
+                ] {
+                    let full = weight(&path, ends, s, t, weights, IntegratorKind::Pt);
+                    let lazy = weight(&walked, ends, s, t, weights, IntegratorKind::Pt);
+                    assert_eq!(full, lazy, "({s},{t}) {weights:?}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn paper_weights_telescope_without_deltas() {
         // No delta vertices, area light: P(t−2)(1 − W) over t plus P(n−2) sums to 1, so

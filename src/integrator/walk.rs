@@ -28,8 +28,10 @@ pub struct WalkStart {
     pub beta: Vec3,
     pub mode: TransportMode,
     pub max_bounces: u32,
-    /// Record each vertex's reverse density (`pdf_rev`); only strategies with s ≥ 2
-    /// read it from an eye walk, so `pt` skips the BSDF evaluation it costs.
+    /// Record every vertex's densities. Without (`pt`'s eye walk) the reverse ones
+    /// (`pdf_rev`, read only by strategies with s ≥ 2) stay zero, and the forward one
+    /// (`pdf_fwd`) is computed only at emitters: path tracing's weights (s ≤ 1, one
+    /// step of the ratio walk) read it nowhere else. Each is a BSDF evaluation.
     pub reverse_pdfs: bool,
     /// The volumes the start vertex is inside (`StartMedia`).
     pub media: MediumStack,
@@ -67,7 +69,6 @@ pub fn random_walk(
         }
         let Some(hit) = hit else { break };
         let sh = surface_hit(ctx.scene, &hit);
-        let bsdf = bsdf_at(ctx.scene, &sh);
         beta *= transmittance(ctx.scene, medium, hit.t * ray.dir.length());
         let wo = -ray.dir.normalize();
         // A volume's surface: arriving through its front, the volume is beyond it;
@@ -79,14 +80,14 @@ pub fn random_walk(
         } else {
             media.without(sh.material).top()
         };
-        let prev = path.last().expect("start vertex");
-        let mut v = Vertex {
+        let n = path.len();
+        path.push(Vertex {
             kind: VertexKind::Surface,
             p: sh.p,
             ng: sh.ng,
             ns: sh.ns,
             hit: Some(sh),
-            bsdf: Some(bsdf),
+            bsdf: None,
             wo,
             beta,
             pdf_fwd: 0.0,
@@ -95,25 +96,33 @@ pub fn random_walk(
             emitter: u32::MAX,
             medium,
             beyond,
-        };
+        });
+        // Built in its slot: a BSDF built aside and moved into a vertex that is then
+        // pushed was copied twice per hit.
+        path[n].bsdf = Some(bsdf_at(ctx.scene, &sh));
         // Densities from the stored points, not the sampled direction (which left an
         // offset origin): every strategy then computes a path's densities from the
         // same numbers, so its weights sum to one to float precision.
-        let n = path.len();
+        let (prev, v) = (&path[n - 1], &path[n]);
         let mut rev = None;
-        v.pdf_fwd = if pdf_dir <= 0.0 {
+        let pdf_fwd = if pdf_dir <= 0.0
+            || (!reverse_pdfs && !ctx.scene.materials[sh.material as usize].is_emissive())
+        {
             0.0
-        } else if n >= 2 && prev.kind == VertexKind::Surface {
-            let (fwd, r) = surface_pdfs(&path[n - 2], prev, &v);
-            rev = reverse_pdfs.then_some(r);
+        } else if n >= 2 && prev.kind == VertexKind::Surface && reverse_pdfs {
+            let (fwd, r) = surface_pdfs(&path[n - 2], prev, v);
+            rev = Some(r);
             fwd
+        } else if n >= 2 && prev.kind == VertexKind::Surface {
+            // The same forward density, without evaluating the reverse one.
+            pdf_towards(ctx, Some(&path[n - 2]), prev, v)
         } else {
-            pdf_towards(ctx, None, prev, &v)
+            pdf_towards(ctx, None, prev, v)
         };
+        path[n].pdf_fwd = pdf_fwd;
         if let Some(r) = rev {
             path[n - 2].pdf_rev = r;
         }
-        path.push(v);
         if bounces >= max_bounces {
             break;
         }
@@ -123,7 +132,7 @@ pub fn random_walk(
         });
         let u_lobe = sampler.next_1d();
         let u_dir = sampler.next_2d();
-        let u_rr = sampler.next_1d();
+        let bsdf = path[n].bsdf.as_ref().expect("just built");
         let Some(s) = bsdf.sample(wo, u_lobe, u_dir, mode) else {
             break;
         };
@@ -148,6 +157,9 @@ pub fn random_walk(
         }
         bounces += 1;
         if bounces >= ROULETTE_DEPTH {
+            // The bounce's next dimension, drawn only where roulette plays (nothing
+            // has drawn since `u_dir`).
+            let u_rr = sampler.next_1d();
             let q = (beta.max_element() / beta0).min(1.0);
             if u_rr >= q {
                 break;
@@ -251,7 +263,7 @@ fn surface_pdfs(prev: &Vertex, cur: &Vertex, next: &Vertex) -> (f32, f32) {
     let (Some(wp), Some(wn)) = (direction(prev.p - cur.p), direction(next.p - cur.p)) else {
         return (0.0, 0.0);
     };
-    let bsdf = cur.bsdf.expect("surface vertex");
+    let bsdf = cur.bsdf.as_ref().expect("surface vertex");
     let (fwd, rev) = bsdf.pdf_pair(wp, wn);
     (
         cur.solid_angle_to_area(fwd, next.p, next.ng, next.is_on_surface()),
@@ -281,7 +293,7 @@ pub fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, nex
             let Some(wp) = prev.and_then(|prev| direction(prev.p - cur.p)) else {
                 return 0.0;
             };
-            cur.bsdf.expect("surface vertex").pdf(wp, w)
+            cur.bsdf.as_ref().expect("surface vertex").pdf(wp, w)
         }
         VertexKind::Light => light_pdf_dir(ctx, cur, w),
         VertexKind::Camera => ctx.camera.pdf_direction(cur.p, w),
