@@ -136,6 +136,8 @@ pub struct Bsdf {
     /// Only the diffuse lobe exists (metallic 0, specular 0, no transmission, no
     /// layers): the common case gets a short path through eval, pdf and sample.
     lambertian: bool,
+    /// Every lobe is a delta (`is_delta`).
+    delta_only: bool,
 }
 
 /// A bent shading normal keeps at least this fraction of each direction's geometric
@@ -274,7 +276,7 @@ impl Bsdf {
                 roughness: p.clearcoat_roughness,
             }),
         );
-        Bsdf {
+        let mut bsdf = Bsdf {
             frame: Frame::from_normal(ns),
             tilt: Tilt::new(ns, ng),
             coat_normal: Vec3::ZERO,
@@ -306,7 +308,10 @@ impl Bsdf {
                 && p.transmission == 0.0
                 && layers.is_none(),
             layers,
-        }
+            delta_only: false,
+        };
+        bsdf.delta_only = bsdf.all_lobes_delta();
+        bsdf
     }
 
     /// The clear coat's own normal (`KHR_materials_clearcoat` gives the coat the vertex
@@ -475,7 +480,13 @@ impl Bsdf {
     }
 
     /// True when every lobe is a delta: no connection can end here.
+    #[inline]
     pub fn is_delta(&self) -> bool {
+        self.delta_only
+    }
+
+    /// `is_delta`, from the parameters (once per hit, not per join).
+    fn all_lobes_delta(&self) -> bool {
         if let Some(l) = &self.layers {
             if l.has_sheen() || l.has_rough_coat() {
                 return false;

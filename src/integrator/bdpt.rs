@@ -7,7 +7,7 @@ use glam::{Vec2, Vec3};
 
 use super::mis::{self, PathEnds, PathVertex};
 use super::vertex::{transmittance, Vertex, VertexKind};
-use super::walk::{direction, light_walk, pdf_towards, random_walk, WalkStart};
+use super::walk::{light_walk, pdf_towards, random_walk, WalkStart};
 use super::{dims, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::accel::Ray;
 use crate::bsdf::TransportMode;
@@ -86,18 +86,6 @@ impl Strategies {
 struct JoinPdfs {
     eye: Option<(f32, f32)>,
     light: Option<(f32, f32)>,
-}
-
-/// The direction from walk vertex `k` to its predecessor, between the two points, as
-/// every density of the path record is computed (`walk::direction`); a ray's own
-/// direction differs from it by the offset of the ray's origin. A join evaluates its
-/// ends' BSDFs along it, so their densities can go into the path record unchanged.
-fn towards_prev(walk: &[Vertex], k: usize) -> Vec3 {
-    let d = walk[k - 1].p - walk[k].p;
-    match direction(d) {
-        Some(w) if d.length_squared().is_finite() => w,
-        _ => walk[k].wo,
-    }
 }
 
 /// The full path of strategy (s, t) as weights need it. `light_end` replaces
@@ -471,7 +459,7 @@ fn next_event(
     if cos_l == 0.0 {
         return None;
     }
-    let wo = towards_prev(eye, t - 1);
+    let wo = Vertex::towards_prev(eye, t - 1);
     let (f, towards, back) = bsdf.eval_pdfs(wo, wi, TransportMode::Radiance);
     if f == Vec3::ZERO {
         return None;
@@ -518,7 +506,10 @@ fn join(
         return None;
     }
     let w_el = d / d2.sqrt();
-    let (wo_e, wo_l) = (towards_prev(eye, t - 1), towards_prev(light, s - 1));
+    let (wo_e, wo_l) = (
+        Vertex::towards_prev(eye, t - 1),
+        Vertex::towards_prev(light, s - 1),
+    );
     let (fe, e_towards, e_back) = be.eval_pdfs(wo_e, w_el, TransportMode::Radiance);
     let (fl, l_towards, l_back) = bl.eval_pdfs(wo_l, -w_el, TransportMode::Importance);
     if fe == Vec3::ZERO || fl == Vec3::ZERO {
@@ -587,7 +578,7 @@ fn camera_join(
             if bsdf.is_delta() {
                 return None;
             }
-            let wo = towards_prev(light, s - 1);
+            let wo = Vertex::towards_prev(light, s - 1);
             let (f, towards, back) = bsdf.eval_pdfs(wo, w, TransportMode::Importance);
             pdfs.light = Some((towards, back));
             v.beta * f * w.dot(v.ns).abs()
@@ -623,6 +614,7 @@ mod tests {
     //! of all strategies of each of these paths then sum to one.
     use super::*;
     use crate::camera::{image_size, Camera};
+    use crate::integrator::walk::direction;
     use crate::lights::Lights;
     use crate::sampler::SamplerKind;
 
@@ -637,7 +629,7 @@ mod tests {
         let (ee, le) = (&eye[t - 1], &light[s - 1]);
         let w = direction(le.p - ee.p)?;
         if t >= 2 {
-            let wo = towards_prev(eye, t - 1);
+            let wo = Vertex::towards_prev(eye, t - 1);
             let (f, towards, back) = ee.bsdf?.eval_pdfs(wo, w, TransportMode::Radiance);
             if f == Vec3::ZERO {
                 return None;
@@ -645,7 +637,7 @@ mod tests {
             pdfs.eye = Some((towards, back));
         }
         if s >= 2 {
-            let wo = towards_prev(light, s - 1);
+            let wo = Vertex::towards_prev(light, s - 1);
             let (f, towards, back) = le.bsdf?.eval_pdfs(wo, -w, TransportMode::Importance);
             if f == Vec3::ZERO {
                 return None;

@@ -24,8 +24,12 @@ pub struct Vertex {
     /// Surface vertices only.
     pub hit: Option<SurfaceHit>,
     pub bsdf: Option<Bsdf>,
-    /// Unit direction towards the previous vertex.
+    /// Unit direction towards the previous vertex: the direction of the ray that
+    /// arrived (which left an offset origin).
     pub wo: Vec3,
+    /// Surface vertices of walks that record every density (`WalkStart::reverse_pdfs`),
+    /// else zero: `towards_prev`, kept for the joins, which read it once per strategy.
+    pub to_prev: Vec3,
     /// Throughput of the subpath up to this vertex, its own BSDF excluded.
     pub beta: Vec3,
     /// Area pdf of this vertex, sampled from the previous one.
@@ -83,6 +87,7 @@ impl Vertex {
             hit: None,
             bsdf: None,
             wo: Vec3::ZERO,
+            to_prev: Vec3::ZERO,
             beta: Vec3::ONE,
             pdf_fwd: 1.0,
             pdf_rev: 0.0,
@@ -114,6 +119,7 @@ impl Vertex {
             hit,
             bsdf: None,
             wo: Vec3::ZERO,
+            to_prev: Vec3::ZERO,
             beta,
             pdf_fwd: pdf_pos,
             pdf_rev: 0.0,
@@ -153,6 +159,24 @@ impl Vertex {
     /// How far this vertex's rays are offset (`SurfaceHit::scale`; 0 off surfaces).
     pub fn offset_scale(&self) -> f32 {
         self.hit.map_or(0.0, |h| h.scale)
+    }
+
+    /// The unit direction from walk vertex `k` to its predecessor between the two
+    /// points, as every density of the path record is computed (`walk::direction`;
+    /// `wo` where the points give none); a ray's own direction differs from it by the
+    /// offset of the ray's origin. A join evaluates its ends' BSDFs along it, so their
+    /// densities go into the path record unchanged.
+    #[inline]
+    pub fn towards_prev(walk: &[Vertex], k: usize) -> Vec3 {
+        let v = &walk[k];
+        if v.to_prev != Vec3::ZERO {
+            return v.to_prev;
+        }
+        let d = walk[k - 1].p - v.p;
+        match super::walk::direction(d) {
+            Some(w) if d.length_squared().is_finite() => w,
+            _ => v.wo,
+        }
     }
 
     /// This vertex as the end of a shadow ray towards `towards`.

@@ -89,6 +89,7 @@ pub fn random_walk(
             hit: Some(sh),
             bsdf: None,
             wo,
+            to_prev: Vec3::ZERO,
             beta,
             pdf_fwd: 0.0,
             pdf_rev: 0.0,
@@ -120,6 +121,9 @@ pub fn random_walk(
             pdf_towards(ctx, None, prev, v)
         };
         path[n].pdf_fwd = pdf_fwd;
+        if reverse_pdfs {
+            path[n].to_prev = Vertex::towards_prev(path, n);
+        }
         if let Some(r) = rev {
             path[n - 2].pdf_rev = r;
         }
