@@ -28,6 +28,8 @@ pub struct BdptScratch {
     pub eye: Vec<Vertex>,
     pub light: Vec<Vertex>,
     path: Vec<PathVertex>,
+    /// Each walk vertex's entry in the path records (`WalkEntries`).
+    entries: WalkEntries,
     /// The strategies' estimates of the last sample, when recording.
     pub records: Vec<StrategyRecord>,
     /// The last sample produced a NaN or infinite estimate, which was dropped.
@@ -39,7 +41,8 @@ impl BdptScratch {
     pub fn bytes(&self) -> usize {
         self.eye.capacity() * std::mem::size_of::<Vertex>()
             + self.light.capacity() * std::mem::size_of::<Vertex>()
-            + self.path.capacity() * std::mem::size_of::<PathVertex>()
+            + (self.path.capacity() + self.entries.eye.capacity() + self.entries.light.capacity())
+                * std::mem::size_of::<PathVertex>()
             + self.records.capacity() * std::mem::size_of::<StrategyRecord>()
     }
 }
@@ -88,44 +91,67 @@ struct JoinPdfs {
     light: Option<(f32, f32)>,
 }
 
-/// The full path of strategy (s, t) as weights need it. `light_end` replaces
-/// light[s−1] for s = 1 (a freshly sampled light point); the four densities that the
-/// join changes are computed here, from `pdfs` where the candidate has them.
-/// Specularities are filled in only when `paper_weights` (the only weights that read
-/// them; computing one costs a Fresnel evaluation per vertex and strategy).
+/// The path-record entries of the walks' vertices as the walks left them, made once
+/// per sample rather than once per strategy: the eye walk's in order, the light walk's
+/// reversed (its origin last), so that each strategy's entries are a slice of each.
+/// Specularities are filled in only for the paper's weights (the only ones that read
+/// them; each costs a Fresnel evaluation).
+#[derive(Default)]
+struct WalkEntries {
+    eye: Vec<PathVertex>,
+    light: Vec<PathVertex>,
+}
+
+impl WalkEntries {
+    fn entry(v: &Vertex, light_walk: bool, paper_weights: bool) -> PathVertex {
+        let (pdf_cam, pdf_light) = if light_walk {
+            (v.pdf_rev, v.pdf_fwd)
+        } else {
+            (v.pdf_fwd, v.pdf_rev)
+        };
+        PathVertex {
+            pdf_cam,
+            pdf_light,
+            delta: v.delta,
+            specularity: match &v.bsdf {
+                Some(b) if paper_weights => b.specularity(),
+                _ => 0.0,
+            },
+        }
+    }
+
+    fn fill(&mut self, eye: &[Vertex], light: &[Vertex], paper_weights: bool) {
+        self.eye.clear();
+        self.eye
+            .extend(eye.iter().map(|v| Self::entry(v, false, paper_weights)));
+        self.light.clear();
+        self.light.extend(
+            light
+                .iter()
+                .rev()
+                .map(|v| Self::entry(v, true, paper_weights)),
+        );
+    }
+}
+
+/// The full path of strategy (s, t) as weights need it, from `eye` and `light` (a
+/// freshly sampled end vertex replaces a walk for s = 1 or a lens point for t = 1) and
+/// their entries (`WalkEntries`: the eye's in order, the light's reversed); the four
+/// densities that the join changes are computed here, from `pdfs` where the candidate
+/// has them.
+#[allow(clippy::too_many_arguments)]
 fn build_path(
     ctx: &RenderContext,
     eye: &[Vertex],
     light: &[Vertex],
+    (eye_entries, light_entries): (&[PathVertex], &[PathVertex]),
     (s, t): (usize, usize),
     pdfs: JoinPdfs,
-    paper_weights: bool,
     out: &mut Vec<PathVertex>,
 ) -> PathEnds {
     out.clear();
-    let spec = |v: &Vertex| {
-        if paper_weights {
-            v.bsdf.as_ref().map_or(0.0, |b| b.specularity())
-        } else {
-            0.0
-        }
-    };
-    for v in &eye[..t] {
-        out.push(PathVertex {
-            pdf_cam: v.pdf_fwd,
-            pdf_light: v.pdf_rev,
-            delta: v.delta,
-            specularity: spec(v),
-        });
-    }
-    for v in light[..s].iter().rev() {
-        out.push(PathVertex {
-            pdf_cam: v.pdf_rev,
-            pdf_light: v.pdf_fwd,
-            delta: v.delta,
-            specularity: spec(v),
-        });
-    }
+    out.extend_from_slice(&eye_entries[..t]);
+    out.extend_from_slice(&light_entries[light_entries.len() - s..]);
     out[0].pdf_cam = 1.0;
     let n = s + t;
     // The join itself is never a delta event; nor is the light origin (its delta
@@ -261,6 +287,7 @@ pub fn sample(
         eye,
         light,
         path,
+        entries,
         records,
         nonfinite,
     } = scratch;
@@ -300,6 +327,8 @@ pub fn sample(
     }
 
     let heuristic = matches!(strategies.weights, Weights::Power | Weights::Balance);
+    let paper = strategies.weights == Weights::Paper;
+    entries.fill(eye, light, paper);
     let mut l = Vec3::ZERO;
     // The vertex a candidate sampled for itself (`Candidate::fresh`).
     let mut fresh = Vertex::camera(cam.origin, cam.forward);
@@ -339,16 +368,31 @@ pub fn sample(
                 continue;
             }
             let mut weigh = || {
-                let light_side = match c.fresh {
-                    Fresh::Light => std::slice::from_ref(&fresh),
-                    _ => &light[..],
-                };
-                let eye_side = match c.fresh {
-                    Fresh::Camera => std::slice::from_ref(&fresh),
-                    _ => &eye[..],
-                };
-                let paper = strategies.weights == Weights::Paper;
-                let ends = build_path(ctx, eye_side, light_side, (s, t), c.pdfs, paper, path);
+                let fresh_entry;
+                let (mut eye_side, mut light_side) = (&eye[..], &light[..]);
+                let (mut eye_entries, mut light_entries) = (&entries.eye[..], &entries.light[..]);
+                match c.fresh {
+                    Fresh::Light => {
+                        fresh_entry = [WalkEntries::entry(&fresh, true, paper)];
+                        light_side = std::slice::from_ref(&fresh);
+                        light_entries = &fresh_entry;
+                    }
+                    Fresh::Camera => {
+                        fresh_entry = [WalkEntries::entry(&fresh, false, paper)];
+                        eye_side = std::slice::from_ref(&fresh);
+                        eye_entries = &fresh_entry;
+                    }
+                    Fresh::None => {}
+                }
+                let ends = build_path(
+                    ctx,
+                    eye_side,
+                    light_side,
+                    (eye_entries, light_entries),
+                    (s, t),
+                    c.pdfs,
+                    path,
+                );
                 mis::weight(path, ends, s, t, strategies.weights, integrator)
             };
             // The heuristics never give a feasible strategy zero weight: trace first and
@@ -786,7 +830,17 @@ mod tests {
                     let Some(pdfs) = candidate_pdfs(&eye, light_side, s, t) else {
                         continue;
                     };
-                    let ends = build_path(&ctx, &eye, light_side, (s, t), pdfs, true, &mut built);
+                    let mut entries = WalkEntries::default();
+                    entries.fill(&eye, light_side, true);
+                    let ends = build_path(
+                        &ctx,
+                        &eye,
+                        light_side,
+                        (&entries.eye, &entries.light),
+                        (s, t),
+                        pdfs,
+                        &mut built,
+                    );
                     let mut z: Vec<Vertex> = eye[..t].to_vec();
                     z.extend(light_side[..s].iter().rev());
                     let mut delta: Vec<bool> = z.iter().map(|v| v.delta).collect();
