@@ -75,7 +75,7 @@ fn grid_cells() -> f32 {
 /// to the corners) plus `GRID_FLOOR` of the mean.
 fn radiance_grid(scene: &Scene, prim: u32) -> Option<(f32, AliasTable)> {
     let g = &scene.geometry;
-    let m = &scene.materials[g.triangle_material[prim as usize] as usize];
+    let m = scene.material_of(prim);
     let tex = m.emissive_tex?;
     let t = &scene.textures[tex.texture as usize];
     let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
@@ -471,7 +471,7 @@ impl Lights {
         if s.delta_pos {
             return Vec3::ZERO;
         }
-        let m = &scene.materials[scene.geometry.triangle_material[s.prim as usize] as usize];
+        let m = scene.material_of(s.prim);
         if m.emissive_tex.is_none() && m.alpha_mode == AlphaMode::Opaque {
             // Untextured: no need to interpolate the surface point's attributes.
             return if m.double_sided || w.dot(s.n) > 0.0 {

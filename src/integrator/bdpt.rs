@@ -493,12 +493,11 @@ fn next_event(
     let cos_l = if ls.delta_pos {
         1.0
     } else {
-        let m =
-            &ctx.scene.materials[ctx.scene.geometry.triangle_material[ls.prim as usize] as usize];
-        if !m.double_sided && ls.n.dot(-wi) <= 0.0 {
+        let cos = ls.n.dot(-wi);
+        if !ctx.scene.material_of(ls.prim).double_sided && cos <= 0.0 {
             return None;
         }
-        ls.n.dot(-wi).abs()
+        cos.abs()
     };
     if cos_l == 0.0 {
         return None;

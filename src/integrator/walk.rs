@@ -110,13 +110,15 @@ pub fn random_walk(
             || (!reverse_pdfs && !ctx.scene.materials[sh.material as usize].is_emissive())
         {
             0.0
-        } else if n >= 2 && prev.kind == VertexKind::Surface && reverse_pdfs {
-            let (fwd, r) = surface_pdfs(&path[n - 2], prev, v);
-            rev = Some(r);
-            fwd
         } else if n >= 2 && prev.kind == VertexKind::Surface {
-            // The same forward density, without evaluating the reverse one.
-            pdf_towards(ctx, Some(&path[n - 2]), prev, v)
+            if reverse_pdfs {
+                let (fwd, r) = surface_pdfs(&path[n - 2], prev, v);
+                rev = Some(r);
+                fwd
+            } else {
+                // The same forward density, without evaluating the reverse one.
+                pdf_towards(ctx, Some(&path[n - 2]), prev, v)
+            }
         } else {
             pdf_towards(ctx, None, prev, v)
         };
@@ -201,9 +203,7 @@ pub fn light_walk(
         (d, pdf, ctx.lights.punctual_intensity(ls.emitter, d), 1.0)
     } else {
         let local = crate::sampling::cosine_hemisphere(u_dir);
-        let m = ctx.scene.materials
-            [ctx.scene.geometry.triangle_material[ls.prim as usize] as usize]
-            .double_sided;
+        let m = ctx.scene.material_of(ls.prim).double_sided;
         // Two-sided emitters emit from both faces: pick one with equal probability.
         let side = if m && u_side < 0.5 { -1.0 } else { 1.0 };
         back = side < 0.0;

@@ -341,6 +341,12 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// The material of triangle `prim`.
+    #[inline]
+    pub fn material_of(&self, prim: u32) -> &Material {
+        &self.materials[self.geometry.triangle_material[prim as usize] as usize]
+    }
+
     /// Whether any triangle's material may scatter by a delta lobe.
     pub fn has_delta_surfaces(&self) -> bool {
         let mut seen = vec![false; self.materials.len()];
