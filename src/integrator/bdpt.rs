@@ -5,7 +5,7 @@
 
 use glam::{Vec2, Vec3};
 
-use super::mis::{self, PathEnds, PathVertex};
+use super::mis::{self, JoinDensities, PartialSums, PathEnds, PathVertex};
 use super::vertex::{transmittance, Vertex, VertexKind};
 use super::walk::{light_walk, pdf_towards, random_walk, WalkStart};
 use super::{dims, IntegratorKind, RayStats, RenderContext, Weights};
@@ -30,6 +30,8 @@ pub struct BdptScratch {
     path: Vec<PathVertex>,
     /// Each walk vertex's entry in the path records (`WalkEntries`).
     entries: WalkEntries,
+    /// The walks' running sums for the heuristics' weights.
+    sums: PartialSums,
     /// The strategies' estimates of the last sample, when recording.
     pub records: Vec<StrategyRecord>,
     /// The last sample produced a NaN or infinite estimate, which was dropped.
@@ -44,6 +46,7 @@ impl BdptScratch {
             + (self.path.capacity() + self.entries.eye.capacity() + self.entries.light.capacity())
                 * std::mem::size_of::<PathVertex>()
             + self.records.capacity() * std::mem::size_of::<StrategyRecord>()
+            + self.sums.bytes()
     }
 }
 
@@ -137,8 +140,7 @@ impl WalkEntries {
 /// The full path of strategy (s, t) as weights need it, from `eye` and `light` (a
 /// freshly sampled end vertex replaces a walk for s = 1 or a lens point for t = 1) and
 /// their entries (`WalkEntries`: the eye's in order, the light's reversed); the four
-/// densities that the join changes are computed here, from `pdfs` where the candidate
-/// has them.
+/// densities that the join changes are `join_densities`'.
 #[allow(clippy::too_many_arguments)]
 fn build_path(
     ctx: &RenderContext,
@@ -161,60 +163,82 @@ fn build_path(
     if s > 0 {
         out[t].delta = false;
     }
+    let (join, ends) = join_densities(ctx, eye, light, (s, t), pdfs);
+    out[t - 1].pdf_light = join.eye_end;
+    if t >= 2 {
+        out[t - 2].pdf_light = join.eye_prev;
+    }
+    if s >= 1 {
+        out[t].pdf_cam = join.light_end;
+    }
+    if s >= 2 {
+        out[t + 1].pdf_cam = join.light_prev;
+    }
+    ends
+}
+
+/// The densities of strategy (s, t)'s full path that its join changes, from `pdfs`
+/// where the candidate has them, and what the path's ends allow.
+fn join_densities(
+    ctx: &RenderContext,
+    eye: &[Vertex],
+    light: &[Vertex],
+    (s, t): (usize, usize),
+    pdfs: JoinPdfs,
+) -> (JoinDensities, PathEnds) {
+    let mut join = JoinDensities::default();
     let delta_light;
     if s == 0 {
         // The eye walk hit an emitter at z_{t−1}: the light walk would have started
         // there by `pdf_pos` and emitted towards z_{t−2}.
         let end = &eye[t - 1];
         let hit = end.hit.as_ref().expect("surface vertex");
-        out[t - 1].pdf_light = ctx.lights.pdf_pos(hit.prim, hit.b);
+        join.eye_end = ctx.lights.pdf_pos(hit.prim, hit.b);
         if t >= 2 {
             let prev = &eye[t - 2];
             let light_vertex =
                 Vertex::light(Some(*hit), end.p, end.ng, Vec3::ZERO, 0.0, false, u32::MAX);
-            out[t - 2].pdf_light = pdf_towards(ctx, None, &light_vertex, prev);
+            join.eye_prev = pdf_towards(ctx, None, &light_vertex, prev);
         }
         delta_light = false;
     } else {
-        let le = &light[s - 1];
+        let (le, ee) = (&light[s - 1], &eye[t - 1]);
         delta_light = light[0].kind == VertexKind::Light && light[0].hit.is_none();
-        if t >= 1 {
-            let ee = &eye[t - 1];
-            let le_prev = if s >= 2 { Some(&light[s - 2]) } else { None };
-            let ee_prev = if t >= 2 { Some(&eye[t - 2]) } else { None };
-            let area = |from: &Vertex, pdf: f32, to: &Vertex| {
-                from.solid_angle_to_area(pdf, to.p, to.ng, to.is_on_surface())
+        let le_prev = if s >= 2 { Some(&light[s - 2]) } else { None };
+        let ee_prev = if t >= 2 { Some(&eye[t - 2]) } else { None };
+        let area = |from: &Vertex, pdf: f32, to: &Vertex| {
+            from.solid_angle_to_area(pdf, to.p, to.ng, to.is_on_surface())
+        };
+        // Density of the light walk reaching the eye end, and of the eye walk
+        // reaching the light end, through the join.
+        join.eye_end = match pdfs.light {
+            Some((towards, _)) => area(le, towards, ee),
+            None => pdf_towards(ctx, le_prev, le, ee),
+        };
+        join.light_end = match (t, pdfs.eye) {
+            // The camera "emits" towards the light end.
+            (1, _) => pdf_towards(ctx, None, ee, le),
+            (_, Some((towards, _))) => area(ee, towards, le),
+            _ => pdf_towards(ctx, ee_prev, ee, le),
+        };
+        if let Some(ep) = ee_prev {
+            join.eye_prev = match pdfs.eye {
+                Some((_, back)) => area(ee, back, ep),
+                None => pdf_towards(ctx, Some(le), ee, ep),
             };
-            // Density of the light walk reaching the eye end, and of the eye walk
-            // reaching the light end, through the join.
-            out[t - 1].pdf_light = match pdfs.light {
-                Some((towards, _)) => area(le, towards, ee),
-                None => pdf_towards(ctx, le_prev, le, ee),
+        }
+        if let Some(lp) = le_prev {
+            join.light_prev = match pdfs.light {
+                Some((_, back)) => area(le, back, lp),
+                None => pdf_towards(ctx, Some(ee), le, lp),
             };
-            out[t].pdf_cam = match (t, pdfs.eye) {
-                // The camera "emits" towards the light end.
-                (1, _) => pdf_towards(ctx, None, ee, le),
-                (_, Some((towards, _))) => area(ee, towards, le),
-                _ => pdf_towards(ctx, ee_prev, ee, le),
-            };
-            if let Some(ep) = ee_prev {
-                out[t - 2].pdf_light = match pdfs.eye {
-                    Some((_, back)) => area(ee, back, ep),
-                    None => pdf_towards(ctx, Some(le), ee, ep),
-                };
-            }
-            if let Some(lp) = le_prev {
-                out[t + 1].pdf_cam = match pdfs.light {
-                    Some((_, back)) => area(le, back, lp),
-                    None => pdf_towards(ctx, Some(ee), le, lp),
-                };
-            }
         }
     }
-    PathEnds {
+    let ends = PathEnds {
         delta_light,
         pinhole: ctx.camera.is_perspective(),
-    }
+    };
+    (join, ends)
 }
 
 /// What `--write-strategies` keeps of one strategy's estimate for one sample.
@@ -288,6 +312,7 @@ pub fn sample(
         light,
         path,
         entries,
+        sums,
         records,
         nonfinite,
     } = scratch;
@@ -327,8 +352,22 @@ pub fn sample(
     }
 
     let heuristic = matches!(strategies.weights, Weights::Power | Weights::Balance);
+    let beta = if strategies.weights == Weights::Power {
+        2
+    } else {
+        1
+    };
     let paper = strategies.weights == Weights::Paper;
     entries.fill(eye, light, paper);
+    if heuristic && integrator == IntegratorKind::Bdpt {
+        let walk_ends = PathEnds {
+            delta_light: light
+                .first()
+                .is_some_and(|v| v.kind == VertexKind::Light && v.hit.is_none()),
+            pinhole: cam.is_perspective(),
+        };
+        sums.fill(&entries.eye, &entries.light, walk_ends, beta);
+    }
     let mut l = Vec3::ZERO;
     // The vertex a candidate sampled for itself (`Candidate::fresh`).
     let mut fresh = Vertex::camera(cam.origin, cam.forward);
@@ -383,6 +422,20 @@ pub fn sample(
                         eye_entries = &fresh_entry;
                     }
                     Fresh::None => {}
+                }
+                if heuristic {
+                    // O(1): the walks' running sums and the join's four densities.
+                    let (join, ends) = join_densities(ctx, eye_side, light_side, (s, t), c.pdfs);
+                    return mis::heuristic_weight_from_sums(
+                        &eye_entries[..t],
+                        &light_entries[light_entries.len() - s..],
+                        join,
+                        sums,
+                        ends,
+                        (s, t),
+                        beta,
+                        integrator,
+                    );
                 }
                 let ends = build_path(
                     ctx,
@@ -788,6 +841,19 @@ mod tests {
                 &mut stats,
             );
             let (eye, light) = (scratch.eye.clone(), scratch.light.clone());
+            // The running sums of both heuristics, from the walks as `sample` makes them.
+            let mut walk_entries = WalkEntries::default();
+            walk_entries.fill(&eye, &light, false);
+            let walk_ends = PathEnds {
+                delta_light: light
+                    .first()
+                    .is_some_and(|v| v.kind == VertexKind::Light && v.hit.is_none()),
+                pinhole: camera.is_perspective(),
+            };
+            let mut sums = [PartialSums::default(), PartialSums::default()];
+            for (beta, sums) in [1, 2].into_iter().zip(&mut sums) {
+                sums.fill(&walk_entries.eye, &walk_entries.light, walk_ends, beta);
+            }
             // A fresh light point, as next-event estimation samples it.
             let ls = lights.sample(&scene, sampler.next_1d(), sampler.next_2d());
             for t in 1..=eye.len() {
@@ -864,6 +930,30 @@ mod tests {
                             "{rel} ({s},{t}) vertex {k}: pdf_light {} vs {}",
                             a.pdf_light,
                             b.pdf_light
+                        );
+                    }
+                    // The O(1) weights `sample` uses for the heuristics are the record's.
+                    let (join, join_ends) = join_densities(&ctx, &eye, light_side, (s, t), pdfs);
+                    for (beta, sums) in [1, 2].into_iter().zip(&sums) {
+                        let weights = if beta == 2 {
+                            Weights::Power
+                        } else {
+                            Weights::Balance
+                        };
+                        let want = mis::weight(&built, ends, s, t, weights, IntegratorKind::Bdpt);
+                        let got = mis::heuristic_weight_from_sums(
+                            &entries.eye[..t],
+                            &entries.light[entries.light.len() - s..],
+                            join,
+                            sums,
+                            join_ends,
+                            (s, t),
+                            beta,
+                            IntegratorKind::Bdpt,
+                        );
+                        assert!(
+                            close(got, want),
+                            "{rel} ({s},{t}) {weights:?}: {got} vs {want}"
                         );
                     }
                     for weights in [

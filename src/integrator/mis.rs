@@ -4,6 +4,10 @@
 //! walk does. Both are the same numbers whichever strategy built the path (the
 //! connection only supplies the four densities that depend on it), so every weighting
 //! gives a path the same weights whichever (s, t) produced it.
+//!
+//! `weight` reads a full path record (O(n) per strategy); the heuristics, which `bdpt`
+//! renders with by default, instead take the same sums from running sums made once
+//! per walk (`PartialSums`, `heuristic_weight_from_sums`: O(1) per strategy).
 
 use super::{IntegratorKind, Weights};
 
@@ -212,6 +216,154 @@ pub fn weight(
     }
 }
 
+/// The four densities of a full path that depend on its join (the rest are the walks'
+/// own): the light walk's density of reaching the eye end (`pdf_light` at t − 1) and
+/// of the eye end's predecessor (t − 2), and the eye walk's of reaching the light end
+/// (`pdf_cam` at t) and the light end's predecessor (t + 1). Zero where the vertex
+/// does not exist.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct JoinDensities {
+    pub eye_end: f32,
+    pub eye_prev: f32,
+    pub light_end: f32,
+    pub light_prev: f32,
+}
+
+/// The walks' running sums of density ratios (SmallVCM's recursive MIS, in the area
+/// measure of `for_each_ratio`), made once per sample so that a heuristic weight is
+/// O(1) per strategy instead of a path record and an O(n) walk over it.
+///
+/// `eye[m]` = Σ_{i=1..m} [strategy (·, i) feasible] Π_{j=i..m} ρ_j, ρ_j =
+/// (pdf_light_j / pdf_cam_j)^β: the part of the eye side's sum that no join changes,
+/// for a join at t − 1 ≥ m + 2. `light[a]`, over the light walk's vertices from its
+/// origin (a = 0), likewise with (pdf_cam / pdf_light)^β. Each entry needs the
+/// vertex's reverse density, which its walk stores once two more vertices exist: the
+/// last two entries of each walk are not valid, and no join reads them.
+#[derive(Default)]
+pub struct PartialSums {
+    eye: Vec<f64>,
+    light: Vec<f64>,
+}
+
+#[inline]
+fn ratio(num: f32, den: f32, beta: i32) -> f64 {
+    let r = remap0(num) as f64 / remap0(den) as f64;
+    if beta == 2 {
+        r * r
+    } else {
+        r
+    }
+}
+
+impl PartialSums {
+    /// The memory its buffers hold.
+    pub fn bytes(&self) -> usize {
+        (self.eye.capacity() + self.light.capacity()) * std::mem::size_of::<f64>()
+    }
+
+    /// From the walks' path-record entries: `eye` in eye order (camera first), `light`
+    /// reversed as `WalkEntries` keeps it (origin last). For `bdpt` only (its every
+    /// strategy exists); `beta` 2 is the power heuristic, 1 the balance heuristic.
+    pub fn fill(&mut self, eye: &[PathVertex], light: &[PathVertex], ends: PathEnds, beta: i32) {
+        self.eye.clear();
+        self.eye.push(0.0);
+        for m in 1..eye.len() {
+            let v = &eye[m];
+            let ok = (m != 1 || ends.pinhole) && !eye[m - 1].delta && !v.delta;
+            let prev = self.eye[m - 1];
+            self.eye
+                .push(ratio(v.pdf_light, v.pdf_cam, beta) * (prev + ok as u8 as f64));
+        }
+        self.light.clear();
+        let len = light.len();
+        for a in 0..len {
+            let v = &light[len - 1 - a];
+            let ok = if a == 0 {
+                !ends.delta_light
+            } else {
+                !v.delta && (a == 1 || !light[len - a].delta)
+            };
+            let prev = if a == 0 { 0.0 } else { self.light[a - 1] };
+            self.light
+                .push(ratio(v.pdf_cam, v.pdf_light, beta) * (prev + ok as u8 as f64));
+        }
+    }
+}
+
+/// The power (`beta` 2) or balance (1) heuristic weight of strategy (s, t), equal to
+/// [`weight`]'s on the path record that `eye` (the path's first t entries, camera
+/// first) and `light` (its last s, light end first, origin last) with `join` make; the
+/// strategy itself must be feasible. `sums` are the walks' (`PartialSums`), read only
+/// for `bdpt`: path tracing's weights need one ratio each way, light tracing's none.
+#[allow(clippy::too_many_arguments)]
+pub fn heuristic_weight_from_sums(
+    eye: &[PathVertex],
+    light: &[PathVertex],
+    join: JoinDensities,
+    sums: &PartialSums,
+    ends: PathEnds,
+    (s, t): (usize, usize),
+    beta: i32,
+    integrator: IntegratorKind,
+) -> f32 {
+    // Whether strategy (·, m) of the eye side is feasible, for m ≤ t − 1 (vertex t − 1,
+    // the join's end, scatters through the join, never a delta lobe).
+    let eye_ok =
+        |m: usize| (m != 1 || ends.pinhole) && !eye[m - 1].delta && (m == t - 1 || !eye[m].delta);
+    // Whether strategy (a, ·) of the light side is feasible: light walk vertex a is
+    // `light[s − 1 − a]`; the light end and the origin are never delta.
+    let light_delta = |a: usize| a != s - 1 && a != 0 && light[s - 1 - a].delta;
+    let light_ok = |a: usize| {
+        if a == 0 {
+            !ends.delta_light
+        } else {
+            !light_delta(a) && (a == 1 || !light_delta(a - 1))
+        }
+    };
+    let sum = match integrator {
+        IntegratorKind::Lt => 0.0,
+        IntegratorKind::Pt => {
+            if s == 0 {
+                // (1, t − 1), a strategy of path tracing only if t − 1 ≥ 2.
+                let ok = t >= 3 && !eye[t - 2].delta;
+                ok as u8 as f64 * ratio(join.eye_end, eye[t - 1].pdf_cam, beta)
+            } else {
+                // (0, t + 1).
+                !ends.delta_light as u8 as f64 * ratio(join.light_end, light[0].pdf_light, beta)
+            }
+        }
+        IntegratorKind::Bdpt => {
+            let eye_side = if t >= 2 {
+                let inner = if t >= 3 {
+                    let rho = ratio(join.eye_prev, eye[t - 2].pdf_cam, beta);
+                    let before = if t >= 4 { sums.eye[t - 3] } else { 0.0 };
+                    rho * (before + eye_ok(t - 2) as u8 as f64)
+                } else {
+                    0.0
+                };
+                ratio(join.eye_end, eye[t - 1].pdf_cam, beta) * (inner + eye_ok(t - 1) as u8 as f64)
+            } else {
+                0.0
+            };
+            let light_side = if s >= 1 {
+                let inner = if s >= 2 {
+                    let sigma = ratio(join.light_prev, light[1].pdf_light, beta);
+                    let before = if s >= 3 { sums.light[s - 3] } else { 0.0 };
+                    sigma * (before + light_ok(s - 2) as u8 as f64)
+                } else {
+                    0.0
+                };
+                ratio(join.light_end, light[0].pdf_light, beta)
+                    * (inner + light_ok(s - 1) as u8 as f64)
+            } else {
+                0.0
+            };
+            eye_side + light_side
+        }
+    };
+    (1.0 / (1.0 + sum)) as f32
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -348,6 +500,92 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The running-sum weights equal the path record's, for every strategy of random
+    /// full paths (as `weights_sum_to_one_over_feasible_strategies` makes them, with the
+    /// join's overrides of `build_path`), the sums made from the walks' parts alone:
+    /// the eye walk as the path's first t vertices, the light walk as the rest.
+    #[test]
+    fn running_sums_give_the_path_records_heuristic_weights() {
+        let mut r = Lcg(11);
+        let mut sums = PartialSums::default();
+        let mut checked = 0;
+        for _ in 0..50_000 {
+            let n = 2 + (r.f() * 11.0) as usize;
+            let path: Vec<PathVertex> = (0..n)
+                .map(|k| {
+                    let delta = k > 0 && k < n - 1 && r.f() < 0.2;
+                    let mut pdf = || {
+                        if delta {
+                            0.0
+                        } else {
+                            10f32.powf(r.f() * 6.0 - 3.0)
+                        }
+                    };
+                    PathVertex {
+                        pdf_cam: pdf(),
+                        pdf_light: pdf(),
+                        delta,
+                        specularity: 0.0,
+                    }
+                })
+                .collect();
+            let delta_light = r.f() < 0.2;
+            let pinhole = r.f() < 0.9;
+            for t in 1..=n {
+                let s = n - t;
+                let mut p = path.clone();
+                p[t - 1].delta = false;
+                p[n - 1].delta = false;
+                if s > 0 {
+                    p[t].delta = false;
+                }
+                let ends = PathEnds {
+                    delta_light: s > 0 && delta_light,
+                    pinhole,
+                };
+                let join = JoinDensities {
+                    eye_end: p[t - 1].pdf_light,
+                    eye_prev: if t >= 2 { p[t - 2].pdf_light } else { 0.0 },
+                    light_end: if s >= 1 { p[t].pdf_cam } else { 0.0 },
+                    light_prev: if s >= 2 { p[t + 1].pdf_cam } else { 0.0 },
+                };
+                // The walks as `WalkEntries` holds them: the light one reversed.
+                let (eye, light) = p.split_at(t);
+                for beta in [1, 2] {
+                    let weights = if beta == 2 {
+                        Weights::Power
+                    } else {
+                        Weights::Balance
+                    };
+                    sums.fill(eye, light, ends, beta);
+                    for integrator in [IntegratorKind::Pt, IntegratorKind::Lt, IntegratorKind::Bdpt]
+                    {
+                        if !exists(integrator, s, t) || !feasible(&p, ends, s, t) {
+                            continue;
+                        }
+                        let want = weight(&p, ends, s, t, weights, integrator);
+                        let got = heuristic_weight_from_sums(
+                            eye,
+                            light,
+                            join,
+                            &sums,
+                            ends,
+                            (s, t),
+                            beta,
+                            integrator,
+                        );
+                        assert!(
+                            (want - got).abs() <= 1e-6 * want.max(got) + 1e-30,
+                            "{integrator:?} {weights:?} ({s},{t}) of {p:?}: {got} vs {want}"
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 500_000, "{checked}");
     }
 
     #[test]
