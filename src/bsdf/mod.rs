@@ -195,6 +195,27 @@ fn lobe_side_agrees(frame: &Frame, ng: Vec3, wo: Vec3, wi: Vec3) -> bool {
     shading * geometric > 0.0
 }
 
+/// The cosines of `wo` and `wi` with the shading normal (`o`, `i`) and the geometric
+/// one (`go`, `gi`), signed.
+struct Cosines {
+    o: f32,
+    i: f32,
+    go: f32,
+    gi: f32,
+}
+
+impl Cosines {
+    #[inline]
+    fn new(b: &Bsdf, wo: Vec3, wi: Vec3) -> Cosines {
+        Cosines {
+            o: wo.dot(b.frame.n),
+            i: wi.dot(b.frame.n),
+            go: wo.dot(b.ng),
+            gi: wi.dot(b.ng),
+        }
+    }
+}
+
 /// `wo` in a frame, flipped into +z, and the way back to world space.
 struct LocalView<'a> {
     frame: &'a Frame,
@@ -525,14 +546,21 @@ impl Bsdf {
         let m = self.metallic;
         let t = self.transmission;
         let fs = fresnel::schlick(self.f0, cos_o);
-        let fm = fresnel::schlick(self.base, cos_o);
         let opaque = (1.0 - m) * (1.0 - t);
         let (diffuse, spec) = match &self.phong {
             Some(ph) => (mean(ph.kd), mean(ph.ks)),
-            None => (
-                opaque * (1.0 - self.specular * fs.max_element()) * mean(self.base),
-                opaque * self.specular * mean(fs) + m * mean(fm),
-            ),
+            None => {
+                let dielectric = opaque * self.specular * mean(fs);
+                (
+                    opaque * (1.0 - self.specular * fs.max_element()) * mean(self.base),
+                    // Adding m·F_m = +0 for non-metals changes nothing: skipped.
+                    if m == 0.0 {
+                        dielectric
+                    } else {
+                        dielectric + m * mean(fresnel::schlick(self.base, cos_o))
+                    },
+                )
+            }
         };
         let fe = if t > 0.0 {
             fresnel::dielectric(cos_o, eta)
@@ -677,6 +705,11 @@ impl Bsdf {
     pub fn pdf_pair(&self, wo: Vec3, wi: Vec3) -> (f32, f32) {
         if self.tilt.is_some() {
             return (self.pdf(wo, wi), self.pdf(wi, wo));
+        }
+        if self.lambertian {
+            let (_, fwd, rev) =
+                self.lambertian_eval_pdfs(&Cosines::new(self, wo, wi), TransportMode::Radiance);
+            return (fwd, rev);
         }
         let (o, i) = self.oriented(wo, wi);
         if !self.consistent(wo, wi, o, i) {
@@ -940,18 +973,12 @@ impl Bsdf {
     }
 
     fn eval_pdfs_untilted(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Vec3, f32, f32) {
+        if self.lambertian {
+            return self.lambertian_eval_pdfs(&Cosines::new(self, wo, wi), mode);
+        }
         let (o, i) = self.oriented(wo, wi);
         if !self.consistent(wo, wi, o, i) {
             return (Vec3::ZERO, 0.0, 0.0);
-        }
-        if self.lambertian {
-            let f = self.base * (FRAC_1_PI * self.adjoint_factor(wo, wi, mode));
-            let on = if self.base.max_element() > 0.0 {
-                FRAC_1_PI
-            } else {
-                0.0
-            };
-            return (f, i.z * on, o.z * on);
         }
         let eta = self.eta_for(wo);
         let mut f = self.base_eval(o, i, eta, mode);
@@ -963,6 +990,38 @@ impl Bsdf {
             self.pdf_local(o, i, eta, wo, wi, true),
             self.pdf_local(i, o, self.eta_for(wi), wi, wo, true),
         )
+    }
+
+    /// `eval_pdfs` of the diffuse-only BSDF without a tilt, the commonest case, from
+    /// its four cosines alone: the same operations on the same numbers as the general
+    /// path (`oriented`, `consistent`, `adjoint_factor`), without the frame transforms
+    /// whose other components it never reads.
+    #[inline]
+    fn lambertian_eval_pdfs(&self, c: &Cosines, mode: TransportMode) -> (Vec3, f32, f32) {
+        // `oriented`: wo in +z.
+        let (o, i) = if c.o < 0.0 { (-c.o, -c.i) } else { (c.o, c.i) };
+        // `consistent` (a diffuse-only BSDF has no rough glass).
+        if !(o > 0.0 && c.go * c.gi > 0.0 && i > 0.0) {
+            return (Vec3::ZERO, 0.0, 0.0);
+        }
+        // `adjoint_factor`: |wo·n| = o and |wi·n| = i here.
+        let adjoint = if mode == TransportMode::Radiance {
+            1.0
+        } else {
+            let den = c.go.abs() * i;
+            if den == 0.0 {
+                0.0
+            } else {
+                o * c.gi.abs() / den
+            }
+        };
+        let f = self.base * (FRAC_1_PI * adjoint);
+        let on = if self.base.max_element() > 0.0 {
+            FRAC_1_PI
+        } else {
+            0.0
+        };
+        (f, i * on, o * on)
     }
 
     /// The base's non-delta value (o.z > 0), the adjoint factor excluded.
@@ -994,9 +1053,14 @@ impl Bsdf {
             .max(fresnel::schlick(self.f0, i.z).max_element());
         let mut f = opaque * (1.0 - self.specular * f_dir) * self.base * FRAC_1_PI;
         if self.rough {
-            let fm = fresnel::schlick(self.base, oh);
             let dg = self.ggx.d(h) * self.ggx.g2(o, i) / (4.0 * o.z * i.z);
-            f += dg * (opaque * self.specular * fs + m * fm);
+            let dielectric = opaque * self.specular * fs;
+            f += dg
+                * if m == 0.0 {
+                    dielectric
+                } else {
+                    dielectric + m * fresnel::schlick(self.base, oh)
+                };
         }
         if self.rough_glass {
             f += self.glass_eval(o, i, eta, mode);
@@ -1058,10 +1122,20 @@ impl Bsdf {
         mode: TransportMode,
         transmitted: bool,
     ) -> Option<BsdfSample> {
-        if !lobe_side_agrees(frame, self.ng, wo, wi) {
-            return None;
-        }
-        let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
+        let (f, pdf, pdf_rev) = if self.lambertian && self.tilt.is_none() {
+            // Sampled in the shading frame itself: `lobe_side_agrees` and the value
+            // from the same four cosines.
+            let c = Cosines::new(self, wo, wi);
+            if !((c.o * c.i) * (c.go * c.gi) > 0.0) {
+                return None;
+            }
+            self.lambertian_eval_pdfs(&c, mode)
+        } else {
+            if !lobe_side_agrees(frame, self.ng, wo, wi) {
+                return None;
+            }
+            self.eval_pdfs(wo, wi, mode)
+        };
         (pdf > 0.0 && f != Vec3::ZERO).then_some(BsdfSample {
             wi,
             f,
