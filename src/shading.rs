@@ -242,7 +242,8 @@ fn lookup_ref(scene: &Scene, r: &TextureRef, uv: &[Vec2; 2]) -> Vec4 {
     scene.textures[r.texture as usize].lookup(r.apply(uv))
 }
 
-/// Material parameters at the hit, every texture applied.
+/// Material parameters at the hit, every texture applied. A texture read here must be
+/// listed in `params_are_uniform`.
 pub fn material_params(scene: &Scene, hit: &SurfaceHit) -> BsdfParams {
     let m = &scene.materials[hit.material as usize];
     let mut base = m.base_color * hit.color;
@@ -299,10 +300,71 @@ pub fn material_params(scene: &Scene, hit: &SurfaceHit) -> BsdfParams {
     }
 }
 
+/// Whether no texture varies `material_params` over the material's surface: every
+/// texture it reads is absent. (Normal, occlusion, emissive and thickness textures do
+/// not enter the parameters.)
+fn params_are_uniform(m: &crate::scene::Material) -> bool {
+    [
+        &m.base_color_tex,
+        &m.metallic_roughness_tex,
+        &m.specular_tex,
+        &m.specular_color_tex,
+        &m.transmission_tex,
+        &m.sheen_color_tex,
+        &m.sheen_roughness_tex,
+        &m.clearcoat_tex,
+        &m.clearcoat_roughness_tex,
+    ]
+    .iter()
+    .all(|t| t.is_none())
+}
+
+/// Per material, its BSDF where its parameters are uniform (`params_are_uniform`),
+/// made by `material_params` at a hit without vertex colour, for
+/// `bsdf_at_with_uniform` to place at each such hit; None where a texture varies them.
+pub fn uniform_bsdfs(scene: &Scene) -> Vec<Option<Bsdf>> {
+    (0..scene.materials.len())
+        .map(|k| {
+            params_are_uniform(&scene.materials[k]).then(|| {
+                let hit = SurfaceHit {
+                    p: Vec3::ZERO,
+                    ng: Vec3::Z,
+                    ns: Vec3::Z,
+                    uv: [Vec2::ZERO; 2],
+                    color: Vec4::ONE,
+                    prim: 0,
+                    b: Vec2::ZERO,
+                    material: k as u32,
+                    scale: 0.0,
+                };
+                Bsdf::of_material(&material_params(scene, &hit))
+            })
+        })
+        .collect()
+}
+
+/// The BSDF at a hit.
 pub fn bsdf_at(scene: &Scene, hit: &SurfaceHit) -> Bsdf {
     let p = material_params(scene, hit);
     let mut bsdf = Bsdf::new(&p, hit.ns, hit.ng);
     if p.clearcoat > 0.0 {
+        bsdf.set_coat_normal(coat_normal(scene, hit));
+    }
+    bsdf
+}
+
+/// `bsdf_at`, with the scene's `uniform_bsdfs` placed where they apply (the walks').
+pub fn bsdf_at_with_uniform(scene: &Scene, uniform: &[Option<Bsdf>], hit: &SurfaceHit) -> Bsdf {
+    let m = &scene.materials[hit.material as usize];
+    let (mut bsdf, clearcoat) = match &uniform[hit.material as usize] {
+        // Without vertex colour the parameters are the material's own, the template's.
+        Some(b) if hit.color == Vec4::ONE => (b.at_normals(hit.ns, hit.ng), m.clearcoat > 0.0),
+        _ => {
+            let p = material_params(scene, hit);
+            (Bsdf::new(&p, hit.ns, hit.ng), p.clearcoat > 0.0)
+        }
+    };
+    if clearcoat {
         bsdf.set_coat_normal(coat_normal(scene, hit));
     }
     bsdf
@@ -429,6 +491,65 @@ mod tests {
         ] {
             assert_eq!(normal_mapped(n, n, t, w, c, 1.0), n);
         }
+    }
+
+    /// A material's uniform BSDF, placed at a hit, is the BSDF `material_params` gives
+    /// there (`bsdf_at`), field for field; textured materials (and vertex colours)
+    /// have none and take the general path. Over every triangle of the shipped scenes
+    /// and of corpus files with textures, vertex colours, sheen, clear coat and
+    /// transmission.
+    #[test]
+    fn uniform_bsdfs_are_the_bsdfs_of_the_material_parameters() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let corpus = "tests/corpus/blender-roundtrip";
+        let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(root.join("scenes"))
+            .unwrap()
+            .map(|e| {
+                let dir = e.unwrap().path();
+                let name = dir.file_name().unwrap().to_str().unwrap().to_owned();
+                dir.join(format!("{name}.gltf"))
+            })
+            .filter(|p| p.exists())
+            .collect();
+        for name in [
+            "01_textured_sphere",
+            "01_color_attribute",
+            "04_common_materials",
+            "11_factors_and_textures",
+            "15_transmission",
+            "19_sheen",
+            "22_factors",
+            "22_vertex_color",
+        ] {
+            files.push(root.join(corpus).join(name).join(format!("{name}.gltf")));
+        }
+        let (mut uniform_hits, mut varying_hits) = (0, 0);
+        for file in files {
+            let Ok(scene) = crate::scene::load(&file, &Default::default()) else {
+                panic!("{} does not load", file.display());
+            };
+            let uniform = uniform_bsdfs(&scene);
+            for prim in 0..scene.geometry.indices.len() as u32 {
+                let hit = surface_point(&scene, prim, 0.2, 0.3);
+                let want = bsdf_at(&scene, &hit);
+                let got = bsdf_at_with_uniform(&scene, &uniform, &hit);
+                assert_eq!(
+                    format!("{got:?}"),
+                    format!("{want:?}"),
+                    "{}",
+                    file.display()
+                );
+                if uniform[hit.material as usize].is_some() && hit.color == Vec4::ONE {
+                    uniform_hits += 1;
+                } else {
+                    varying_hits += 1;
+                }
+            }
+        }
+        assert!(
+            uniform_hits > 1000 && varying_hits > 100,
+            "{uniform_hits} {varying_hits}"
+        );
     }
 
     #[test]

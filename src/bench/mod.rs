@@ -295,6 +295,7 @@ pub fn ceiling(
     let recording = RenderContext {
         accel: &recorder,
         media: ctx.media.clone(),
+        uniform_bsdfs: ctx.uniform_bsdfs.clone(),
         ..*ctx
     };
     let settings = plan.settings(config, Budget::Seconds(30.0), plan.seed);

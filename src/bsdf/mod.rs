@@ -285,6 +285,13 @@ struct LobeProbs {
 impl Bsdf {
     /// `ns` is the shading normal, `ng` the geometric one (any orientation each).
     pub fn new(p: &BsdfParams, ns: Vec3, ng: Vec3) -> Bsdf {
+        Bsdf::of_material(p).at_normals(ns, ng)
+    }
+
+    /// What `new` makes of the material parameters alone, at placeholder normals (+z):
+    /// a material whose parameters do not vary over its surface is built once, then
+    /// placed at each hit (`at_normals`).
+    pub fn of_material(p: &BsdfParams) -> Bsdf {
         let alpha = p.roughness * p.roughness;
         let r = (p.ior - 1.0) / (p.ior + 1.0);
         let layers = Layers::new(
@@ -298,10 +305,10 @@ impl Bsdf {
             }),
         );
         let mut bsdf = Bsdf {
-            frame: Frame::from_normal(ns),
-            tilt: Tilt::new(ns, ng),
+            frame: Frame::from_normal(Vec3::Z),
+            tilt: None,
             coat_normal: Vec3::ZERO,
-            ng,
+            ng: Vec3::Z,
             base: p.base_color,
             metallic: p.metallic,
             ggx: Ggx {
@@ -333,6 +340,17 @@ impl Bsdf {
         };
         bsdf.delta_only = bsdf.all_lobes_delta();
         bsdf
+    }
+
+    /// This BSDF's material at a point of shading normal `ns` and geometric normal `ng`
+    /// (any orientation each), without a coat normal of its own: `new` there.
+    #[inline]
+    pub fn at_normals(mut self, ns: Vec3, ng: Vec3) -> Bsdf {
+        self.frame = Frame::from_normal(ns);
+        self.tilt = Tilt::new(ns, ng);
+        self.coat_normal = Vec3::ZERO;
+        self.ng = ng;
+        self
     }
 
     /// The clear coat's own normal (`KHR_materials_clearcoat` gives the coat the vertex
@@ -1126,7 +1144,8 @@ impl Bsdf {
             // Sampled in the shading frame itself: `lobe_side_agrees` and the value
             // from the same four cosines.
             let c = Cosines::new(self, wo, wi);
-            if !((c.o * c.i) * (c.go * c.gi) > 0.0) {
+            let sides_agree = (c.o * c.i) * (c.go * c.gi) > 0.0;
+            if !sides_agree {
                 return None;
             }
             self.lambertian_eval_pdfs(&c, mode)

@@ -68,6 +68,8 @@ pub struct RenderContext<'a> {
     pub camera: &'a Camera,
     /// The volumes the walks start in.
     pub media: media::StartMedia,
+    /// Each material's BSDF where no texture varies it (`shading::uniform_bsdfs`).
+    pub uniform_bsdfs: Vec<Option<crate::bsdf::Bsdf>>,
 }
 
 impl<'a> RenderContext<'a> {
@@ -85,6 +87,7 @@ impl<'a> RenderContext<'a> {
             lights,
             camera,
             media,
+            uniform_bsdfs: crate::shading::uniform_bsdfs(scene),
         }
     }
 }
