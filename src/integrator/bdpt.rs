@@ -87,7 +87,7 @@ impl Strategies {
 /// Solid-angle densities that a strategy's BSDF evaluations at its join ends already
 /// gave (`Bsdf::eval_pdfs`): at each end, (towards the other end, towards its own
 /// predecessor having come from the other end). None where that end is not a surface
-/// the candidate evaluated; `build_path` computes those itself.
+/// the candidate evaluated; `join_densities` computes those itself.
 #[derive(Clone, Copy, Debug, Default)]
 struct JoinPdfs {
     eye: Option<(f32, f32)>,

@@ -379,6 +379,36 @@ mod tests {
         }
     }
 
+    /// A random full path: 2–12 vertices, densities over six decades, delta vertices
+    /// (zero densities, specularity 1) inside it, random specularities elsewhere.
+    fn random_path(r: &mut Lcg) -> Vec<PathVertex> {
+        let n = 2 + (r.f() * 11.0) as usize;
+        (0..n)
+            .map(|k| {
+                let delta = k > 0 && k < n - 1 && r.f() < 0.2;
+                let mut pdf = || {
+                    if delta {
+                        0.0
+                    } else {
+                        10f32.powf(r.f() * 6.0 - 3.0)
+                    }
+                };
+                PathVertex {
+                    pdf_cam: pdf(),
+                    pdf_light: pdf(),
+                    delta,
+                    specularity: if delta {
+                        1.0
+                    } else if r.f() < 0.5 {
+                        0.0
+                    } else {
+                        r.f()
+                    },
+                }
+            })
+            .collect()
+    }
+
     /// Random full paths (lengths 2–12, random densities over six decades, delta
     /// vertices, point or area lights, pinhole or not): for every integrator and
     /// weighting, the weights of the feasible strategies sum to one and the
@@ -388,31 +418,8 @@ mod tests {
         let mut r = Lcg(42);
         let mut checked = 0;
         for _ in 0..100_000 {
-            let n = 2 + (r.f() * 11.0) as usize;
-            let path: Vec<PathVertex> = (0..n)
-                .map(|k| {
-                    let delta = k > 0 && k < n - 1 && r.f() < 0.2;
-                    let mut pdf = || {
-                        if delta {
-                            0.0
-                        } else {
-                            10f32.powf(r.f() * 6.0 - 3.0)
-                        }
-                    };
-                    PathVertex {
-                        pdf_cam: pdf(),
-                        pdf_light: pdf(),
-                        delta,
-                        specularity: if delta {
-                            1.0
-                        } else if r.f() < 0.5 {
-                            0.0
-                        } else {
-                            r.f()
-                        },
-                    }
-                })
-                .collect();
+            let path = random_path(&mut r);
+            let n = path.len();
             let ends = PathEnds {
                 delta_light: r.f() < 0.2,
                 pinhole: r.f() < 0.9,
@@ -503,8 +510,8 @@ mod tests {
     }
 
     /// The running-sum weights equal the path record's, for every strategy of random
-    /// full paths (as `weights_sum_to_one_over_feasible_strategies` makes them, with the
-    /// join's overrides of `build_path`), the sums made from the walks' parts alone:
+    /// full paths (`random_path`, with the join's overrides of `build_path`), the sums
+    /// made from the walks' parts alone:
     /// the eye walk as the path's first t vertices, the light walk as the rest.
     #[test]
     fn running_sums_give_the_path_records_heuristic_weights() {
@@ -512,25 +519,8 @@ mod tests {
         let mut sums = PartialSums::default();
         let mut checked = 0;
         for _ in 0..50_000 {
-            let n = 2 + (r.f() * 11.0) as usize;
-            let path: Vec<PathVertex> = (0..n)
-                .map(|k| {
-                    let delta = k > 0 && k < n - 1 && r.f() < 0.2;
-                    let mut pdf = || {
-                        if delta {
-                            0.0
-                        } else {
-                            10f32.powf(r.f() * 6.0 - 3.0)
-                        }
-                    };
-                    PathVertex {
-                        pdf_cam: pdf(),
-                        pdf_light: pdf(),
-                        delta,
-                        specularity: 0.0,
-                    }
-                })
-                .collect();
+            let path = random_path(&mut r);
+            let n = path.len();
             let delta_light = r.f() < 0.2;
             let pinhole = r.f() < 0.9;
             for t in 1..=n {
