@@ -99,10 +99,10 @@ pub struct BsdfSample {
     /// BSDF value; for delta lobes the value whose product with `|wi·ns|/pdf` is the
     /// lobe's weight.
     pub f: Vec3,
-    /// Solid-angle pdf, or the discrete lobe probability for delta lobes.
+    /// Solid-angle pdf, or the discrete lobe probability for delta lobes. (The walks
+    /// take every density of a path record, the reverse ones included, from the
+    /// stored points instead: `walk::surface_pdfs`.)
     pub pdf: f32,
-    /// The pdf of sampling `wo` from `wi` (the reverse direction).
-    pub pdf_rev: f32,
     pub delta: bool,
     pub transmitted: bool,
 }
@@ -662,15 +662,6 @@ impl Bsdf {
         }
     }
 
-    /// The cosine of `w` in the frame its own sampling uses (bent for it).
-    #[inline]
-    fn lobe_cos(&self, w: Vec3) -> f32 {
-        match &self.tilt {
-            None => w.dot(self.frame.n).abs(),
-            Some(t) => w.dot(self.frame_at(t, self.bend_angle(t, w)).n).abs(),
-        }
-    }
-
     /// Geometric and shading hemispheres must agree, or the BSDF is zero: a shading
     /// normal never moves a direction to the other side of the real surface. Both
     /// directions on one side is a reflection; on opposite sides, a transmission
@@ -884,9 +875,22 @@ impl Bsdf {
 
     /// The value and both pdfs (`wo`→`wi` and `wi`→`wo`) in one pass.
     pub fn eval_pdfs(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Vec3, f32, f32) {
+        self.eval_with(wo, wi, mode, true)
+    }
+
+    /// `eval_pdfs`, the reverse density (`wi`→`wo`) only if `reverse` (else zero):
+    /// sampling needs the value and the forward density alone.
+    #[inline]
+    fn eval_with(
+        &self,
+        wo: Vec3,
+        wi: Vec3,
+        mode: TransportMode,
+        reverse: bool,
+    ) -> (Vec3, f32, f32) {
         match &self.tilt {
-            None => self.eval_pdfs_untilted(wo, wi, mode),
-            Some(t) => self.eval_pdfs_tilted(t, wo, wi, mode),
+            None => self.eval_pdfs_untilted(wo, wi, mode, reverse),
+            Some(t) => self.eval_pdfs_tilted(t, wo, wi, mode, reverse),
         }
     }
 
@@ -898,6 +902,7 @@ impl Bsdf {
         wo: Vec3,
         wi: Vec3,
         mode: TransportMode,
+        reverse: bool,
     ) -> (Vec3, f32, f32) {
         if !self.sides_allowed(wo, wi) {
             return (Vec3::ZERO, 0.0, 0.0);
@@ -908,7 +913,11 @@ impl Bsdf {
         let fs = if to >= ti { &fo } else { &fi };
         let (o, i) = local_pair(fs, wo, wi);
         let pdf = self.pdf_in(t, &fo, wo, wi);
-        let pdf_rev = self.pdf_in(t, &fi, wi, wo);
+        let pdf_rev = if reverse {
+            self.pdf_in(t, &fi, wi, wo)
+        } else {
+            0.0
+        };
         let side = wo.dot(self.ng) * wi.dot(self.ng);
         if o.z <= 0.0 || i.z * side <= 0.0 || cos_ns < 1e-7 {
             return (Vec3::ZERO, pdf, pdf_rev);
@@ -990,7 +999,13 @@ impl Bsdf {
         (1.0 - t.eps) * lobes + t.eps * geometric
     }
 
-    fn eval_pdfs_untilted(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Vec3, f32, f32) {
+    fn eval_pdfs_untilted(
+        &self,
+        wo: Vec3,
+        wi: Vec3,
+        mode: TransportMode,
+        reverse: bool,
+    ) -> (Vec3, f32, f32) {
         if self.lambertian {
             return self.lambertian_eval_pdfs(&Cosines::new(self, wo, wi), mode);
         }
@@ -1006,7 +1021,11 @@ impl Bsdf {
         (
             f * self.adjoint_factor(wo, wi, mode) + self.own_coat(wo, wi, mode),
             self.pdf_local(o, i, eta, wo, wi, true),
-            self.pdf_local(i, o, self.eta_for(wi), wi, wo, true),
+            if reverse {
+                self.pdf_local(i, o, self.eta_for(wi), wi, wo, true)
+            } else {
+                0.0
+            },
         )
     }
 
@@ -1113,12 +1132,11 @@ impl Bsdf {
             };
             // Kept where the value is zero (rough glass has no facet for some
             // pairs): the lobe's pdf counts every direction.
-            let (f, pdf, pdf_rev) = self.eval_pdfs(wo, wi, mode);
+            let (f, pdf, _) = self.eval_with(wo, wi, mode, false);
             return (pdf > 0.0).then_some(BsdfSample {
                 wi,
                 f,
                 pdf,
-                pdf_rev,
                 delta: false,
                 transmitted: wo.dot(self.ng) * wi.dot(self.ng) < 0.0,
             });
@@ -1140,7 +1158,7 @@ impl Bsdf {
         mode: TransportMode,
         transmitted: bool,
     ) -> Option<BsdfSample> {
-        let (f, pdf, pdf_rev) = if self.lambertian && self.tilt.is_none() {
+        let (f, pdf, _) = if self.lambertian && self.tilt.is_none() {
             // Sampled in the shading frame itself: `lobe_side_agrees` and the value
             // from the same four cosines.
             let c = Cosines::new(self, wo, wi);
@@ -1153,13 +1171,12 @@ impl Bsdf {
             if !lobe_side_agrees(frame, self.ng, wo, wi) {
                 return None;
             }
-            self.eval_pdfs(wo, wi, mode)
+            self.eval_with(wo, wi, mode, false)
         };
         (pdf > 0.0 && f != Vec3::ZERO).then_some(BsdfSample {
             wi,
             f,
             pdf,
-            pdf_rev,
             delta: false,
             transmitted,
         })
@@ -1204,13 +1221,10 @@ impl Bsdf {
                         fade_o * fade_i * l.coat_albedo(wo.dot(n).abs())
                     }
                 };
-                let ci = self.lobe_cos(wi);
-                let w_rev = self.layer_weights(l, wi, ci, self.probs(ci, self.eta_for(wi)).total);
                 return Some(BsdfSample {
                     wi,
                     f: Vec3::splat(weight * self.adjoint_about(n, wo, wi, mode)) / cos_i,
                     pdf: keep * w.coat,
-                    pdf_rev: keep * w_rev.coat,
                     delta: true,
                     transmitted: false,
                 });
@@ -1244,13 +1258,10 @@ impl Bsdf {
         }
         // A delta lobe of the base, through the layers (which pass on by the cosines
         // at the shading normal the delta lobes use).
-        let ci = self.lobe_cos(s.wi);
-        let w_rev = self.layer_weights(l, s.wi, ci, self.probs(ci, self.eta_for(s.wi)).total);
         let pass = self.delta_pass(l, wo, s.wi);
         Some(BsdfSample {
             f: s.f * pass,
             pdf: s.pdf * w.base,
-            pdf_rev: s.pdf_rev * w_rev.base,
             ..s
         })
     }
@@ -1337,12 +1348,10 @@ impl Bsdf {
                     + m * fresnel::schlick(self.base, o.z);
             }
             let cos_i = wi.dot(self.frame.n).abs();
-            let pdf_rev = keep * self.probs(self.lobe_cos(wi), self.eta_for(wi)).r;
             return Some(BsdfSample {
                 wi,
                 f: weight * self.adjoint_factor(wo, wi, mode) / cos_i,
                 pdf: keep * p.r,
-                pdf_rev,
                 delta: true,
                 transmitted: false,
             });
@@ -1365,12 +1374,10 @@ impl Bsdf {
             weight *= radiance_scale;
         }
         let cos_i = wi.dot(self.frame.n).abs();
-        let pdf_rev = keep * self.probs(self.lobe_cos(wi), self.eta_for(wi)).t;
         Some(BsdfSample {
             wi,
             f: weight * self.adjoint_factor(wo, wi, mode) / cos_i,
             pdf: keep * p.t,
-            pdf_rev,
             delta: true,
             transmitted: true,
         })
