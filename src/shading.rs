@@ -355,19 +355,17 @@ pub fn bsdf_at(scene: &Scene, hit: &SurfaceHit) -> Bsdf {
 
 /// `bsdf_at`, with the scene's `uniform_bsdfs` placed where they apply (the walks').
 pub fn bsdf_at_with_uniform(scene: &Scene, uniform: &[Option<Bsdf>], hit: &SurfaceHit) -> Bsdf {
-    let m = &scene.materials[hit.material as usize];
-    let (mut bsdf, clearcoat) = match &uniform[hit.material as usize] {
+    match &uniform[hit.material as usize] {
         // Without vertex colour the parameters are the material's own, the template's.
-        Some(b) if hit.color == Vec4::ONE => (b.at_normals(hit.ns, hit.ng), m.clearcoat > 0.0),
-        _ => {
-            let p = material_params(scene, hit);
-            (Bsdf::new(&p, hit.ns, hit.ng), p.clearcoat > 0.0)
+        Some(b) if hit.color == Vec4::ONE => {
+            let mut bsdf = b.at_normals(hit.ns, hit.ng);
+            if scene.materials[hit.material as usize].clearcoat > 0.0 {
+                bsdf.set_coat_normal(coat_normal(scene, hit));
+            }
+            bsdf
         }
-    };
-    if clearcoat {
-        bsdf.set_coat_normal(coat_normal(scene, hit));
+        _ => bsdf_at(scene, hit),
     }
-    bsdf
 }
 
 /// Radiance emitted from the hit towards `wo` (front side only unless double-sided).

@@ -190,8 +190,14 @@ impl Tilt {
 /// on of the geometric surface: reflections above, transmissions below.
 #[inline]
 fn lobe_side_agrees(frame: &Frame, ng: Vec3, wo: Vec3, wi: Vec3) -> bool {
-    let shading = wo.dot(frame.n) * wi.dot(frame.n);
-    let geometric = wo.dot(ng) * wi.dot(ng);
+    sides_agree(wo.dot(frame.n), wi.dot(frame.n), wo.dot(ng), wi.dot(ng))
+}
+
+/// `lobe_side_agrees` from the four cosines (shading `o`, `i`; geometric `go`, `gi`).
+#[inline]
+fn sides_agree(o: f32, i: f32, go: f32, gi: f32) -> bool {
+    let shading = o * i;
+    let geometric = go * gi;
     shading * geometric > 0.0
 }
 
@@ -1162,8 +1168,7 @@ impl Bsdf {
             // Sampled in the shading frame itself: `lobe_side_agrees` and the value
             // from the same four cosines.
             let c = Cosines::new(self, wo, wi);
-            let sides_agree = (c.o * c.i) * (c.go * c.gi) > 0.0;
-            if !sides_agree {
+            if !sides_agree(c.o, c.i, c.go, c.gi) {
                 return None;
             }
             self.lambertian_eval_pdfs(&c, mode)

@@ -187,7 +187,6 @@ fn join_densities(
     pdfs: JoinPdfs,
 ) -> (JoinDensities, PathEnds) {
     let mut join = JoinDensities::default();
-    let delta_light;
     if s == 0 {
         // The eye walk hit an emitter at z_{t−1}: the light walk would have started
         // there by `pdf_pos` and emitted towards z_{t−2}.
@@ -200,10 +199,8 @@ fn join_densities(
                 Vertex::light(Some(*hit), end.p, end.ng, Vec3::ZERO, 0.0, false, u32::MAX);
             join.eye_prev = pdf_towards(ctx, None, &light_vertex, prev);
         }
-        delta_light = false;
     } else {
         let (le, ee) = (&light[s - 1], &eye[t - 1]);
-        delta_light = light[0].kind == VertexKind::Light && light[0].hit.is_none();
         let le_prev = if s >= 2 { Some(&light[s - 2]) } else { None };
         let ee_prev = if t >= 2 { Some(&eye[t - 2]) } else { None };
         let area = |from: &Vertex, pdf: f32, to: &Vertex| {
@@ -234,11 +231,20 @@ fn join_densities(
             };
         }
     }
-    let ends = PathEnds {
-        delta_light,
+    // The eye walk reached the emitter itself for s = 0.
+    (
+        join,
+        path_ends(ctx, if s == 0 { None } else { light.first() }),
+    )
+}
+
+/// What a full path's ends allow, its light origin `origin` (None: an emitter the eye
+/// walk hit).
+fn path_ends(ctx: &RenderContext, origin: Option<&Vertex>) -> PathEnds {
+    PathEnds {
+        delta_light: origin.is_some_and(|v| v.kind == VertexKind::Light && v.hit.is_none()),
         pinhole: ctx.camera.is_perspective(),
-    };
-    (join, ends)
+    }
 }
 
 /// What `--write-strategies` keeps of one strategy's estimate for one sample.
@@ -360,13 +366,12 @@ pub fn sample(
     let paper = strategies.weights == Weights::Paper;
     entries.fill(eye, light, paper);
     if heuristic && integrator == IntegratorKind::Bdpt {
-        let walk_ends = PathEnds {
-            delta_light: light
-                .first()
-                .is_some_and(|v| v.kind == VertexKind::Light && v.hit.is_none()),
-            pinhole: cam.is_perspective(),
-        };
-        sums.fill(&entries.eye, &entries.light, walk_ends, beta);
+        sums.fill(
+            &entries.eye,
+            &entries.light,
+            path_ends(ctx, light.first()),
+            beta,
+        );
     }
     let mut l = Vec3::ZERO;
     // The vertex a candidate sampled for itself (`Candidate::fresh`).
@@ -844,12 +849,7 @@ mod tests {
             // The running sums of both heuristics, from the walks as `sample` makes them.
             let mut walk_entries = WalkEntries::default();
             walk_entries.fill(&eye, &light, false);
-            let walk_ends = PathEnds {
-                delta_light: light
-                    .first()
-                    .is_some_and(|v| v.kind == VertexKind::Light && v.hit.is_none()),
-                pinhole: camera.is_perspective(),
-            };
+            let walk_ends = path_ends(&ctx, light.first());
             let mut sums = [PartialSums::default(), PartialSums::default()];
             for (beta, sums) in [1, 2].into_iter().zip(&mut sums) {
                 sums.fill(&walk_entries.eye, &walk_entries.light, walk_ends, beta);

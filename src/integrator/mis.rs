@@ -245,6 +245,28 @@ pub struct PartialSums {
     light: Vec<f64>,
 }
 
+/// Whether the join between eye-side vertices m − 1 and m (strategy (·, m)) is
+/// feasible: neither scatters by a delta lobe (vertex `end`, a join's own end, never
+/// does), and a join to the camera (m = 1) needs a pinhole.
+#[inline]
+fn eye_join_ok(eye: &[PathVertex], m: usize, pinhole: bool, end: usize) -> bool {
+    let delta = |k: usize| k != end && eye[k].delta;
+    (m != 1 || pinhole) && !delta(m - 1) && !delta(m)
+}
+
+/// Whether the join between light walk vertices a and a − 1 (strategy (a, ·)) is
+/// feasible, `delta(a)` saying whether vertex a scatters by a delta lobe: a = 0 is the
+/// eye walk hitting the light, impossible for a point light; the origin (a − 1 = 0)
+/// can always be joined.
+#[inline]
+fn light_join_ok(a: usize, delta_light: bool, delta: impl Fn(usize) -> bool) -> bool {
+    if a == 0 {
+        !delta_light
+    } else {
+        !delta(a) && (a == 1 || !delta(a - 1))
+    }
+}
+
 #[inline]
 fn ratio(num: f32, den: f32, beta: i32) -> f64 {
     let r = remap0(num) as f64 / remap0(den) as f64;
@@ -269,7 +291,7 @@ impl PartialSums {
         self.eye.push(0.0);
         for m in 1..eye.len() {
             let v = &eye[m];
-            let ok = (m != 1 || ends.pinhole) && !eye[m - 1].delta && !v.delta;
+            let ok = eye_join_ok(eye, m, ends.pinhole, usize::MAX);
             let prev = self.eye[m - 1];
             self.eye
                 .push(ratio(v.pdf_light, v.pdf_cam, beta) * (prev + ok as u8 as f64));
@@ -278,11 +300,7 @@ impl PartialSums {
         let len = light.len();
         for a in 0..len {
             let v = &light[len - 1 - a];
-            let ok = if a == 0 {
-                !ends.delta_light
-            } else {
-                !v.delta && (a == 1 || !light[len - a].delta)
-            };
+            let ok = light_join_ok(a, ends.delta_light, |k| light[len - 1 - k].delta);
             let prev = if a == 0 { 0.0 } else { self.light[a - 1] };
             self.light
                 .push(ratio(v.pdf_cam, v.pdf_light, beta) * (prev + ok as u8 as f64));
@@ -306,20 +324,12 @@ pub fn heuristic_weight_from_sums(
     beta: i32,
     integrator: IntegratorKind,
 ) -> f32 {
-    // Whether strategy (·, m) of the eye side is feasible, for m ≤ t − 1 (vertex t − 1,
-    // the join's end, scatters through the join, never a delta lobe).
-    let eye_ok =
-        |m: usize| (m != 1 || ends.pinhole) && !eye[m - 1].delta && (m == t - 1 || !eye[m].delta);
-    // Whether strategy (a, ·) of the light side is feasible: light walk vertex a is
-    // `light[s − 1 − a]`; the light end and the origin are never delta.
+    // The feasibility of the strategies next to this one: the join's ends (eye vertex
+    // t − 1, light walk vertex s − 1) scatter through the join, never by a delta lobe;
+    // light walk vertex a is `light[s − 1 − a]`, and its origin is never delta.
+    let eye_ok = |m: usize| eye_join_ok(eye, m, ends.pinhole, t - 1);
     let light_delta = |a: usize| a != s - 1 && a != 0 && light[s - 1 - a].delta;
-    let light_ok = |a: usize| {
-        if a == 0 {
-            !ends.delta_light
-        } else {
-            !light_delta(a) && (a == 1 || !light_delta(a - 1))
-        }
-    };
+    let light_ok = |a: usize| light_join_ok(a, ends.delta_light, light_delta);
     let sum = match integrator {
         IntegratorKind::Lt => 0.0,
         IntegratorKind::Pt => {
