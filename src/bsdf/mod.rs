@@ -1119,6 +1119,9 @@ impl Bsdf {
         mode: TransportMode,
     ) -> Option<BsdfSample> {
         let Some(t) = &self.tilt else {
+            if self.lambertian {
+                return self.lambertian_sample(wo, u_lobe, u, mode);
+            }
             return self.sample_in(&self.frame, 1.0, wo, u_lobe, u, mode);
         };
         if u_lobe < t.eps {
@@ -1150,6 +1153,40 @@ impl Bsdf {
         let u_lobe = ((u_lobe - t.eps) / (1.0 - t.eps)).clamp(0.0, 1.0 - f32::EPSILON);
         let frame = self.frame_at(t, self.bend_angle(t, wo));
         self.sample_in(&frame, 1.0 - t.eps, wo, u_lobe, u, mode)
+    }
+
+    /// `sample` of the diffuse-only BSDF without a tilt, the commonest case: what
+    /// `base_sample_in` does there (the one lobe, chosen with probability 1 unless the
+    /// base is black; a cosine-weighted direction about the shading normal on `wo`'s
+    /// side), with the same operations on the same numbers, without the local
+    /// components of `wo` and the lobe probabilities it never reads.
+    #[inline]
+    fn lambertian_sample(
+        &self,
+        wo: Vec3,
+        u_lobe: f32,
+        u: Vec2,
+        mode: TransportMode,
+    ) -> Option<BsdfSample> {
+        let o = wo.dot(self.frame.n);
+        // `LocalView`: o.z == 0 has no side; the lobe's probability is 0 or 1.
+        let d = if self.base.max_element() > 0.0 {
+            1.0
+        } else {
+            0.0
+        };
+        if o == 0.0 || u_lobe >= d {
+            return None;
+        }
+        let mut i = cosine_hemisphere(u);
+        if i.z <= 0.0 {
+            return None;
+        }
+        if o < 0.0 {
+            i.z = -i.z;
+        }
+        let wi = self.frame.to_world(i).normalize();
+        self.non_delta(&self.frame, wo, wi, mode, false)
     }
 
     /// A direction `wi` of a non-delta lobe sampled in `frame`, with the value and

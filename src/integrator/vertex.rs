@@ -52,11 +52,17 @@ pub struct Vertex {
 pub const NO_MEDIUM: u32 = u32::MAX;
 
 /// The fraction of light that crosses `distance` inside the volume `medium`
-/// (Beer–Lambert).
+/// (Beer–Lambert). Inlined for the common case outside every volume.
+#[inline]
 pub fn transmittance(scene: &crate::scene::Scene, medium: u32, distance: f32) -> Vec3 {
     if medium == NO_MEDIUM {
         return Vec3::ONE;
     }
+    absorbed(scene, medium, distance)
+}
+
+#[inline(never)]
+fn absorbed(scene: &crate::scene::Scene, medium: u32, distance: f32) -> Vec3 {
     let sigma = scene.materials[medium as usize].absorption();
     if sigma == Vec3::ZERO {
         return Vec3::ONE;
@@ -180,6 +186,7 @@ impl Vertex {
     }
 
     /// This vertex as the end of a shadow ray towards `towards`.
+    #[inline]
     pub fn ray_end(&self, towards: Vec3) -> RayEnd {
         RayEnd {
             p: self.p,
