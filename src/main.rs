@@ -11,6 +11,7 @@ use std::time::Duration;
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 
+use halfway::accel::replay::{RawRate, RawReplay};
 use halfway::accel::{self, Backend};
 use halfway::bench::plot::{Crop, Panel};
 use halfway::bench::{Budget, Config, Plan, Run};
@@ -195,8 +196,9 @@ enum Command {
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
         exposure: f32,
         /// Also record each configuration's ray queries and time raw Embree
-        /// (rtcIntersect1/rtcOccluded1 in a loop) on them: the renderer's share of the
-        /// ray rate it could reach (Embree builds).
+        /// (rtcIntersect1/rtcOccluded1 in a loop) on them right after each run: the
+        /// renderer's share of the ray rate it could reach, overall and run by run
+        /// (Embree builds).
         #[arg(long)]
         raw_embree: bool,
         /// No progress lines.
@@ -1013,6 +1015,27 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
             plan.run_count()
         );
     }
+    // The ceiling: each configuration's queries, recorded before the timed runs, are
+    // replayed through raw Embree right after each of its runs.
+    let mut replay = None;
+    if opts.raw_embree {
+        let mut queries = Vec::with_capacity(plan.configs.len());
+        for &config in &plan.configs {
+            if verbose {
+                eprintln!(
+                    "halfway: bench: recording {}'s ray queries for raw Embree",
+                    config.label()
+                );
+            }
+            queries.push(
+                halfway::bench::record_queries(&ctx, plan, config, &cancel)
+                    .map_err(anyhow::Error::msg)?,
+            );
+        }
+        let raw = RawReplay::new(&scene.geometry).map_err(anyhow::Error::msg)?;
+        replay = Some((raw, queries));
+    }
+    let mut raw_after: Vec<Vec<RawRate>> = vec![Vec::new(); plan.configs.len()];
     let last_budget = plan.budgets.len() - 1;
     let mut crops: Vec<(String, Vec<[f32; 3]>)> = Vec::new();
     let mut done = 0usize;
@@ -1020,6 +1043,22 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
                       result: &halfway::render::RenderResult|
      -> std::result::Result<(), String> {
         done += 1;
+        let mut paired = String::new();
+        if let Some((raw, queries)) = &replay {
+            let k = plan
+                .configs
+                .iter()
+                .position(|c| *c == run.config)
+                .expect("a run of the plan's configurations");
+            let threads = run.config.threads.unwrap_or(plan.threads);
+            let rate = raw.rate(&queries[k].0, &queries[k].1, threads);
+            paired = format!(
+                ", {:.2} of raw Embree's {:.2} Mrays/s right after",
+                run.mrays_per_second() * 1e6 / rate.mixed.max(1e-9),
+                rate.mixed / 1e6
+            );
+            raw_after[k].push(rate);
+        }
         let mut info = ImageInfo::default();
         info.attributes
             .push(("halfway/spp".into(), AttrValue::Int(run.spp as i32)));
@@ -1047,7 +1086,7 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
         }
         if verbose {
             eprintln!(
-                "halfway: bench [{done}/{}] {} at {} (repeat {}): {} spp in {:.2} s, {:.2} Mrays/s, relMSE {:.5}, efficiency {:.2}",
+                "halfway: bench [{done}/{}] {} at {} (repeat {}): {} spp in {:.2} s, {:.2} Mrays/s{paired}, relMSE {:.5}, efficiency {:.2}",
                 plan.run_count(),
                 run.config.label(),
                 run.budget.label(),
@@ -1065,18 +1104,20 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
         halfway::bench::run_plan(&ctx, plan, &reference, &cancel, &mut on_run)
             .map_err(anyhow::Error::msg)?;
     let mut ceilings = Vec::new();
-    if opts.raw_embree && !interrupted {
-        for &config in &plan.configs {
-            if verbose {
-                eprintln!(
-                    "halfway: bench: recording {}'s ray queries for raw Embree",
-                    config.label()
-                );
+    if let Some((_, queries)) = &replay {
+        for (k, &config) in plan.configs.iter().enumerate() {
+            let mine: Vec<&Run> = runs.iter().filter(|r| r.config == config).collect();
+            // An interrupted bench drops its run in flight, and that run's replay with it.
+            let n = mine.len().min(raw_after[k].len());
+            if n == 0 {
+                continue;
             }
-            ceilings.push(
-                halfway::bench::ceiling(&ctx, plan, config, &runs, &cancel)
-                    .map_err(anyhow::Error::msg)?,
-            );
+            ceilings.push(halfway::bench::Ceiling::new(
+                config,
+                [queries[k].0.len(), queries[k].1.len()],
+                &mine[..n],
+                &raw_after[k][..n],
+            ));
         }
     }
     let setup = halfway::bench::Setup {

@@ -308,7 +308,9 @@ fn raw_replay_answers_recorded_queries_as_the_render_did() {
     };
     assert_eq!(raw.raw_loop(&closest, false), through(&closest, false));
     assert_eq!(raw.raw_loop(&any, true), through(&any, true));
-    let rate = halfway::accel::replay::raw_embree_rate(&scene.geometry, &closest, &any, 1).unwrap();
+    let rate = halfway::accel::replay::RawReplay::new(&scene.geometry)
+        .unwrap()
+        .rate(&closest, &any, 1);
     assert!(rate.closest > 0.0 && rate.any > 0.0);
     assert!(rate.mixed >= rate.closest.min(rate.any) && rate.mixed <= rate.closest.max(rate.any));
 }
@@ -329,6 +331,8 @@ fn bench_measures_the_renderer_against_raw_embree() {
         "4",
         "--integrators",
         "pt",
+        "--repeats",
+        "2",
         "--raw-embree",
         "--out",
     ])
@@ -345,9 +349,22 @@ fn bench_measures_the_renderer_against_raw_embree() {
     // The renderer does everything raw Embree does and more: it cannot be much faster.
     assert!(share > 0.0 && share < 1.5, "{share}");
     assert!(c["queries_replayed"]["closest"].as_u64().unwrap() > 1000);
+    // One ratio per run, each against the replay made right after it.
+    let per_run: Vec<f64> = c["share_per_run"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert_eq!(per_run.len(), 2);
+    assert!(per_run.iter().all(|&r| r > 0.0 && r < 1.5), "{per_run:?}");
+    let median = c["share_per_run_median"].as_f64().unwrap();
+    assert!((median - 0.5 * (per_run[0] + per_run[1])).abs() < 1e-12);
     let table = String::from_utf8_lossy(&o.stdout);
     assert!(
-        table.contains("| pt/power |") && table.contains("renderer / raw"),
+        table.contains("| pt/power |")
+            && table.contains("renderer / raw")
+            && table.contains("each run / the replay after it"),
         "{table}"
     );
 }

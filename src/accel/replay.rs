@@ -78,43 +78,97 @@ pub struct RawRate {
     pub mixed: f64,
 }
 
-/// Replays the queries through a fresh Embree scene of the same geometry (robust
-/// build, no hit filter: an alpha test would only slow it) on `threads` threads.
+/// Raw Embree on the scene's geometry: a fresh Embree scene (robust build, no hit
+/// filter: an alpha test would only slow it) that answers recorded queries with nothing
+/// but `rtcIntersect1`/`rtcOccluded1` calls. Built once per bench, so that the rate can
+/// be measured right after each timed render (`RawReplay::rate`).
 #[cfg(feature = "embree")]
-pub fn raw_embree_rate(
-    geometry: &crate::scene::Geometry,
-    closest: &[(Ray, f32)],
-    any: &[(Ray, f32)],
-    threads: usize,
-) -> Result<RawRate, String> {
-    use super::embree::{Device, EmbreeOptions, EmbreeScene};
-    let device = Device::new().map_err(|e| e.to_string())?;
-    let scene = EmbreeScene::build(device, geometry, EmbreeOptions::default())
-        .map_err(|e| e.to_string())?;
-    let rate = |rays: &[(Ray, f32)], any: bool| {
-        if rays.is_empty() {
-            0.0
-        } else {
-            super::bench::measure(rays, threads, &|c| scene.raw_loop(c, any))
-        }
-    };
-    let (rc, ra) = (rate(closest, false), rate(any, true));
-    let seconds = closest.len() as f64 / rc.max(1e-9) + any.len() as f64 / ra.max(1e-9);
-    Ok(RawRate {
-        closest: rc,
-        any: ra,
-        mixed: (closest.len() + any.len()) as f64 / seconds.max(1e-12),
-    })
+pub struct RawReplay {
+    scene: super::embree::EmbreeScene,
+}
+
+#[cfg(feature = "embree")]
+impl RawReplay {
+    pub fn new(geometry: &crate::scene::Geometry) -> Result<RawReplay, String> {
+        use super::embree::{Device, EmbreeOptions, EmbreeScene};
+        let device = Device::new().map_err(|e| e.to_string())?;
+        let scene = EmbreeScene::build(device, geometry, EmbreeOptions::default())
+            .map_err(|e| e.to_string())?;
+        Ok(RawReplay { scene })
+    }
+
+    /// Replays the queries in their order on `threads` threads.
+    pub fn rate(&self, closest: &[(Ray, f32)], any: &[(Ray, f32)], threads: usize) -> RawRate {
+        let rate = |rays: &[(Ray, f32)], any: bool| {
+            if rays.is_empty() {
+                0.0
+            } else {
+                super::bench::measure(rays, threads, &|c| self.scene.raw_loop(c, any))
+            }
+        };
+        let (rc, ra) = (rate(closest, false), rate(any, true));
+        RawRate::of_mix(rc, closest.len(), ra, any.len())
+    }
+}
+
+/// Without Embree there is nothing to replay on: `new` says so, and no value exists.
+#[cfg(not(feature = "embree"))]
+pub struct RawReplay {
+    never: std::convert::Infallible,
 }
 
 #[cfg(not(feature = "embree"))]
-pub fn raw_embree_rate(
-    _geometry: &crate::scene::Geometry,
-    _closest: &[(Ray, f32)],
-    _any: &[(Ray, f32)],
-    _threads: usize,
-) -> Result<RawRate, String> {
-    Err("--raw-embree: this build has no Embree backend (rebuild with --features embree)".into())
+impl RawReplay {
+    pub fn new(_geometry: &crate::scene::Geometry) -> Result<RawReplay, String> {
+        Err(
+            "--raw-embree: this build has no Embree backend (rebuild with --features embree)"
+                .into(),
+        )
+    }
+
+    pub fn rate(&self, _closest: &[(Ray, f32)], _any: &[(Ray, f32)], _threads: usize) -> RawRate {
+        match self.never {}
+    }
+}
+
+impl RawRate {
+    /// Closest-hit and any-hit rates over `nc` and `na` queries, and their mix: total
+    /// rays over total time.
+    pub fn of_mix(closest: f64, nc: usize, any: f64, na: usize) -> RawRate {
+        let seconds = nc as f64 / closest.max(1e-9) + na as f64 / any.max(1e-9);
+        RawRate {
+            closest,
+            any,
+            mixed: (nc + na) as f64 / seconds.max(1e-12),
+        }
+    }
+
+    /// The rate of the same replay measured several times: each kind's queries over
+    /// their total time (the harmonic mean of the rates, the replays being equal).
+    pub fn over_replays(rates: &[RawRate], nc: usize, na: usize) -> RawRate {
+        let harmonic = |f: fn(&RawRate) -> f64| {
+            let n = rates.len() as f64;
+            n / rates
+                .iter()
+                .map(|r| 1.0 / f(r).max(1e-9))
+                .sum::<f64>()
+                .max(1e-300)
+        };
+        if rates.is_empty() {
+            return RawRate {
+                closest: 0.0,
+                any: 0.0,
+                mixed: 0.0,
+            };
+        }
+        let closest = if nc == 0 {
+            0.0
+        } else {
+            harmonic(|r| r.closest)
+        };
+        let any = if na == 0 { 0.0 } else { harmonic(|r| r.any) };
+        RawRate::of_mix(closest, nc, any, na)
+    }
 }
 
 #[cfg(test)]

@@ -11,6 +11,7 @@ use std::fmt::Write as _;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
+use crate::accel::replay::Queries;
 use crate::integrator::{IntegratorKind, RayStats, RenderContext, Weights};
 use crate::render::{render, Progress, RenderResult, RenderSettings};
 use crate::sampler::SamplerKind;
@@ -258,21 +259,66 @@ pub fn run_plan(
 }
 
 /// A configuration's ray rate against raw Embree answering the same queries.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Ceiling {
     pub config: Config,
     /// Queries recorded and replayed: closest-hit, any-hit.
     pub recorded: [usize; 2],
+    /// Raw Embree's rate over all the replays.
     pub raw: crate::accel::replay::RawRate,
     /// The renderer's own rate over the config's runs: all rays over all render time.
     pub renderer: f64,
+    /// Each run's rate over raw Embree's measured right after it, in run order: a
+    /// shared machine's speed drifts by more than the ratio's changes over the minutes
+    /// a bench takes, much less over one run and its replay.
+    pub paired: Vec<f64>,
 }
 
 impl Ceiling {
+    /// From `config`'s runs and, for each, the raw rate measured right after it.
+    pub fn new(
+        config: Config,
+        recorded: [usize; 2],
+        runs: &[&Run],
+        raw_after: &[crate::accel::replay::RawRate],
+    ) -> Ceiling {
+        assert_eq!(runs.len(), raw_after.len(), "one replay per run");
+        let rays: u64 = runs.iter().map(|r| r.rays.total()).sum();
+        let seconds: f64 = runs.iter().map(|r| r.seconds).sum();
+        Ceiling {
+            config,
+            recorded,
+            raw: crate::accel::replay::RawRate::over_replays(raw_after, recorded[0], recorded[1]),
+            renderer: rays as f64 / seconds.max(1e-9),
+            paired: runs
+                .iter()
+                .zip(raw_after)
+                .map(|(r, raw)| r.rays.total() as f64 / r.seconds.max(1e-9) / raw.mixed.max(1e-9))
+                .collect(),
+        }
+    }
+
     /// The renderer's rays per second as a share of raw Embree's on the same queries:
     /// what is left after shading, sampling, weights and splatting take their part.
     pub fn share(&self) -> f64 {
         self.renderer / self.raw.mixed
+    }
+
+    /// The median of the per-run ratios and their range.
+    pub fn paired_median(&self) -> (f64, f64, f64) {
+        let mut v = self.paired.clone();
+        v.sort_by(f64::total_cmp);
+        match v.len() {
+            0 => (f64::NAN, f64::NAN, f64::NAN),
+            n => {
+                let median = if n % 2 == 1 {
+                    v[n / 2]
+                } else {
+                    0.5 * (v[n / 2 - 1] + v[n / 2])
+                };
+                (median, v[0], v[n - 1])
+            }
+        }
     }
 }
 
@@ -280,16 +326,14 @@ impl Ceiling {
 pub const CEILING_QUERIES: usize = 1 << 20;
 
 /// Records the queries one render of `config` makes (until `CEILING_QUERIES` of each
-/// kind, or 30 s) and measures raw Embree on them, on the config's threads; the
-/// renderer's rate comes from `runs`, the timed runs of the plan.
-pub fn ceiling(
+/// kind, or 30 s): closest-hit, any-hit.
+pub fn record_queries(
     ctx: &RenderContext,
     plan: &Plan,
     config: Config,
-    runs: &[Run],
     cancel: &AtomicBool,
-) -> Result<Ceiling, String> {
-    use crate::accel::replay::{raw_embree_rate, RecordingQuery};
+) -> Result<(Queries, Queries), String> {
+    use crate::accel::replay::RecordingQuery;
     use std::sync::atomic::Ordering;
     let recorder = RecordingQuery::new(ctx.accel, CEILING_QUERIES);
     let recording = RenderContext {
@@ -309,28 +353,19 @@ pub fn ceiling(
     if cancel.load(Ordering::Relaxed) {
         return Err("interrupted".into());
     }
-    let (closest, any) = recorder.into_queries();
-    let raw = raw_embree_rate(&ctx.scene.geometry, &closest, &any, settings.threads)?;
-    let mine: Vec<&Run> = runs.iter().filter(|r| r.config == config).collect();
-    let rays: u64 = mine.iter().map(|r| r.rays.total()).sum();
-    let seconds: f64 = mine.iter().map(|r| r.seconds).sum();
-    Ok(Ceiling {
-        config,
-        recorded: [closest.len(), any.len()],
-        raw,
-        renderer: rays as f64 / seconds.max(1e-9),
-    })
+    Ok(recorder.into_queries())
 }
 
 /// The ceilings as a Markdown table.
 pub fn ceiling_table(ceilings: &[Ceiling]) -> String {
     let mut out = String::from(
-        "| configuration | renderer Mrays/s | raw Embree Mrays/s: closest / any-hit / the renderer's mix | queries replayed | renderer / raw |\n|---|---|---|---|---|\n",
+        "| configuration | renderer Mrays/s | raw Embree Mrays/s: closest / any-hit / the renderer's mix | queries replayed | renderer / raw | each run / the replay after it: median (range) |\n|---|---|---|---|---|---|\n",
     );
     for c in ceilings {
+        let (median, lo, hi) = c.paired_median();
         let _ = writeln!(
             out,
-            "| {} | {:.2} | {:.2} / {:.2} / {:.2} | {} + {} | {:.2} |",
+            "| {} | {:.2} | {:.2} / {:.2} / {:.2} | {} + {} | {:.2} | {:.2} ({:.2}–{:.2}) |",
             c.config.label(),
             c.renderer / 1e6,
             c.raw.closest / 1e6,
@@ -338,7 +373,10 @@ pub fn ceiling_table(ceilings: &[Ceiling]) -> String {
             c.raw.mixed / 1e6,
             c.recorded[0],
             c.recorded[1],
-            c.share()
+            c.share(),
+            median,
+            lo,
+            hi
         );
     }
     out
@@ -547,6 +585,8 @@ pub fn report_json(
                 },
                 "queries_replayed": {"closest": c.recorded[0], "any": c.recorded[1]},
                 "share": c.share(),
+                "share_per_run": c.paired.iter().map(|&x| finite_or_null(x)).collect::<Vec<_>>(),
+                "share_per_run_median": finite_or_null(c.paired_median().0),
             })
         })
         .collect();

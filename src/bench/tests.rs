@@ -303,3 +303,43 @@ fn the_crop_figure_shows_each_panel_magnified_in_srgb() {
         }
     );
 }
+
+#[test]
+fn the_ceiling_pairs_each_run_with_the_replay_after_it() {
+    use crate::accel::replay::RawRate;
+    // Three runs of 600 rays (+ the repeat's extra shadow rays) in 1, 2 and 3 s, and
+    // raw Embree at 1000, 500 and 250 rays/s right after each: the machine slowing by
+    // half each time, as a renderer slowed alike. Each pair's ratio is its own.
+    let runs: Vec<Run> = (0..3)
+        .map(|k| run(BDPT, 0, k, 0.1, (k + 1) as f64))
+        .collect();
+    let raw = [1000.0, 500.0, 250.0].map(|r| RawRate::of_mix(r, 10, r, 30));
+    for r in &raw {
+        // One rate for both kinds: the mix is that rate.
+        assert!((r.mixed - r.closest).abs() < 1e-9);
+    }
+    let refs: Vec<&Run> = runs.iter().collect();
+    let c = Ceiling::new(BDPT, [10, 30], &refs, &raw);
+    let expected: Vec<f64> = (0..3)
+        .map(|k| (600 + k) as f64 / (k + 1) as f64 / raw[k as usize].mixed)
+        .collect();
+    for (got, want) in c.paired.iter().zip(&expected) {
+        assert!((got - want).abs() < 1e-12, "{got} against {want}");
+    }
+    let (median, lo, hi) = c.paired_median();
+    assert_eq!((median, lo, hi), (expected[1], expected[0], expected[2]));
+    // Over all runs: all rays over all time, against raw Embree over all replays
+    // (equal replays: the harmonic mean of their rates).
+    let renderer = (600 + 601 + 602) as f64 / 6.0;
+    assert!((c.renderer - renderer).abs() < 1e-9);
+    let harmonic = 3.0 / (1.0 / 1000.0 + 1.0 / 500.0 + 1.0 / 250.0);
+    assert!((c.raw.mixed - harmonic).abs() < 1e-9);
+    assert!((c.share() - renderer / harmonic).abs() < 1e-12);
+    // The mix weighs each kind by its share of the time: 10 closest-hit queries at
+    // 100/s and 30 any-hit at 300/s take 0.2 s, 200 rays/s.
+    let mix = RawRate::of_mix(100.0, 10, 300.0, 30);
+    assert!((mix.mixed - 200.0).abs() < 1e-9);
+    // An even count of runs: the median is the middle pair's mean.
+    let c2 = Ceiling::new(BDPT, [10, 30], &refs[..2], &raw[..2]);
+    assert!((c2.paired_median().0 - 0.5 * (expected[0] + expected[1])).abs() < 1e-12);
+}
