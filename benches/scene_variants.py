@@ -6,7 +6,10 @@ are generated where they are measured).
       room-direct with a 1,000,000-triangle sphere on the table (peak memory)
   python3 benches/scene_variants.py unused OUT.gltf
       room-direct with two materials no triangle uses: one textured, one alpha-blended
-      (a scene must not pay for features it does not use)"""
+      (a scene must not pay for features it does not use)
+  python3 benches/scene_variants.py diffuse-floor OUT.gltf
+      room-indirect with a Lambertian floor of the same colour: only materials that mean
+      the same in Mitsuba 3 (benches/mitsuba_export.py), to time it side by side"""
 import base64, os, struct, sys, zlib
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scenes"))
@@ -47,6 +50,21 @@ def unused(path):
         f.write("\n")
 
 
+def diffuse_floor(path):
+    """Makes the written file's glossy floor Lambertian (same base colour)."""
+    import json
+    with open(path) as f:
+        doc = json.load(f)
+    for m in doc["materials"]:
+        if m["name"] == "slightly glossy floor":
+            m["name"] = "diffuse floor"
+            m["pbrMetallicRoughness"]["roughnessFactor"] = 1.0
+            m.setdefault("extensions", {})["KHR_materials_specular"] = {"specularFactor": 0.0}
+    with open(path, "w") as f:
+        json.dump(doc, f, indent=1)
+        f.write("\n")
+
+
 if __name__ == "__main__":
     kind, out = sys.argv[1], sys.argv[2]
     if kind == "million":
@@ -54,5 +72,8 @@ if __name__ == "__main__":
     elif kind == "unused":
         make_scenes.living_room("room-direct", True, path=out)
         unused(out)
+    elif kind == "diffuse-floor":
+        make_scenes.living_room("room-indirect", False, path=out)
+        diffuse_floor(out)
     else:
-        sys.exit(f"unknown variant {kind}: million or unused")
+        sys.exit(f"unknown variant {kind}: million, unused or diffuse-floor")
