@@ -351,7 +351,9 @@ pub fn record_queries(
     };
     render(&recording, &settings, &stop, &progress)?;
     if cancel.load(Ordering::Relaxed) {
-        return Err("interrupted".into());
+        return Err(
+            "interrupted while recording ray queries for --raw-embree; nothing measured".into(),
+        );
     }
     Ok(recorder.into_queries())
 }
