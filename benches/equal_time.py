@@ -15,7 +15,8 @@ With `--mitsuba XML` (a Mitsuba 3 scene of the same glTF: benches/mitsuba_export
 Mitsuba's `llvm_ad_rgb` path tracer runs beside them, in the same run: for each budget
 at the sample count that a 16-spp calibration run says fills it (Mitsuba has no time
 budget), timed without its JIT warm-up (benches/mitsuba_cornell.py), and compared with
-the same reference.
+the same reference. Runs are interleaved: each repeat of a budget renders every
+configuration, then Mitsuba, so that a slow spell of the machine falls on all alike.
 Prints a Markdown table. Not a dependency of the renderer: it drives the CLI."""
 import argparse, os, re, subprocess, sys, tempfile
 
@@ -43,31 +44,43 @@ def main():
     configs = [tuple(c.split("/")) for c in a.configs.split(",")]
     budgets = [float(t) for t in a.time.split(",")]
     tmp = tempfile.mkdtemp()
-    rows = []
+    # Where the time goes: one short instrumented run per configuration.
+    shares = {}
     for integrator, weights in configs:
-        base = [a.halfway, "render", a.scene, "--width", str(a.width), "--integrator", integrator,
-                "--weights", weights]
-        # Where the time goes: one short instrumented run.
-        out = run(base + ["-o", os.path.join(tmp, "profile.exr"), "--spp", "4", "--time-rays"])
+        out = run(halfway_cmd(a, integrator, weights)
+                  + ["-o", os.path.join(tmp, "profile.exr"), "--spp", "4", "--time-rays"])
         m = re.search(r"closest-hit queries ([\d.]+)%.*shadow queries ([\d.]+)%", out)
-        closest, shadow = (float(m.group(1)), float(m.group(2))) if m else (float("nan"),) * 2
-        for budget in budgets:
-            rel, spp, rps, secs = [], [], [], []
-            for r in range(a.repeats):
+        shares[(integrator, weights)] = (float(m.group(1)), float(m.group(2))) if m else (float("nan"),) * 2
+    mitsuba = Mitsuba(a, tmp) if a.mitsuba else None
+    # Interleaved: each repeat of a budget runs every configuration (and Mitsuba) in
+    # turn, so that a slow spell of a shared machine falls on all of them alike.
+    results = {}
+    for budget in budgets:
+        for r in range(a.repeats):
+            for integrator, weights in configs:
                 img = os.path.join(tmp, f"{integrator}_{weights}_{budget}_{r}.exr")
-                out = run(base + ["-o", img, "--time", str(budget), "--seed", str(100 + r)])
+                out = run(halfway_cmd(a, integrator, weights)
+                          + ["-o", img, "--time", str(budget), "--seed", str(100 + r)])
                 m = re.search(r"(\d+) spp in ([\d.]+) s", out)
-                spp.append(int(m.group(1)))
-                secs.append(float(m.group(2)))
-                rps.append(float(re.search(r"([\d.]+) rays per sample", out).group(1)))
-                cmp_out = run([a.halfway, "compare", img, a.reference])
-                rel.append(float(re.search(r"relMSE ([\d.e+-]+)", cmp_out).group(1)))
-            mean = lambda v: sum(v) / len(v)
-            rows.append((integrator, weights, budget, mean(secs), mean(spp), mean(rel),
-                         1.0 / (mean(rel) * mean(secs)), mean(rps), closest, shadow))
-            print(f"{integrator}/{weights} {budget}s: relMSE {mean(rel):.5f}", file=sys.stderr)
-    if a.mitsuba:
-        rows += mitsuba_rows(a, budgets, tmp)
+                rps = float(re.search(r"([\d.]+) rays per sample", out).group(1))
+                results.setdefault((integrator, weights, budget), []).append(
+                    (float(m.group(2)), int(m.group(1)), relmse(a, img), rps))
+            if mitsuba:
+                img = os.path.join(tmp, f"mitsuba_{budget}_{r}.exr")
+                secs, spp = mitsuba.render(budget, 100 + r, img)
+                results.setdefault(("mitsuba", "", budget), []).append(
+                    (secs, spp, relmse(a, img), float("nan")))
+    mean = lambda v: sum(v) / len(v)
+    rows = []
+    keys = list(configs) + ([("mitsuba", "")] if mitsuba else [])
+    for integrator, weights in keys:
+        for budget in budgets:
+            res = results[(integrator, weights, budget)]
+            secs, spp, rel, rps = (mean([x[k] for x in res]) for k in range(4))
+            cl, sh = shares.get((integrator, weights), (float("nan"),) * 2)
+            label = ("Mitsuba 3 path", "(llvm_ad_rgb)") if integrator == "mitsuba" else (integrator, weights)
+            rows.append((*label, budget, secs, spp, rel, 1.0 / (rel * secs), rps, cl, sh))
+            print(f"{label[0]}/{label[1]} {budget}s: relMSE {rel:.5f}", file=sys.stderr)
     print("| integrator | weights | budget (s) | time (s) | spp | relMSE | efficiency 1/(relMSE·s) |"
           " rays/sample | closest-hit share | shadow-ray share |")
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -78,34 +91,38 @@ def main():
     print(f"\n(relMSE and time are means over {a.repeats} seeds.)")
 
 
-def mitsuba_rows(a, budgets, tmp):
-    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "mitsuba_cornell.py")
-    env = dict(os.environ)
-    env.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
+def halfway_cmd(a, integrator, weights):
+    return [a.halfway, "render", a.scene, "--width", str(a.width), "--integrator", integrator,
+            "--weights", weights]
 
-    def render(spp, seed, img):
-        cmd = [sys.executable, script, "llvm_ad_rgb", str(spp), img, "--scene", a.mitsuba,
-               "--res", str(a.width), "--seed", str(seed)]
-        p = subprocess.run(cmd, capture_output=True, text=True, env=env)
+
+def relmse(a, img):
+    out = run([a.halfway, "compare", img, a.reference])
+    return float(re.search(r"relMSE ([\d.e+-]+)", out).group(1))
+
+
+class Mitsuba:
+    """Mitsuba 3's path tracer on the same scene: each budget at the sample count that a
+    16-spp calibration run says fills it (it has no time budget of its own)."""
+
+    def __init__(self, a, tmp):
+        self.a = a
+        self.script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "mitsuba_cornell.py")
+        self.env = dict(os.environ)
+        self.env.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
+        self.per_spp = self._run(16, 99, os.path.join(tmp, "mitsuba_calibration.exr")) / 16
+
+    def _run(self, spp, seed, img):
+        cmd = [sys.executable, self.script, "llvm_ad_rgb", str(spp), img, "--scene", self.a.mitsuba,
+               "--res", str(self.a.width), "--seed", str(seed)]
+        p = subprocess.run(cmd, capture_output=True, text=True, env=self.env)
         if p.returncode != 0:
             sys.exit(f"failed: {' '.join(cmd)}\n{p.stderr}")
         return float(re.search(r"spp: ([\d.]+) s", p.stdout).group(1))
 
-    per_spp = render(16, 99, os.path.join(tmp, "mitsuba_calibration.exr")) / 16
-    rows = []
-    for budget in budgets:
-        spp = max(1, round(budget / per_spp))
-        rel, secs = [], []
-        for r in range(a.repeats):
-            img = os.path.join(tmp, f"mitsuba_{budget}_{r}.exr")
-            secs.append(render(spp, 100 + r, img))
-            cmp_out = run([a.halfway, "compare", img, a.reference])
-            rel.append(float(re.search(r"relMSE ([\d.e+-]+)", cmp_out).group(1)))
-        mean = lambda v: sum(v) / len(v)
-        rows.append(("Mitsuba 3 path", "(llvm_ad_rgb)", budget, mean(secs), spp, mean(rel),
-                     1.0 / (mean(rel) * mean(secs)), float("nan"), float("nan"), float("nan")))
-        print(f"mitsuba {budget}s: relMSE {mean(rel):.5f}", file=sys.stderr)
-    return rows
+    def render(self, budget, seed, img):
+        spp = max(1, round(budget / self.per_spp))
+        return self._run(spp, seed, img), spp
 
 
 if __name__ == "__main__":
