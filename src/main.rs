@@ -1054,7 +1054,7 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
             let rate = raw.rate(&queries[k].0, &queries[k].1, threads);
             paired = format!(
                 ", {:.2} of raw Embree's {:.2} Mrays/s right after",
-                run.mrays_per_second() * 1e6 / rate.mixed.max(1e-9),
+                halfway::bench::Ceiling::share_of(run, &rate),
                 rate.mixed / 1e6
             );
             raw_after[k].push(rate);
@@ -1107,16 +1107,16 @@ fn bench_cmd(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
     if let Some((_, queries)) = &replay {
         for (k, &config) in plan.configs.iter().enumerate() {
             let mine: Vec<&Run> = runs.iter().filter(|r| r.config == config).collect();
-            // An interrupted bench drops its run in flight, and that run's replay with it.
-            let n = mine.len().min(raw_after[k].len());
-            if n == 0 {
+            // A configuration an interrupted bench never reached has nothing to report
+            // (a run in flight is dropped before `on_run`, so it has no replay either).
+            if mine.is_empty() {
                 continue;
             }
             ceilings.push(halfway::bench::Ceiling::new(
                 config,
                 [queries[k].0.len(), queries[k].1.len()],
-                &mine[..n],
-                &raw_after[k][..n],
+                &mine,
+                &raw_after[k],
             ));
         }
     }

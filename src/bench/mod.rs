@@ -293,9 +293,14 @@ impl Ceiling {
             paired: runs
                 .iter()
                 .zip(raw_after)
-                .map(|(r, raw)| r.rays.total() as f64 / r.seconds.max(1e-9) / raw.mixed.max(1e-9))
+                .map(|(r, raw)| Ceiling::share_of(r, raw))
                 .collect(),
         }
+    }
+
+    /// One run's rays per second as a share of raw Embree's `raw`.
+    pub fn share_of(run: &Run, raw: &crate::accel::replay::RawRate) -> f64 {
+        run.rays.total() as f64 / run.seconds.max(1e-9) / raw.mixed.max(1e-9)
     }
 
     /// The renderer's rays per second as a share of raw Embree's on the same queries:
