@@ -107,6 +107,39 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
     }
 }
 
+/// The point at barycentrics (b1, b2) of emitter triangle `prim` where light sampling
+/// chose it, as next-event estimation and the light walk's origin read it: its
+/// position, face normal, rounding scale and material, for the emission (towards the
+/// point lit, or the camera), the shadow ray's end and the light's densities. Where the material's emission and coverage are the same
+/// everywhere (no emissive texture, opaque), nothing reads the rest, so the shading
+/// normal is the face normal and there are no texture coordinates or colour; elsewhere
+/// it is `surface_point` in full. A room's emitters are uniform: this skips the normal
+/// and texture-coordinate interpolation, the normal-map test and the material's
+/// lookups that `surface_point` makes for every light point.
+pub fn light_sample_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
+    let g = &scene.geometry;
+    let material = g.triangle_material[prim as usize];
+    let m = &scene.materials[material as usize];
+    if m.emissive_tex.is_some() || m.alpha_mode != crate::scene::AlphaMode::Opaque {
+        return surface_point(scene, prim, b1, b2);
+    }
+    let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
+    let b0 = 1.0 - b1 - b2;
+    let (p0, p1, p2) = (g.positions[i0], g.positions[i1], g.positions[i2]);
+    let ng = face_normal(p0, p1, p2);
+    SurfaceHit {
+        p: b0 * p0 + b1 * p1 + b2 * p2,
+        ng,
+        ns: ng,
+        uv: [Vec2::ZERO; 2],
+        color: Vec4::ONE,
+        prim,
+        b: Vec2::new(b1, b2),
+        material,
+        scale: p0.abs().max(p1.abs()).max(p2.abs()).max_element(),
+    }
+}
+
 /// The interpolated vertex normal at barycentrics `b` of triangle `prim` where it is
 /// smooth, else (or where the normals cancel) the geometric normal `ng`.
 #[inline(always)]
@@ -548,6 +581,79 @@ mod tests {
             uniform_hits > 1000 && varying_hits > 100,
             "{uniform_hits} {varying_hits}"
         );
+    }
+
+    /// A light point as next-event estimation builds it gives the same emission,
+    /// coverage, position, normal, scale and identity as the full surface point, on
+    /// every emitter triangle of the shipped scenes and of corpus files with emissive
+    /// textures, emission strength, alpha blending and masks; where emission or alpha
+    /// vary it is the full point.
+    #[test]
+    fn light_sample_points_read_as_surface_points() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let corpus = "tests/corpus/blender-roundtrip";
+        let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(root.join("scenes"))
+            .unwrap()
+            .map(|e| {
+                let dir = e.unwrap().path();
+                let name = dir.file_name().unwrap().to_str().unwrap().to_owned();
+                dir.join(format!("{name}.gltf"))
+            })
+            .filter(|p| p.exists())
+            .collect();
+        for name in [
+            "01_principled_material",
+            "22_factors",
+            "11_factors_and_textures",
+            "09_texture_transform",
+            "01_alpha_blend",
+            "01_alpha_mask",
+        ] {
+            files.push(root.join(corpus).join(name).join(format!("{name}.gltf")));
+        }
+        let (mut uniform, mut varying) = (0, 0);
+        for file in files {
+            let scene = crate::scene::load(&file, &Default::default()).unwrap();
+            let lights = crate::lights::Lights::build(&scene);
+            for prim in 0..scene.geometry.indices.len() as u32 {
+                let m = &scene.materials[scene.geometry.triangle_material[prim as usize] as usize];
+                if !lights.is_emitter(prim) && !m.is_emissive() {
+                    continue;
+                }
+                for (b1, b2) in [(0.2, 0.3), (0.7, 0.1), (1.0 / 3.0, 1.0 / 3.0), (0.0, 0.999)] {
+                    let want = surface_point(&scene, prim, b1, b2);
+                    let got = light_sample_point(&scene, prim, b1, b2);
+                    let what = format!("{} triangle {prim}", file.display());
+                    assert_eq!(got.p, want.p, "{what}");
+                    assert_eq!(got.ng, want.ng, "{what}");
+                    assert_eq!(got.scale, want.scale, "{what}");
+                    assert_eq!(
+                        (got.prim, got.b, got.material),
+                        (want.prim, want.b, want.material),
+                        "{what}"
+                    );
+                    for wo in [want.ng, -want.ng, (want.ng + Vec3::X).normalize_or_zero()] {
+                        assert_eq!(
+                            sampled_emission(&scene, &got, wo),
+                            sampled_emission(&scene, &want, wo),
+                            "{what}"
+                        );
+                    }
+                    assert_eq!(
+                        crate::alpha::coverage(&scene, &got),
+                        crate::alpha::coverage(&scene, &want),
+                        "{what}"
+                    );
+                    if m.emissive_tex.is_none() && m.alpha_mode == crate::scene::AlphaMode::Opaque {
+                        uniform += 1;
+                    } else {
+                        assert_eq!(format!("{got:?}"), format!("{want:?}"), "{what}");
+                        varying += 1;
+                    }
+                }
+            }
+        }
+        assert!(uniform > 100 && varying > 10, "{uniform} {varying}");
     }
 
     #[test]

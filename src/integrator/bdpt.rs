@@ -163,7 +163,7 @@ fn build_path(
     if s > 0 {
         out[t].delta = false;
     }
-    let (join, ends) = join_densities(ctx, eye, light, (s, t), pdfs);
+    let (join, ends) = join_densities(ctx, eye, light, (s, t), pdfs, JoinReads::All);
     out[t - 1].pdf_light = join.eye_end;
     if t >= 2 {
         out[t - 2].pdf_light = join.eye_prev;
@@ -177,23 +177,37 @@ fn build_path(
     ends
 }
 
+/// Which of a join's four densities (`JoinDensities`) its weight reads.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum JoinReads {
+    All,
+    /// Path tracing's heuristic weights compare two strategies, (0, t) and (1, t − 1):
+    /// they read the emitter's position density for s = 0 (`eye_end`) and the eye
+    /// end's density of reaching the light point for s = 1 (`light_end`), nothing
+    /// else. The others cost a light's or a BSDF's density and an area conversion.
+    PathTracing,
+}
+
 /// The densities of strategy (s, t)'s full path that its join changes, from `pdfs`
-/// where the candidate has them, and what the path's ends allow.
+/// where the candidate has them, and what the path's ends allow; with
+/// `JoinReads::PathTracing` only those that path tracing's weights read (the rest zero).
 fn join_densities(
     ctx: &RenderContext,
     eye: &[Vertex],
     light: &[Vertex],
     (s, t): (usize, usize),
     pdfs: JoinPdfs,
+    reads: JoinReads,
 ) -> (JoinDensities, PathEnds) {
     let mut join = JoinDensities::default();
+    let all = reads == JoinReads::All;
     if s == 0 {
         // The eye walk hit an emitter at z_{t−1}: the light walk would have started
         // there by `pdf_pos` and emitted towards z_{t−2}.
         let end = &eye[t - 1];
         let hit = end.hit.as_ref().expect("surface vertex");
         join.eye_end = ctx.lights.pdf_pos(hit.prim, hit.b);
-        if t >= 2 {
+        if t >= 2 && all {
             let prev = &eye[t - 2];
             let light_vertex =
                 Vertex::light(Some(*hit), end.p, end.ng, Vec3::ZERO, 0.0, false, u32::MAX);
@@ -208,15 +222,18 @@ fn join_densities(
         };
         // Density of the light walk reaching the eye end, and of the eye walk
         // reaching the light end, through the join.
-        join.eye_end = match pdfs.light {
-            Some((towards, _)) => area(le, towards, ee),
-            None => pdf_towards(ctx, le_prev, le, ee),
-        };
         join.light_end = match (t, pdfs.eye) {
             // The camera "emits" towards the light end.
             (1, _) => pdf_towards(ctx, None, ee, le),
             (_, Some((towards, _))) => area(ee, towards, le),
             _ => pdf_towards(ctx, ee_prev, ee, le),
+        };
+        if !all {
+            return (join, path_ends(ctx, light.first()));
+        }
+        join.eye_end = match pdfs.light {
+            Some((towards, _)) => area(le, towards, ee),
+            None => pdf_towards(ctx, le_prev, le, ee),
         };
         if let Some(ep) = ee_prev {
             join.eye_prev = match pdfs.eye {
@@ -430,7 +447,13 @@ pub fn sample(
                 }
                 if heuristic {
                     // O(1): the walks' running sums and the join's four densities.
-                    let (join, ends) = join_densities(ctx, eye_side, light_side, (s, t), c.pdfs);
+                    let reads = if integrator == IntegratorKind::Pt {
+                        JoinReads::PathTracing
+                    } else {
+                        JoinReads::All
+                    };
+                    let (join, ends) =
+                        join_densities(ctx, eye_side, light_side, (s, t), c.pdfs, reads);
                     return mis::heuristic_weight_from_sums(
                         &eye_entries[..t],
                         &light_entries[light_entries.len() - s..],
@@ -568,7 +591,7 @@ fn next_event(
     let (le, hit) = if ls.delta_pos {
         (ctx.lights.punctual_intensity(ls.emitter, -wi), None)
     } else {
-        let hit = crate::shading::surface_point(ctx.scene, ls.prim, ls.b.x, ls.b.y);
+        let hit = crate::shading::light_sample_point(ctx.scene, ls.prim, ls.b.x, ls.b.y);
         (sampled_emission(ctx.scene, &hit, -wi), Some(hit))
     };
     if le == Vec3::ZERO {
@@ -806,8 +829,9 @@ mod tests {
     }
 
     /// Walks `samples` paths through the scene and checks every strategy's record.
-    /// Returns how many full paths were checked.
-    fn check_scene(rel: &str, samples: u32, lens: Option<(f32, f32)>) -> usize {
+    /// Returns how many full paths were checked, and how many of them as path
+    /// tracing's strategies too.
+    fn check_scene(rel: &str, samples: u32, lens: Option<(f32, f32)>) -> (usize, usize) {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
         let scene = crate::scene::load(&path, &Default::default()).unwrap();
         let desc = scene.cameras.first();
@@ -830,7 +854,7 @@ mod tests {
         let mut scratch = BdptScratch::default();
         let (mut splats, mut stats) = (Vec::new(), RayStats::default());
         let mut built = Vec::new();
-        let mut checked = 0;
+        let (mut checked, mut pt_checked) = (0, 0);
         for i in 0..samples {
             let pixel = i % (w * h);
             sampler.start(pixel, i / (w * h));
@@ -866,7 +890,7 @@ mod tests {
                     let light_side: &[Vertex] = if s == 1 && t >= 2 {
                         let Some(ls) = ls else { continue };
                         let hit = (!ls.delta_pos).then(|| {
-                            crate::shading::surface_point(&scene, ls.prim, ls.b.x, ls.b.y)
+                            crate::shading::light_sample_point(&scene, ls.prim, ls.b.x, ls.b.y)
                         });
                         fresh = [Vertex::at_light_sample(&ls, hit, Vec3::ONE)];
                         &fresh
@@ -933,7 +957,8 @@ mod tests {
                         );
                     }
                     // The O(1) weights `sample` uses for the heuristics are the record's.
-                    let (join, join_ends) = join_densities(&ctx, &eye, light_side, (s, t), pdfs);
+                    let (join, join_ends) =
+                        join_densities(&ctx, &eye, light_side, (s, t), pdfs, JoinReads::All);
                     for (beta, sums) in [1, 2].into_iter().zip(&sums) {
                         let weights = if beta == 2 {
                             Weights::Power
@@ -956,6 +981,35 @@ mod tests {
                             "{rel} ({s},{t}) {weights:?}: {got} vs {want}"
                         );
                     }
+                    // Path tracing's strategies, from the only densities its weights read.
+                    if s <= 1 && t >= 2 {
+                        let (join, join_ends) = join_densities(
+                            &ctx,
+                            &eye,
+                            light_side,
+                            (s, t),
+                            pdfs,
+                            JoinReads::PathTracing,
+                        );
+                        for (beta, weights) in [(1, Weights::Balance), (2, Weights::Power)] {
+                            let want = mis::weight(&built, ends, s, t, weights, IntegratorKind::Pt);
+                            let got = mis::heuristic_weight_from_sums(
+                                &entries.eye[..t],
+                                &entries.light[entries.light.len() - s..],
+                                join,
+                                &sums[beta as usize - 1],
+                                join_ends,
+                                (s, t),
+                                beta,
+                                IntegratorKind::Pt,
+                            );
+                            assert!(
+                                close(got, want),
+                                "{rel} ({s},{t}) pt {weights:?}: {got} vs {want}"
+                            );
+                        }
+                        pt_checked += 1;
+                    }
                     for weights in [
                         Weights::Power,
                         Weights::Balance,
@@ -977,7 +1031,7 @@ mod tests {
                 }
             }
         }
-        checked
+        (checked, pt_checked)
     }
 
     #[test]
@@ -996,9 +1050,10 @@ mod tests {
                 Some((0.3, 2.0)),
             ),
         ] {
-            let n = check_scene(scene, samples, lens);
-            eprintln!("{scene}: {n} paths");
+            let (n, pt) = check_scene(scene, samples, lens);
+            eprintln!("{scene}: {n} paths, {pt} of them path tracing's");
             assert!(n > 10_000, "{scene}: only {n} paths");
+            assert!(pt > 1_000, "{scene}: only {pt} of path tracing's paths");
             total += n;
         }
         assert!(total >= 100_000, "{total} paths");

@@ -11,7 +11,7 @@ use super::{RayStats, RenderContext};
 use crate::accel::Ray;
 use crate::bsdf::TransportMode;
 use crate::sampler::Sampler;
-use crate::shading::{bsdf_at_with_uniform, spawn_ray, surface_hit, surface_point};
+use crate::shading::{bsdf_at_with_uniform, light_sample_point, spawn_ray, surface_hit};
 
 /// Bounces after which Russian roulette starts.
 const ROULETTE_DEPTH: u32 = 3;
@@ -216,7 +216,7 @@ pub fn light_walk(
     if le == Vec3::ZERO || pdf_dir <= 0.0 {
         return;
     }
-    let hit = (!ls.delta_pos).then(|| surface_point(ctx.scene, ls.prim, ls.b.x, ls.b.y));
+    let hit = (!ls.delta_pos).then(|| light_sample_point(ctx.scene, ls.prim, ls.b.x, ls.b.y));
     let media = ctx.media.emitter(ctx.scene, ctx.lights, ls.emitter, back);
     let mut origin = Vertex::at_light_sample(&ls, hit, le);
     origin.medium = media.top();
