@@ -52,8 +52,11 @@ fn to_unit(x: u32) -> f32 {
 }
 
 /// Kensler's hashed permutation: element `i` of a random permutation of `0..n`, with no
-/// table (Correlated Multi-Jittered Sampling, 2013).
-fn permute(mut i: u32, n: u32, p: u32) -> u32 {
+/// table (Correlated Multi-Jittered Sampling, 2013). Inline for the power-of-two strata
+/// counts (1, 4, 16: every dimension of most renders), whose call cost as much as the
+/// permutation.
+#[inline]
+fn permute(i: u32, n: u32, p: u32) -> u32 {
     if n <= 1 {
         return 0;
     }
@@ -63,6 +66,13 @@ fn permute(mut i: u32, n: u32, p: u32) -> u32 {
         let mask = n - 1;
         return (((i ^ p) & mask).wrapping_mul(p >> 8 | 1) ^ (p >> 20)) & mask;
     }
+    permute_cycle_walking(i, n, p)
+}
+
+/// `permute` for other strata counts: Kensler's hash over the next power of two,
+/// repeated until it lands below `n`.
+#[inline(never)]
+fn permute_cycle_walking(mut i: u32, n: u32, p: u32) -> u32 {
     let mut w = n - 1;
     w |= w >> 1;
     w |= w >> 2;
@@ -186,6 +196,7 @@ impl Sampler {
         sobol_burley::sample(self.index & 0xffff, dim % 256, seed)
     }
 
+    #[inline]
     pub fn next_1d(&mut self) -> f32 {
         let d = self.dim;
         self.dim += 1;
@@ -199,6 +210,7 @@ impl Sampler {
         }
     }
 
+    #[inline]
     pub fn next_2d(&mut self) -> Vec2 {
         let d = self.dim;
         self.dim += 2;

@@ -388,16 +388,31 @@ pub fn bsdf_at(scene: &Scene, hit: &SurfaceHit) -> Bsdf {
 
 /// `bsdf_at`, with the scene's `uniform_bsdfs` placed where they apply (the walks').
 pub fn bsdf_at_with_uniform(scene: &Scene, uniform: &[Option<Bsdf>], hit: &SurfaceHit) -> Bsdf {
+    let mut slot = None;
+    place_bsdf_at(scene, uniform, hit, &mut slot);
+    slot.expect("placed")
+}
+
+/// `bsdf_at_with_uniform` written into `slot` (a walk vertex's): the template is
+/// copied once, into the slot, and placed there. Built aside and moved into the
+/// vertex, the 0.2 KB BSDF took three `memcpy` calls per hit.
+#[inline]
+pub fn place_bsdf_at(
+    scene: &Scene,
+    uniform: &[Option<Bsdf>],
+    hit: &SurfaceHit,
+    slot: &mut Option<Bsdf>,
+) {
     match &uniform[hit.material as usize] {
         // Without vertex colour the parameters are the material's own, the template's.
         Some(b) if hit.color == Vec4::ONE => {
-            let mut bsdf = b.at_normals(hit.ns, hit.ng);
+            let bsdf = slot.insert(*b);
+            bsdf.place_at_normals(hit.ns, hit.ng);
             if scene.materials[hit.material as usize].clearcoat > 0.0 {
                 bsdf.set_coat_normal(coat_normal(scene, hit));
             }
-            bsdf
         }
-        _ => bsdf_at(scene, hit),
+        _ => *slot = Some(bsdf_at(scene, hit)),
     }
 }
 

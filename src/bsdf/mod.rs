@@ -352,11 +352,17 @@ impl Bsdf {
     /// (any orientation each), without a coat normal of its own: `new` there.
     #[inline]
     pub fn at_normals(mut self, ns: Vec3, ng: Vec3) -> Bsdf {
+        self.place_at_normals(ns, ng);
+        self
+    }
+
+    /// `at_normals` in place.
+    #[inline]
+    pub fn place_at_normals(&mut self, ns: Vec3, ng: Vec3) {
         self.frame = Frame::from_normal(ns);
         self.tilt = Tilt::new(ns, ng);
         self.coat_normal = Vec3::ZERO;
         self.ng = ng;
-        self
     }
 
     /// The clear coat's own normal (`KHR_materials_clearcoat` gives the coat the vertex

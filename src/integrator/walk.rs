@@ -11,7 +11,7 @@ use super::{RayStats, RenderContext};
 use crate::accel::Ray;
 use crate::bsdf::TransportMode;
 use crate::sampler::Sampler;
-use crate::shading::{bsdf_at_with_uniform, light_sample_point, spawn_ray, surface_hit};
+use crate::shading::{light_sample_point, place_bsdf_at, spawn_ray, surface_hit};
 
 /// Bounces after which Russian roulette starts.
 const ROULETTE_DEPTH: u32 = 3;
@@ -98,9 +98,8 @@ pub fn random_walk(
             medium,
             beyond,
         });
-        // Built in its slot: a BSDF built aside and moved into a vertex that is then
-        // pushed was copied twice per hit.
-        path[n].bsdf = Some(bsdf_at_with_uniform(ctx.scene, &ctx.uniform_bsdfs, &sh));
+        // Built in its slot (`place_bsdf_at`), never aside and moved in.
+        place_bsdf_at(ctx.scene, &ctx.uniform_bsdfs, &sh, &mut path[n].bsdf);
         // Densities from the stored points, not the sampled direction (which left an
         // offset origin): every strategy then computes a path's densities from the
         // same numbers, so its weights sum to one to float precision.
