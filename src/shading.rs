@@ -58,16 +58,42 @@ pub fn triangle_area(a: Vec3, b: Vec3, c: Vec3) -> f32 {
     }
 }
 
-/// The point at barycentrics (b1, b2) of triangle `prim`.
-pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
+/// What every point of a triangle has, whatever reads it: its vertex indices,
+/// barycentrics, position, face normal and rounding scale.
+struct TrianglePoint {
+    indices: [usize; 3],
+    b: [f32; 3],
+    p: Vec3,
+    ng: Vec3,
+    scale: f32,
+}
+
+#[inline(always)]
+fn triangle_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> TrianglePoint {
     let g = &scene.geometry;
     let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
     let b0 = 1.0 - b1 - b2;
     let (p0, p1, p2) = (g.positions[i0], g.positions[i1], g.positions[i2]);
-    let p = b0 * p0 + b1 * p1 + b2 * p2;
-    let scale = p0.abs().max(p1.abs()).max(p2.abs()).max_element();
-    let ng = face_normal(p0, p1, p2);
-    let b = [b0, b1, b2];
+    TrianglePoint {
+        indices: [i0, i1, i2],
+        b: [b0, b1, b2],
+        p: b0 * p0 + b1 * p1 + b2 * p2,
+        ng: face_normal(p0, p1, p2),
+        scale: p0.abs().max(p1.abs()).max(p2.abs()).max_element(),
+    }
+}
+
+/// The point at barycentrics (b1, b2) of triangle `prim`.
+pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
+    let g = &scene.geometry;
+    let TrianglePoint {
+        indices: [i0, i1, i2],
+        b,
+        p,
+        ng,
+        scale,
+    } = triangle_point(scene, prim, b1, b2);
+    let b0 = b[0];
     let n = vertex_normal(scene, prim, b, ng);
     let uv0 = b0 * g.uv0[i0] + b1 * g.uv0[i1] + b2 * g.uv0[i2];
     let uv1 = if g.has_uv1 {
@@ -110,25 +136,20 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
 /// The point at barycentrics (b1, b2) of emitter triangle `prim` where light sampling
 /// chose it, as next-event estimation and the light walk's origin read it: its
 /// position, face normal, rounding scale and material, for the emission (towards the
-/// point lit, or the camera), the shadow ray's end and the light's densities. Where the material's emission and coverage are the same
-/// everywhere (no emissive texture, opaque), nothing reads the rest, so the shading
-/// normal is the face normal and there are no texture coordinates or colour; elsewhere
-/// it is `surface_point` in full. A room's emitters are uniform: this skips the normal
-/// and texture-coordinate interpolation, the normal-map test and the material's
-/// lookups that `surface_point` makes for every light point.
+/// point lit, or the camera), the shadow ray's end and the light's densities. Where
+/// the material emits uniformly (`Material::emits_uniformly`), nothing reads the rest,
+/// so the shading normal is the face normal and there are no texture coordinates or
+/// colour; elsewhere it is `surface_point` in full. A room's emitters are uniform: this
+/// skips the normal and texture-coordinate interpolation, the normal-map test and the
+/// material's lookups that `surface_point` makes for every light point.
 pub fn light_sample_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
-    let g = &scene.geometry;
-    let material = g.triangle_material[prim as usize];
-    let m = &scene.materials[material as usize];
-    if m.emissive_tex.is_some() || m.alpha_mode != crate::scene::AlphaMode::Opaque {
+    let material = scene.geometry.triangle_material[prim as usize];
+    if !scene.materials[material as usize].emits_uniformly() {
         return surface_point(scene, prim, b1, b2);
     }
-    let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
-    let b0 = 1.0 - b1 - b2;
-    let (p0, p1, p2) = (g.positions[i0], g.positions[i1], g.positions[i2]);
-    let ng = face_normal(p0, p1, p2);
+    let TrianglePoint { p, ng, scale, .. } = triangle_point(scene, prim, b1, b2);
     SurfaceHit {
-        p: b0 * p0 + b1 * p1 + b2 * p2,
+        p,
         ng,
         ns: ng,
         uv: [Vec2::ZERO; 2],
@@ -136,7 +157,7 @@ pub fn light_sample_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> Surface
         prim,
         b: Vec2::new(b1, b2),
         material,
-        scale: p0.abs().max(p1.abs()).max(p2.abs()).max_element(),
+        scale,
     }
 }
 
@@ -539,15 +560,10 @@ mod tests {
         }
     }
 
-    /// A material's uniform BSDF, placed at a hit, is the BSDF `material_params` gives
-    /// there (`bsdf_at`), field for field; textured materials (and vertex colours)
-    /// have none and take the general path. Over every triangle of the shipped scenes
-    /// and of corpus files with textures, vertex colours, sheen, clear coat and
-    /// transmission.
-    #[test]
-    fn uniform_bsdfs_are_the_bsdfs_of_the_material_parameters() {
+    /// Every shipped scene's glTF, and the named files of the Blender corpus.
+    fn shipped_scenes_and_corpus(names: &[&str]) -> Vec<std::path::PathBuf> {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        let corpus = "tests/corpus/blender-roundtrip";
+        let corpus = root.join("tests/corpus/blender-roundtrip");
         let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(root.join("scenes"))
             .unwrap()
             .map(|e| {
@@ -557,7 +573,22 @@ mod tests {
             })
             .filter(|p| p.exists())
             .collect();
-        for name in [
+        files.extend(
+            names
+                .iter()
+                .map(|n| corpus.join(n).join(format!("{n}.gltf"))),
+        );
+        files
+    }
+
+    /// A material's uniform BSDF, placed at a hit, is the BSDF `material_params` gives
+    /// there (`bsdf_at`), field for field; textured materials (and vertex colours)
+    /// have none and take the general path. Over every triangle of the shipped scenes
+    /// and of corpus files with textures, vertex colours, sheen, clear coat and
+    /// transmission.
+    #[test]
+    fn uniform_bsdfs_are_the_bsdfs_of_the_material_parameters() {
+        let files = shipped_scenes_and_corpus(&[
             "01_textured_sphere",
             "01_color_attribute",
             "04_common_materials",
@@ -566,9 +597,7 @@ mod tests {
             "19_sheen",
             "22_factors",
             "22_vertex_color",
-        ] {
-            files.push(root.join(corpus).join(name).join(format!("{name}.gltf")));
-        }
+        ]);
         let (mut uniform_hits, mut varying_hits) = (0, 0);
         for file in files {
             let Ok(scene) = crate::scene::load(&file, &Default::default()) else {
@@ -605,27 +634,14 @@ mod tests {
     /// vary it is the full point.
     #[test]
     fn light_sample_points_read_as_surface_points() {
-        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        let corpus = "tests/corpus/blender-roundtrip";
-        let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(root.join("scenes"))
-            .unwrap()
-            .map(|e| {
-                let dir = e.unwrap().path();
-                let name = dir.file_name().unwrap().to_str().unwrap().to_owned();
-                dir.join(format!("{name}.gltf"))
-            })
-            .filter(|p| p.exists())
-            .collect();
-        for name in [
+        let files = shipped_scenes_and_corpus(&[
             "01_principled_material",
             "22_factors",
             "11_factors_and_textures",
             "09_texture_transform",
             "01_alpha_blend",
             "01_alpha_mask",
-        ] {
-            files.push(root.join(corpus).join(name).join(format!("{name}.gltf")));
-        }
+        ]);
         let (mut uniform, mut varying) = (0, 0);
         for file in files {
             let scene = crate::scene::load(&file, &Default::default()).unwrap();
@@ -659,7 +675,7 @@ mod tests {
                         crate::alpha::coverage(&scene, &want),
                         "{what}"
                     );
-                    if m.emissive_tex.is_none() && m.alpha_mode == crate::scene::AlphaMode::Opaque {
+                    if m.emits_uniformly() {
                         uniform += 1;
                     } else {
                         assert_eq!(format!("{got:?}"), format!("{want:?}"), "{what}");

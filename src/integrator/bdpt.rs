@@ -228,24 +228,23 @@ fn join_densities(
             (_, Some((towards, _))) => area(ee, towards, le),
             _ => pdf_towards(ctx, ee_prev, ee, le),
         };
-        if !all {
-            return (join, path_ends(ctx, light.first()));
-        }
-        join.eye_end = match pdfs.light {
-            Some((towards, _)) => area(le, towards, ee),
-            None => pdf_towards(ctx, le_prev, le, ee),
-        };
-        if let Some(ep) = ee_prev {
-            join.eye_prev = match pdfs.eye {
-                Some((_, back)) => area(ee, back, ep),
-                None => pdf_towards(ctx, Some(le), ee, ep),
+        if all {
+            join.eye_end = match pdfs.light {
+                Some((towards, _)) => area(le, towards, ee),
+                None => pdf_towards(ctx, le_prev, le, ee),
             };
-        }
-        if let Some(lp) = le_prev {
-            join.light_prev = match pdfs.light {
-                Some((_, back)) => area(le, back, lp),
-                None => pdf_towards(ctx, Some(ee), le, lp),
-            };
+            if let Some(ep) = ee_prev {
+                join.eye_prev = match pdfs.eye {
+                    Some((_, back)) => area(ee, back, ep),
+                    None => pdf_towards(ctx, Some(le), ee, ep),
+                };
+            }
+            if let Some(lp) = le_prev {
+                join.light_prev = match pdfs.light {
+                    Some((_, back)) => area(le, back, lp),
+                    None => pdf_towards(ctx, Some(ee), le, lp),
+                };
+            }
         }
     }
     // The eye walk reached the emitter itself for s = 0.
@@ -381,6 +380,11 @@ pub fn sample(
         1
     };
     let paper = strategies.weights == Weights::Paper;
+    let reads = if integrator == IntegratorKind::Pt {
+        JoinReads::PathTracing
+    } else {
+        JoinReads::All
+    };
     entries.fill(eye, light, paper);
     if heuristic && integrator == IntegratorKind::Bdpt {
         sums.fill(
@@ -447,11 +451,6 @@ pub fn sample(
                 }
                 if heuristic {
                     // O(1): the walks' running sums and the join's four densities.
-                    let reads = if integrator == IntegratorKind::Pt {
-                        JoinReads::PathTracing
-                    } else {
-                        JoinReads::All
-                    };
                     let (join, ends) =
                         join_densities(ctx, eye_side, light_side, (s, t), c.pdfs, reads);
                     return mis::heuristic_weight_from_sums(

@@ -130,6 +130,12 @@ impl Default for Material {
 }
 
 impl Material {
+    /// Whether what a light point of this material emits, and how much of it is
+    /// there (coverage), is the same everywhere on it: no emissive texture, opaque.
+    pub fn emits_uniformly(&self) -> bool {
+        self.emissive_tex.is_none() && self.alpha_mode == AlphaMode::Opaque
+    }
+
     pub fn is_emissive(&self) -> bool {
         self.emissive.max_element() > 0.0
     }
