@@ -13,7 +13,7 @@
 //! The filter exists only when some triangle has such a material; scenes without one
 //! install none and pay nothing.
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3A};
 
 use crate::accel::{Hit, HitFilter, Ray};
 use crate::scene::{AlphaMode, Material, Scene, Texture, TextureRef};
@@ -172,7 +172,7 @@ impl AlphaTest {
         }
         let m = &self.materials[slot as usize];
         let [i0, i1, i2] = self.indices[prim as usize].map(|i| i as usize);
-        let b = Vec3::new(1.0 - b1 - b2, b1, b2);
+        let b = Vec3A::new(1.0 - b1 - b2, b1, b2);
         let mut alpha = m.factor;
         if !self.vertex_alpha.is_empty() {
             let a = &self.vertex_alpha;
@@ -221,8 +221,8 @@ mod tests {
         for i in 0..n {
             let t = i as f32 * 1e-3;
             let ray = Ray::new(
-                Vec3::new(t.sin(), 0.25 * t, 1.0 - t.cos()),
-                Vec3::new(0.3, -1.0, 0.1 * t),
+                Vec3A::new(t.sin(), 0.25 * t, 1.0 - t.cos()),
+                Vec3A::new(0.3, -1.0, 0.1 * t),
             );
             let u = hash_unit(&ray, (i % 7) as u32);
             assert!((0.0..1.0).contains(&u));

@@ -11,7 +11,7 @@
 //! functions here return the pinhole's importance and direction pdf for the ray's
 //! actual direction, evaluated from the lens point the caller gives.
 
-use glam::{Mat4, Vec2, Vec3};
+use glam::{Mat4, Vec2, Vec3A};
 
 use crate::accel::Ray;
 use crate::scene::{Bounds, CameraDesc, Projection};
@@ -36,11 +36,11 @@ pub struct Camera {
     pub kind: CameraKind,
     /// None: a pinhole.
     pub lens: Option<Lens>,
-    pub origin: Vec3,
-    pub right: Vec3,
-    pub up: Vec3,
+    pub origin: Vec3A,
+    pub right: Vec3A,
+    pub up: Vec3A,
     /// The viewing direction (camera −Z).
-    pub forward: Vec3,
+    pub forward: Vec3A,
     pub width: u32,
     pub height: u32,
     pub name: String,
@@ -95,14 +95,14 @@ impl Camera {
 
     fn from_matrix(kind: CameraKind, m: Mat4, width: u32, height: u32, name: String) -> Camera {
         // Scale in a camera's node transform must not stretch rays: orthonormalise.
-        let forward = m.transform_vector3(-Vec3::Z).normalize();
-        let up0 = m.transform_vector3(Vec3::Y);
+        let forward = m.transform_vector3a(-Vec3A::Z).normalize();
+        let up0 = m.transform_vector3a(Vec3A::Y);
         let right = forward.cross(up0).normalize();
         let up = right.cross(forward);
         Camera {
             kind,
             lens: None,
-            origin: m.transform_point3(Vec3::ZERO),
+            origin: m.transform_point3a(Vec3A::ZERO),
             right,
             up,
             forward,
@@ -117,13 +117,16 @@ impl Camera {
         let yfov = 40f32.to_radians();
         let aspect = width as f32 / height as f32;
         let (center, radius) = if bounds.is_empty() {
-            (Vec3::ZERO, 1.0)
+            (Vec3A::ZERO, 1.0)
         } else {
-            (bounds.center(), (0.5 * bounds.extent().length()).max(1e-3))
+            (
+                bounds.center().into(),
+                (0.5 * bounds.extent().length()).max(1e-3),
+            )
         };
         let half = (0.5 * yfov).tan().min((0.5 * yfov).tan() * aspect);
         let dist = radius / half.atan().sin();
-        let m = Mat4::from_translation(center + Vec3::new(0.0, 0.0, dist));
+        let m = Mat4::from_translation((center + Vec3A::new(0.0, 0.0, dist)).into());
         let tan_half_y = (0.5 * yfov).tan();
         Self::from_matrix(
             CameraKind::Perspective {
@@ -192,7 +195,7 @@ impl Camera {
     }
 
     /// The point of the lens at sample `u` (uniform by area); the origin for a pinhole.
-    pub fn lens_point(&self, u: Vec2) -> Vec3 {
+    pub fn lens_point(&self, u: Vec2) -> Vec3A {
         match self.lens {
             None => self.origin,
             Some(l) => {
@@ -215,7 +218,7 @@ impl Camera {
 
     /// Raster position of world point `p` seen from camera point `from` (a lens point,
     /// or the origin): where the ray from `from` through `p` crosses the focal plane.
-    pub fn raster_from(&self, from: Vec3, p: Vec3) -> Option<Vec2> {
+    pub fn raster_from(&self, from: Vec3A, p: Vec3A) -> Option<Vec2> {
         match self.lens {
             None => self.raster_of(p),
             Some(l) => {
@@ -241,7 +244,7 @@ impl Camera {
     }
 
     /// Raster position of a world point seen by the camera, if it is in the image.
-    pub fn raster_of(&self, p: Vec3) -> Option<Vec2> {
+    pub fn raster_of(&self, p: Vec3A) -> Option<Vec2> {
         match self.kind {
             CameraKind::Perspective {
                 tan_half_x,
@@ -280,7 +283,7 @@ impl Camera {
     /// that each pixel's measurement is the mean radiance over its footprint:
     /// We = W·H / (A·cos⁴θ) inside the image, A the image-plane area at distance 1.
     /// Zero outside, and for the orthographic camera (a delta direction).
-    pub fn importance(&self, from: Vec3, dir: Vec3) -> f32 {
+    pub fn importance(&self, from: Vec3A, dir: Vec3A) -> f32 {
         if !self.is_perspective() {
             return 0.0;
         }
@@ -296,7 +299,7 @@ impl Camera {
     /// direction `dir` from camera point `from`: 1 / (A·cos³θ) (the focal plane's
     /// uniform density seen from the lens point). The position pdf is a delta
     /// (pinhole) or uniform on the lens, the same for every strategy.
-    pub fn pdf_direction(&self, from: Vec3, dir: Vec3) -> f32 {
+    pub fn pdf_direction(&self, from: Vec3A, dir: Vec3A) -> f32 {
         if !self.is_perspective() {
             return 0.0;
         }
@@ -319,7 +322,7 @@ mod tests {
                 yfov: 0.8,
                 aspect: None,
             },
-            transform: Mat4::from_translation(Vec3::new(1.0, 2.0, 3.0))
+            transform: Mat4::from_translation(glam::Vec3::new(1.0, 2.0, 3.0))
                 * Mat4::from_rotation_y(0.3),
         };
         Camera::from_desc(&desc, 64, 32)

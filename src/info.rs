@@ -130,7 +130,7 @@ pub fn report(
         );
     }
     for (i, c) in scene.cameras.iter().enumerate() {
-        let p = c.transform.transform_point3(glam::Vec3::ZERO);
+        let p = c.transform.transform_point3a(glam::Vec3A::ZERO);
         let proj = match c.projection {
             Projection::Perspective { yfov, aspect } => format!(
                 "perspective, yfov {:.2}°{}",

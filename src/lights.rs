@@ -3,7 +3,7 @@
 //! spots with the specification's smooth cone falloff) and directional lights (a delta
 //! direction; light walks start on a disk covering the scene).
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3A};
 use std::f32::consts::PI;
 
 use crate::sampling::{uniform_triangle, AliasTable, Frame, TriangleGrid};
@@ -20,14 +20,14 @@ pub enum Emitter {
         grid: Option<u32>,
     },
     Point {
-        position: Vec3,
-        intensity: Vec3,
+        position: Vec3A,
+        intensity: Vec3A,
     },
     /// Radiant intensity `intensity · falloff(cos θ)` about `frame.n` (the direction
     /// the spot points to).
     Spot {
-        position: Vec3,
-        intensity: Vec3,
+        position: Vec3A,
+        intensity: Vec3A,
         frame: Frame,
         cos_inner: f32,
         cos_outer: f32,
@@ -38,9 +38,9 @@ pub enum Emitter {
     /// the "direction pdf" of such a start is the disk's density 1/(π·radius²), and
     /// the first surface point's area density that times |cos θ| (parallel rays).
     Directional {
-        irradiance: Vec3,
+        irradiance: Vec3A,
         frame: Frame,
-        centre: Vec3,
+        centre: Vec3A,
         radius: f32,
     },
 }
@@ -130,9 +130,9 @@ fn disk_pdf(radius: f32) -> f32 {
 /// A point chosen on an emitter.
 #[derive(Clone, Copy, Debug)]
 pub struct LightSample {
-    pub p: Vec3,
+    pub p: Vec3A,
     /// Geometric normal of an area emitter (front side); zero for point lights.
-    pub n: Vec3,
+    pub n: Vec3A,
     pub prim: u32,
     pub b: Vec2,
     /// Area-measure pdf of the point, emitter selection included; for point lights
@@ -140,7 +140,7 @@ pub struct LightSample {
     pub pdf_pos: f32,
     pub delta_pos: bool,
     /// Radiant intensity of a point light (W/sr); zero for area lights.
-    pub intensity: Vec3,
+    pub intensity: Vec3A,
     pub emitter: u32,
 }
 
@@ -169,19 +169,19 @@ pub struct Lights {
 }
 
 #[inline]
-fn luminance(c: Vec3) -> f32 {
+fn luminance(c: Vec3A) -> f32 {
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
 /// Mean of a texture's texels (colour-space decoded), for power estimates.
-fn texture_mean(scene: &Scene, tex: u32) -> Vec3 {
+fn texture_mean(scene: &Scene, tex: u32) -> Vec3A {
     let t = &scene.textures[tex as usize];
     let (w, h) = (t.width.min(64), t.height.min(64));
-    let mut sum = Vec3::ZERO;
+    let mut sum = Vec3A::ZERO;
     for y in 0..h {
         for x in 0..w {
             let uv = Vec2::new((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32);
-            sum += t.lookup(uv).truncate();
+            sum += Vec3A::from(t.lookup(uv).truncate());
         }
     }
     sum / (w * h) as f32
@@ -194,7 +194,7 @@ impl Lights {
         let mut power = Vec::new();
         let mut emitter_of_prim = vec![u32::MAX; g.triangle_count()];
         let mut grids = Vec::new();
-        let tex_means: Vec<Option<Vec3>> = scene
+        let tex_means: Vec<Option<Vec3A>> = scene
             .materials
             .iter()
             .map(|m| m.emissive_tex.map(|t| texture_mean(scene, t.texture)))
@@ -205,13 +205,13 @@ impl Lights {
             if !m.is_emissive() {
                 continue;
             }
-            let [a, b, c] = g.triangle(prim);
+            let [a, b, c] = g.triangle(prim).map(Vec3A::from);
             let area = triangle_area(a, b, c);
             let sides = if m.double_sided { 2.0 } else { 1.0 };
             let grid_table = radiance_grid(scene, prim);
             let lum = match &grid_table {
                 Some((lum, _)) => *lum,
-                None => luminance(m.emissive * tex_means[mid].unwrap_or(Vec3::ONE)),
+                None => luminance(Vec3A::from(m.emissive) * tex_means[mid].unwrap_or(Vec3A::ONE)),
             };
             let phi = PI * area * lum * sides;
             if !(phi > 0.0 && phi.is_finite()) {
@@ -228,11 +228,11 @@ impl Lights {
         for l in &scene.punctual_lights {
             match l.kind {
                 PunctualKind::Point => {
-                    let phi = 4.0 * PI * luminance(l.intensity);
+                    let phi = 4.0 * PI * luminance(l.intensity.into());
                     if phi > 0.0 && phi.is_finite() {
                         emitters.push(Emitter::Point {
-                            position: l.position,
-                            intensity: l.intensity,
+                            position: l.position.into(),
+                            intensity: l.intensity.into(),
                         });
                         power.push(phi);
                     }
@@ -245,12 +245,13 @@ impl Lights {
                     let cos_outer = outer.cos();
                     // An inner cone at or beyond the outer one is a hard edge.
                     let cos_inner = inner_cone.clamp(0.0, outer).cos().max(cos_outer);
-                    let phi = spot_solid_angle(cos_inner, cos_outer) * luminance(l.intensity);
+                    let phi =
+                        spot_solid_angle(cos_inner, cos_outer) * luminance(l.intensity.into());
                     if phi > 0.0 && phi.is_finite() && l.direction.is_finite() {
                         emitters.push(Emitter::Spot {
-                            position: l.position,
-                            intensity: l.intensity,
-                            frame: Frame::from_normal(l.direction.normalize()),
+                            position: l.position.into(),
+                            intensity: l.intensity.into(),
+                            frame: Frame::from_normal(l.direction.normalize().into()),
                             cos_inner,
                             cos_outer,
                         });
@@ -263,15 +264,15 @@ impl Lights {
                     // surface; any disk will do for a scene without extent.
                     let r = 0.5 * (b.max - b.min).length() * 1.01;
                     let (centre, radius) = if b.min.cmple(b.max).all() && r > 0.0 && r.is_finite() {
-                        (0.5 * (b.min + b.max), r)
+                        (Vec3A::from(0.5 * (b.min + b.max)), r)
                     } else {
-                        (Vec3::ZERO, 1.0)
+                        (Vec3A::ZERO, 1.0)
                     };
-                    let phi = PI * radius * radius * luminance(l.intensity);
+                    let phi = PI * radius * radius * luminance(l.intensity.into());
                     if phi > 0.0 && phi.is_finite() && l.direction.is_finite() {
                         emitters.push(Emitter::Directional {
-                            irradiance: l.intensity,
-                            frame: Frame::from_normal(l.direction.normalize()),
+                            irradiance: l.intensity.into(),
+                            frame: Frame::from_normal(l.direction.normalize().into()),
                             centre,
                             radius,
                         });
@@ -318,7 +319,7 @@ impl Lights {
                         (b.x, b.y, self.pdf_pos(prim, b))
                     }
                 };
-                let [p0, p1, p2] = scene.geometry.triangle(prim);
+                let [p0, p1, p2] = scene.geometry.triangle(prim).map(Vec3A::from);
                 LightSample {
                     p: (1.0 - b1 - b2) * p0 + b1 * p1 + b2 * p2,
                     n: crate::shading::face_normal(p0, p1, p2),
@@ -326,7 +327,7 @@ impl Lights {
                     b: Vec2::new(b1, b2),
                     pdf_pos,
                     delta_pos: false,
-                    intensity: Vec3::ZERO,
+                    intensity: Vec3A::ZERO,
                     emitter: k as u32,
                 }
             }
@@ -340,7 +341,7 @@ impl Lights {
                 ..
             } => LightSample {
                 p: position,
-                n: Vec3::ZERO,
+                n: Vec3A::ZERO,
                 prim: u32::MAX,
                 b: Vec2::ZERO,
                 pdf_pos: pmf,
@@ -359,7 +360,7 @@ impl Lights {
                 let d = crate::sampling::concentric_disk(u) * radius;
                 LightSample {
                     p: centre - frame.n * radius + frame.s * d.x + frame.t * d.y,
-                    n: Vec3::ZERO,
+                    n: Vec3A::ZERO,
                     prim: u32::MAX,
                     b: Vec2::ZERO,
                     pdf_pos: pmf,
@@ -373,7 +374,7 @@ impl Lights {
 
     /// For a directional emitter `k`: the travel direction and where a light point for
     /// `p` sits, beyond the scene against that direction. None for other emitters.
-    pub fn directional_origin(&self, k: u32, p: Vec3) -> Option<(Vec3, Vec3)> {
+    pub fn directional_origin(&self, k: u32, p: Vec3A) -> Option<(Vec3A, Vec3A)> {
         match &self.emitters[k as usize] {
             Emitter::Directional { frame, radius, .. } => {
                 Some((frame.n, p - frame.n * (4.0 * radius)))
@@ -388,7 +389,7 @@ impl Lights {
 
     /// Radiant intensity (W/sr) of punctual emitter `k` in the unit direction `w`
     /// leaving it.
-    pub fn punctual_intensity(&self, k: u32, w: Vec3) -> Vec3 {
+    pub fn punctual_intensity(&self, k: u32, w: Vec3A) -> Vec3A {
         match &self.emitters[k as usize] {
             Emitter::Point { intensity, .. } => *intensity,
             Emitter::Spot {
@@ -400,14 +401,14 @@ impl Lights {
             } => *intensity * spot_falloff(frame.n.dot(w), *cos_inner, *cos_outer),
             // A delta direction: every direction the walks use is its own.
             Emitter::Directional { irradiance, .. } => *irradiance,
-            Emitter::Triangle { .. } => Vec3::ZERO,
+            Emitter::Triangle { .. } => Vec3A::ZERO,
         }
     }
 
     /// Samples the direction a light walk leaves punctual emitter `k` in: uniform
     /// over the sphere for points, over the outer cone for spots. Returns the
     /// direction and its solid-angle pdf.
-    pub fn sample_punctual_dir(&self, k: u32, u: Vec2) -> (Vec3, f32) {
+    pub fn sample_punctual_dir(&self, k: u32, u: Vec2) -> (Vec3A, f32) {
         match &self.emitters[k as usize] {
             Emitter::Spot {
                 frame, cos_outer, ..
@@ -427,7 +428,7 @@ impl Lights {
     }
 
     /// The pdf of `sample_punctual_dir` producing `w`.
-    pub fn punctual_pdf_dir(&self, k: u32, w: Vec3) -> f32 {
+    pub fn punctual_pdf_dir(&self, k: u32, w: Vec3A) -> f32 {
         match &self.emitters[k as usize] {
             Emitter::Spot {
                 frame, cos_outer, ..
@@ -467,17 +468,17 @@ impl Lights {
     }
 
     /// Radiance leaving a sampled light point towards `w`.
-    pub fn radiance(&self, scene: &Scene, s: &LightSample, w: Vec3) -> Vec3 {
+    pub fn radiance(&self, scene: &Scene, s: &LightSample, w: Vec3A) -> Vec3A {
         if s.delta_pos {
-            return Vec3::ZERO;
+            return Vec3A::ZERO;
         }
         let m = scene.material_of(s.prim);
         if m.emissive_tex.is_none() && m.alpha_mode == AlphaMode::Opaque {
             // Untextured: no need to interpolate the surface point's attributes.
             return if m.double_sided || w.dot(s.n) > 0.0 {
-                m.emissive
+                m.emissive.into()
             } else {
-                Vec3::ZERO
+                Vec3A::ZERO
             };
         }
         let hit = surface_point(scene, s.prim, s.b.x, s.b.y);

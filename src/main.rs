@@ -440,7 +440,8 @@ fn with_lens(
             let ray = camera.generate_ray(centre);
             let f = match accel.intersect(&ray, f32::INFINITY) {
                 Some(hit) => hit.t * ray.dir.dot(camera.forward),
-                None => (scene.geometry.bounds().center() - camera.origin).dot(camera.forward),
+                None => (glam::Vec3A::from(scene.geometry.bounds().center()) - camera.origin)
+                    .dot(camera.forward),
             };
             if verbose {
                 eprintln!("halfway: note: focusing at {f:.3} m (the image centre's first surface); set --focus-distance to choose");

@@ -1,32 +1,32 @@
 //! Warping functions from the unit square, the alias table, MIS heuristics and the
 //! orthonormal frame used by the BSDFs.
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3A};
 use std::f32::consts::{FRAC_1_PI, PI};
 
 /// An orthonormal basis around `n` (Duff et al. 2017, branchless).
 #[derive(Clone, Copy, Debug)]
 pub struct Frame {
-    pub s: Vec3,
-    pub t: Vec3,
-    pub n: Vec3,
+    pub s: Vec3A,
+    pub t: Vec3A,
+    pub n: Vec3A,
 }
 
 impl Frame {
-    pub fn from_normal(n: Vec3) -> Frame {
+    pub fn from_normal(n: Vec3A) -> Frame {
         let sign = 1.0f32.copysign(n.z);
         let a = -1.0 / (sign + n.z);
         let b = n.x * n.y * a;
         Frame {
-            s: Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
-            t: Vec3::new(b, sign + n.y * n.y * a, -n.y),
+            s: Vec3A::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x),
+            t: Vec3A::new(b, sign + n.y * n.y * a, -n.y),
             n,
         }
     }
     /// A frame whose first axis follows `tangent` projected onto the plane of `n`.
-    pub fn from_normal_tangent(n: Vec3, tangent: Vec3) -> Frame {
+    pub fn from_normal_tangent(n: Vec3A, tangent: Vec3A) -> Frame {
         let s = (tangent - n * n.dot(tangent)).normalize_or_zero();
-        if s == Vec3::ZERO || !s.is_finite() {
+        if s == Vec3A::ZERO || !s.is_finite() {
             return Frame::from_normal(n);
         }
         Frame {
@@ -36,11 +36,11 @@ impl Frame {
         }
     }
     #[inline]
-    pub fn to_local(&self, v: Vec3) -> Vec3 {
-        Vec3::new(v.dot(self.s), v.dot(self.t), v.dot(self.n))
+    pub fn to_local(&self, v: Vec3A) -> Vec3A {
+        Vec3A::new(v.dot(self.s), v.dot(self.t), v.dot(self.n))
     }
     #[inline]
-    pub fn to_world(&self, v: Vec3) -> Vec3 {
+    pub fn to_world(&self, v: Vec3A) -> Vec3A {
         self.s * v.x + self.t * v.y + self.n * v.z
     }
 }
@@ -61,10 +61,10 @@ pub fn concentric_disk(u: Vec2) -> Vec2 {
 
 /// Cosine-weighted direction on the +z hemisphere; pdf = cos θ / π.
 #[inline]
-pub fn cosine_hemisphere(u: Vec2) -> Vec3 {
+pub fn cosine_hemisphere(u: Vec2) -> Vec3A {
     let d = concentric_disk(u);
     let z = (1.0 - d.length_squared()).max(0.0).sqrt();
-    Vec3::new(d.x, d.y, z)
+    Vec3A::new(d.x, d.y, z)
 }
 
 #[inline]
@@ -74,11 +74,11 @@ pub fn cosine_hemisphere_pdf(cos_theta: f32) -> f32 {
 
 /// Uniform direction on the unit sphere; pdf = 1 / 4π.
 #[inline]
-pub fn uniform_sphere(u: Vec2) -> Vec3 {
+pub fn uniform_sphere(u: Vec2) -> Vec3A {
     let z = 1.0 - 2.0 * u.x;
     let r = (1.0 - z * z).max(0.0).sqrt();
     let phi = 2.0 * PI * u.y;
-    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+    Vec3A::new(r * phi.cos(), r * phi.sin(), z)
 }
 
 pub const UNIFORM_SPHERE_PDF: f32 = 1.0 / (4.0 * PI);
@@ -86,11 +86,11 @@ pub const UNIFORM_SPHERE_PDF: f32 = 1.0 / (4.0 * PI);
 /// Uniform direction in the cone of directions within θ_max of +z (cos θ ≥
 /// `cos_max`); pdf = [`uniform_cone_pdf`].
 #[inline]
-pub fn uniform_cone(u: Vec2, cos_max: f32) -> Vec3 {
+pub fn uniform_cone(u: Vec2, cos_max: f32) -> Vec3A {
     let z = 1.0 - u.x * (1.0 - cos_max);
     let r = (1.0 - z * z).max(0.0).sqrt();
     let phi = 2.0 * PI * u.y;
-    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+    Vec3A::new(r * phi.cos(), r * phi.sin(), z)
 }
 
 #[inline]
@@ -421,7 +421,7 @@ mod tests {
                 f.s.dot(f.t).abs() < 1e-5 && f.s.dot(n).abs() < 1e-5 && f.t.dot(n).abs() < 1e-5
             );
             assert!((f.s.length() - 1.0).abs() < 1e-5 && (f.t.length() - 1.0).abs() < 1e-5);
-            let v = Vec3::new(0.3, -0.4, 0.5);
+            let v = Vec3A::new(0.3, -0.4, 0.5);
             assert!((f.to_local(f.to_world(v)) - v).length() < 1e-5);
         }
     }

@@ -2,7 +2,7 @@
 //! texture coordinates, the material parameters with textures applied, emission, and
 //! ray origins that cannot re-hit the surface they leave.
 
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Vec2, Vec3A, Vec4};
 
 use crate::accel::{Hit, Ray};
 use crate::bsdf::{Bsdf, BsdfParams};
@@ -10,12 +10,12 @@ use crate::scene::{Scene, TextureRef};
 
 #[derive(Clone, Copy, Debug)]
 pub struct SurfaceHit {
-    pub p: Vec3,
+    pub p: Vec3A,
     /// Geometric normal; points to the front (counter-clockwise) side.
-    pub ng: Vec3,
+    pub ng: Vec3A,
     /// Shading normal (interpolated vertex normal, perturbed by the material's normal
     /// map), on the same side as `ng`.
-    pub ns: Vec3,
+    pub ns: Vec3A,
     pub uv: [Vec2; 2],
     pub color: Vec4,
     pub prim: u32,
@@ -32,7 +32,7 @@ pub struct SurfaceHit {
 /// underflows f32 (a plain `normalize` gives NaN, a plain `length` 0), the scaled one's
 /// does not. None when the product is zero or not finite.
 #[inline]
-fn scaled_cross(a: Vec3, b: Vec3, c: Vec3) -> Option<(Vec3, f32)> {
+fn scaled_cross(a: Vec3A, b: Vec3A, c: Vec3A) -> Option<(Vec3A, f32)> {
     let n = (b - a).cross(c - a);
     let m = n.abs().max_element();
     (m > 0.0 && m.is_finite()).then(|| (n / m, m))
@@ -41,7 +41,7 @@ fn scaled_cross(a: Vec3, b: Vec3, c: Vec3) -> Option<(Vec3, f32)> {
 /// The unit normal of triangle (a, b, c), counter-clockwise front; zero for a
 /// degenerate triangle.
 #[inline]
-pub fn face_normal(a: Vec3, b: Vec3, c: Vec3) -> Vec3 {
+pub fn face_normal(a: Vec3A, b: Vec3A, c: Vec3A) -> Vec3A {
     match scaled_cross(a, b, c) {
         Some((n, _)) => n.normalize(),
         None => (b - a).cross(c - a).normalize_or_zero(),
@@ -50,7 +50,7 @@ pub fn face_normal(a: Vec3, b: Vec3, c: Vec3) -> Vec3 {
 
 /// The area of triangle (a, b, c): an emitter of area 10⁻³⁰ (edges 10⁻¹⁵) that is
 /// bright enough still carries power.
-pub fn triangle_area(a: Vec3, b: Vec3, c: Vec3) -> f32 {
+pub fn triangle_area(a: Vec3A, b: Vec3A, c: Vec3A) -> f32 {
     match scaled_cross(a, b, c) {
         Some((n, m)) => 0.5 * m * n.length(),
         // Zero, or the infinite/NaN area of a triangle with such coordinates.
@@ -63,8 +63,8 @@ pub fn triangle_area(a: Vec3, b: Vec3, c: Vec3) -> f32 {
 struct TrianglePoint {
     indices: [usize; 3],
     b: [f32; 3],
-    p: Vec3,
-    ng: Vec3,
+    p: Vec3A,
+    ng: Vec3A,
     scale: f32,
 }
 
@@ -73,7 +73,11 @@ fn triangle_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> TrianglePoint {
     let g = &scene.geometry;
     let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
     let b0 = 1.0 - b1 - b2;
-    let (p0, p1, p2) = (g.positions[i0], g.positions[i1], g.positions[i2]);
+    let (p0, p1, p2) = (
+        Vec3A::from(g.positions[i0]),
+        Vec3A::from(g.positions[i1]),
+        Vec3A::from(g.positions[i2]),
+    );
     TrianglePoint {
         indices: [i0, i1, i2],
         b: [b0, b1, b2],
@@ -164,15 +168,15 @@ pub fn light_sample_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> Surface
 /// The interpolated vertex normal at barycentrics `b` of triangle `prim` where it is
 /// smooth, else (or where the normals cancel) the geometric normal `ng`.
 #[inline(always)]
-fn vertex_normal(scene: &Scene, prim: u32, b: [f32; 3], ng: Vec3) -> Vec3 {
+fn vertex_normal(scene: &Scene, prim: u32, b: [f32; 3], ng: Vec3A) -> Vec3A {
     let g = &scene.geometry;
     if !g.triangle_smooth[prim as usize] {
         return ng;
     }
     let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
-    let vn =
-        (b[0] * g.normals[i0] + b[1] * g.normals[i1] + b[2] * g.normals[i2]).normalize_or_zero();
-    if vn == Vec3::ZERO {
+    let vn = Vec3A::from(b[0] * g.normals[i0] + b[1] * g.normals[i1] + b[2] * g.normals[i2])
+        .normalize_or_zero();
+    if vn == Vec3A::ZERO {
         ng
     } else {
         vn
@@ -188,12 +192,12 @@ fn mapped_normal(
     scene: &Scene,
     prim: u32,
     b: [f32; 3],
-    n: Vec3,
-    ng: Vec3,
+    n: Vec3A,
+    ng: Vec3A,
     tex: &Option<TextureRef>,
     scale: f32,
     uv: &[Vec2; 2],
-) -> Vec3 {
+) -> Vec3A {
     let g = &scene.geometry;
     let (true, Some(tex)) = (g.has_tangents, tex) else {
         return n;
@@ -209,12 +213,12 @@ fn mapped_normal_at(
     scene: &Scene,
     prim: u32,
     b: [f32; 3],
-    n: Vec3,
-    ng: Vec3,
+    n: Vec3A,
+    ng: Vec3A,
     tex: &TextureRef,
     scale: f32,
     uv: &[Vec2; 2],
-) -> Vec3 {
+) -> Vec3A {
     let g = &scene.geometry;
     let texel = lookup_ref(scene, tex, uv);
     let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
@@ -228,7 +232,7 @@ fn mapped_normal_at(
 /// rather than stored with every hit.
 #[cold]
 #[inline(never)]
-pub fn coat_normal(scene: &Scene, hit: &SurfaceHit) -> Vec3 {
+pub fn coat_normal(scene: &Scene, hit: &SurfaceHit) -> Vec3A {
     let m = &scene.materials[hit.material as usize];
     let b = [1.0 - hit.b.x - hit.b.y, hit.b.x, hit.b.y];
     let n = vertex_normal(scene, hit.prim, b, hit.ng);
@@ -252,16 +256,16 @@ pub fn coat_normal(scene: &Scene, hit: &SurfaceHit) -> Vec3 {
 /// and puts it on the side of the surface that `n` is on. It is a property of the point
 /// only, not of a direction, so light and eye walks see the same BSDF; the BSDF itself
 /// keeps every direction on the side of the geometric surface it came from.
-pub fn normal_mapped(n: Vec3, ng: Vec3, t: Vec4, w: f32, texel: Vec4, scale: f32) -> Vec3 {
-    let t = t.truncate();
+pub fn normal_mapped(n: Vec3A, ng: Vec3A, t: Vec4, w: f32, texel: Vec4, scale: f32) -> Vec3A {
+    let t = Vec3A::from(t.truncate());
     let t = (t - n * n.dot(t)).normalize_or_zero();
-    if t == Vec3::ZERO || w == 0.0 || !texel.is_finite() {
+    if t == Vec3A::ZERO || w == 0.0 || !texel.is_finite() {
         return n;
     }
     let b = n.cross(t) * w.signum();
-    let c = texel.truncate() * 2.0 - Vec3::ONE;
+    let c = Vec3A::from(texel.truncate()) * 2.0 - Vec3A::ONE;
     let mapped = (t * (c.x * scale) + b * (c.y * scale) + n * c.z).normalize_or_zero();
-    if mapped == Vec3::ZERO || !mapped.is_finite() {
+    if mapped == Vec3A::ZERO || !mapped.is_finite() {
         return n;
     }
     // The geometric normal on the vertex normal's side.
@@ -313,17 +317,17 @@ pub fn material_params(scene: &Scene, hit: &SurfaceHit) -> BsdfParams {
     if let Some(t) = lookup(scene, &m.specular_tex, hit) {
         specular *= t.w;
     }
-    let mut specular_color = m.specular_color;
+    let mut specular_color = Vec3A::from(m.specular_color);
     if let Some(t) = lookup(scene, &m.specular_color_tex, hit) {
-        specular_color *= t.truncate();
+        specular_color *= Vec3A::from(t.truncate());
     }
     let mut transmission = m.transmission;
     if let Some(t) = lookup(scene, &m.transmission_tex, hit) {
         transmission *= t.x;
     }
-    let mut sheen_color = m.sheen_color;
+    let mut sheen_color = Vec3A::from(m.sheen_color);
     if let Some(t) = lookup(scene, &m.sheen_color_tex, hit) {
-        sheen_color *= t.truncate();
+        sheen_color *= Vec3A::from(t.truncate());
     }
     let mut sheen_roughness = m.sheen_roughness;
     if let Some(t) = lookup(scene, &m.sheen_roughness_tex, hit) {
@@ -338,16 +342,16 @@ pub fn material_params(scene: &Scene, hit: &SurfaceHit) -> BsdfParams {
         clearcoat_roughness *= t.y;
     }
     BsdfParams {
-        base_color: base.truncate().clamp(Vec3::ZERO, Vec3::ONE),
+        base_color: Vec3A::from(base.truncate()).clamp(Vec3A::ZERO, Vec3A::ONE),
         metallic: metallic.clamp(0.0, 1.0),
         roughness: roughness.clamp(0.0, 1.0),
         specular: specular.clamp(0.0, 1.0),
-        specular_color: specular_color.max(Vec3::ZERO),
+        specular_color: specular_color.max(Vec3A::ZERO),
         ior: m.ior,
         transmission: transmission.clamp(0.0, 1.0),
         volume: m.thickness > 0.0,
         phong: scene.brdf == crate::bsdf::BrdfModel::Phong,
-        sheen_color: sheen_color.clamp(Vec3::ZERO, Vec3::ONE),
+        sheen_color: sheen_color.clamp(Vec3A::ZERO, Vec3A::ONE),
         sheen_roughness: sheen_roughness.clamp(0.0, 1.0),
         clearcoat: clearcoat.clamp(0.0, 1.0),
         clearcoat_roughness: clearcoat_roughness.clamp(0.0, 1.0),
@@ -381,9 +385,9 @@ pub fn uniform_bsdfs(scene: &Scene) -> Vec<Option<Bsdf>> {
         .map(|k| {
             params_are_uniform(&scene.materials[k]).then(|| {
                 let hit = SurfaceHit {
-                    p: Vec3::ZERO,
-                    ng: Vec3::Z,
-                    ns: Vec3::Z,
+                    p: Vec3A::ZERO,
+                    ng: Vec3A::Z,
+                    ns: Vec3A::Z,
                     uv: [Vec2::ZERO; 2],
                     color: Vec4::ONE,
                     prim: 0,
@@ -416,7 +420,7 @@ pub fn bsdf_at_with_uniform(scene: &Scene, uniform: &[Option<Bsdf>], hit: &Surfa
 
 /// `bsdf_at_with_uniform` written into `slot` (a walk vertex's): the template is
 /// copied once, into the slot, and placed there. Built aside and moved into the
-/// vertex, the 0.2 KB BSDF took three `memcpy` calls per hit.
+/// vertex, the 0.3 KB BSDF took three `memcpy` calls per hit.
 #[inline]
 pub fn place_bsdf_at(
     scene: &Scene,
@@ -438,14 +442,14 @@ pub fn place_bsdf_at(
 }
 
 /// Radiance emitted from the hit towards `wo` (front side only unless double-sided).
-pub fn emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3) -> Vec3 {
+pub fn emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3A) -> Vec3A {
     let m = &scene.materials[hit.material as usize];
     if !m.is_emissive() || (!m.double_sided && wo.dot(hit.ng) <= 0.0) {
-        return Vec3::ZERO;
+        return Vec3A::ZERO;
     }
-    let mut le = m.emissive;
+    let mut le = Vec3A::from(m.emissive);
     if let Some(t) = lookup(scene, &m.emissive_tex, hit) {
-        le *= t.truncate();
+        le *= Vec3A::from(t.truncate());
     }
     le
 }
@@ -453,9 +457,9 @@ pub fn emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3) -> Vec3 {
 /// Radiance emitted towards `wo` from a point chosen on an emitter by light sampling
 /// rather than reached by a ray: weighted by its alpha coverage, since a ray would
 /// have stopped there only with that probability (see `crate::alpha`).
-pub fn sampled_emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3) -> Vec3 {
+pub fn sampled_emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3A) -> Vec3A {
     let le = emission(scene, hit, wo);
-    if le == Vec3::ZERO {
+    if le == Vec3A::ZERO {
         return le;
     }
     le * crate::alpha::coverage(scene, hit)
@@ -473,13 +477,13 @@ pub fn sampled_emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3) -> Vec3 {
 /// distance from it (a path out of a closed box, `tests/stress_geometry.rs`). Along
 /// the normal, the adjacent face sees only the addition's rounding, half an ulp.
 #[inline]
-pub fn offset_origin(p: Vec3, ng: Vec3, dir: Vec3, scale: f32) -> Vec3 {
+pub fn offset_origin(p: Vec3A, ng: Vec3A, dir: Vec3A, scale: f32) -> Vec3A {
     let n = if ng.dot(dir) < 0.0 { -ng } else { ng };
     let e = scale.max(p.abs().max_element()) * (256.0 * f32::EPSILON);
     p + n * e
 }
 
-pub fn spawn_ray(p: Vec3, ng: Vec3, dir: Vec3, scale: f32) -> Ray {
+pub fn spawn_ray(p: Vec3A, ng: Vec3A, dir: Vec3A, scale: f32) -> Ray {
     Ray::new(offset_origin(p, ng, dir, scale), dir)
 }
 
@@ -487,19 +491,19 @@ pub fn spawn_ray(p: Vec3, ng: Vec3, dir: Vec3, scale: f32) -> Ray {
 /// direction on the side to offset it to, and its surface's `scale`.
 #[derive(Clone, Copy, Debug)]
 pub struct RayEnd {
-    pub p: Vec3,
-    pub ng: Vec3,
-    pub side: Vec3,
+    pub p: Vec3A,
+    pub ng: Vec3A,
+    pub side: Vec3A,
     pub scale: f32,
 }
 
 impl RayEnd {
     /// A point the ray reaches exactly, not offset (a camera, a point light).
-    pub fn exact(p: Vec3) -> RayEnd {
+    pub fn exact(p: Vec3A) -> RayEnd {
         RayEnd {
             p,
-            ng: Vec3::ZERO,
-            side: Vec3::ZERO,
+            ng: Vec3A::ZERO,
+            side: Vec3A::ZERO,
             scale: 0.0,
         }
     }
@@ -508,7 +512,7 @@ impl RayEnd {
 /// A shadow ray between two points, both ends offset, to be tested on (0, 1).
 pub fn shadow_ray(a: RayEnd, b: RayEnd) -> Ray {
     let end = |e: RayEnd| {
-        if e.ng == Vec3::ZERO {
+        if e.ng == Vec3A::ZERO {
             e.p
         } else {
             offset_origin(e.p, e.ng, e.side, e.scale)
@@ -531,28 +535,28 @@ mod tests {
     #[test]
     fn normal_map_follows_the_gltf_convention() {
         // n = +z, tangent +x, handedness 1: bitangent n × t = +y.
-        let (n, t) = (Vec3::Z, Vec4::new(1.0, 0.0, 0.0, 1.0));
-        let texel = |c: Vec3| (c * 0.5 + Vec3::splat(0.5)).extend(1.0);
-        let flat = normal_mapped(n, n, t, 1.0, texel(Vec3::Z), 1.0);
-        assert!((flat - Vec3::Z).length() < 1e-6);
+        let (n, t) = (Vec3A::Z, Vec4::new(1.0, 0.0, 0.0, 1.0));
+        let texel = |c: Vec3A| (c * 0.5 + Vec3A::splat(0.5)).extend(1.0);
+        let flat = normal_mapped(n, n, t, 1.0, texel(Vec3A::Z), 1.0);
+        assert!((flat - Vec3A::Z).length() < 1e-6);
         // Red tilts towards the tangent, green towards the bitangent (+Y is up).
-        let r = normal_mapped(n, n, t, 1.0, texel(Vec3::new(0.6, 0.0, 0.8)), 1.0);
-        assert!((r - Vec3::new(0.6, 0.0, 0.8)).length() < 1e-6, "{r}");
-        let g = normal_mapped(n, n, t, 1.0, texel(Vec3::new(0.0, 0.6, 0.8)), 1.0);
-        assert!((g - Vec3::new(0.0, 0.6, 0.8)).length() < 1e-6, "{g}");
+        let r = normal_mapped(n, n, t, 1.0, texel(Vec3A::new(0.6, 0.0, 0.8)), 1.0);
+        assert!((r - Vec3A::new(0.6, 0.0, 0.8)).length() < 1e-6, "{r}");
+        let g = normal_mapped(n, n, t, 1.0, texel(Vec3A::new(0.0, 0.6, 0.8)), 1.0);
+        assert!((g - Vec3A::new(0.0, 0.6, 0.8)).length() < 1e-6, "{g}");
         // Handedness −1 mirrors the bitangent; the scale multiplies x and y only.
-        let m = normal_mapped(n, n, t, -1.0, texel(Vec3::new(0.0, 0.6, 0.8)), 1.0);
-        assert!((m - Vec3::new(0.0, -0.6, 0.8)).length() < 1e-6, "{m}");
-        let s = normal_mapped(n, n, t, 1.0, texel(Vec3::new(0.6, 0.0, 0.8)), 0.0);
-        assert!((s - Vec3::Z).length() < 1e-6, "{s}");
+        let m = normal_mapped(n, n, t, -1.0, texel(Vec3A::new(0.0, 0.6, 0.8)), 1.0);
+        assert!((m - Vec3A::new(0.0, -0.6, 0.8)).length() < 1e-6, "{m}");
+        let s = normal_mapped(n, n, t, 1.0, texel(Vec3A::new(0.6, 0.0, 0.8)), 0.0);
+        assert!((s - Vec3A::Z).length() < 1e-6, "{s}");
         // Below the surface: mirrored in the tangent plane.
-        let b = normal_mapped(n, n, t, 1.0, texel(Vec3::new(0.6, 0.0, -0.8)), 1.0);
-        assert!((b - Vec3::new(0.6, 0.0, 0.8)).length() < 1e-6, "{b}");
+        let b = normal_mapped(n, n, t, 1.0, texel(Vec3A::new(0.6, 0.0, -0.8)), 1.0);
+        assert!((b - Vec3A::new(0.6, 0.0, 0.8)).length() < 1e-6, "{b}");
         // No usable frame or texel: the vertex normal stays.
         for (t, w, c) in [
-            (Vec4::ZERO, 1.0, texel(Vec3::X)),
-            (Vec4::new(0.0, 0.0, 1.0, 1.0), 1.0, texel(Vec3::X)),
-            (t, 0.0, texel(Vec3::X)),
+            (Vec4::ZERO, 1.0, texel(Vec3A::X)),
+            (Vec4::new(0.0, 0.0, 1.0, 1.0), 1.0, texel(Vec3A::X)),
+            (t, 0.0, texel(Vec3A::X)),
             (t, 1.0, Vec4::splat(f32::NAN)),
             (t, 1.0, Vec4::splat(0.5)),
         ] {
@@ -663,7 +667,7 @@ mod tests {
                         (want.prim, want.b, want.material),
                         "{what}"
                     );
-                    for wo in [want.ng, -want.ng, (want.ng + Vec3::X).normalize_or_zero()] {
+                    for wo in [want.ng, -want.ng, (want.ng + Vec3A::X).normalize_or_zero()] {
                         assert_eq!(
                             sampled_emission(&scene, &got, wo),
                             sampled_emission(&scene, &want, wo),
@@ -691,9 +695,9 @@ mod tests {
     fn offset_moves_to_the_requested_side_at_every_scale() {
         for scale in [1e-6f32, 1e-3, 1.0, 1e3, 1e6] {
             // A point of a triangle of that size, one with a coordinate at zero.
-            for p in [Vec3::new(0.3, -0.7, 0.11), Vec3::new(0.3, -0.7, 0.0)] {
+            for p in [Vec3A::new(0.3, -0.7, 0.11), Vec3A::new(0.3, -0.7, 0.0)] {
                 let p = p * scale;
-                let n = Vec3::new(0.0, 0.0, 1.0);
+                let n = Vec3A::new(0.0, 0.0, 1.0);
                 let up = offset_origin(p, n, n, scale);
                 let down = offset_origin(p, n, -n, scale);
                 assert!(up.z > p.z && down.z < p.z, "scale {scale}");

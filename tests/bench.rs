@@ -85,7 +85,10 @@ fn a_two_budget_bench_writes_its_files_and_numbers_that_match_its_images() {
         let (rel, secs) = (num("relmse"), num("render_s"));
         assert!(rel > 0.0 && rel.is_finite() && secs > 0.0, "{line}");
         let eff = num("efficiency");
-        assert!((eff * rel * secs - 1.0).abs() < 1e-4, "{line}");
+        // The CSV rounds the time to microseconds and the ratios to 7 digits: a
+        // millisecond render's rounding alone is 10⁻⁴ of its time.
+        let tol = 0.5e-6 / secs + 2e-6;
+        assert!((eff * rel * secs - 1.0).abs() < tol, "{line}");
         let mrays = num("rays_total") / secs / 1e6;
         assert!(
             (num("mrays_per_s") - mrays).abs() < 1e-3 * mrays.max(1.0),

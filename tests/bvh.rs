@@ -22,7 +22,7 @@ impl Rng {
         Vec3::new(self.f(), self.f(), self.f())
     }
     fn dir(&mut self) -> Vec3 {
-        uniform_sphere(Vec2::new(self.f(), self.f()))
+        uniform_sphere(Vec2::new(self.f(), self.f())).into()
     }
 }
 
@@ -98,7 +98,7 @@ fn bvh_matches_brute_force_on_random_rays() {
             } else {
                 f32::INFINITY
             };
-            let ray = Ray::new(o, r.dir());
+            let ray = Ray::new(o.into(), r.dir().into());
             agree(&g, &bvh, &ray, t_max).unwrap_or_else(|e| panic!("{name}: {e}"));
         }
     }
@@ -114,7 +114,7 @@ fn bvh_matches_brute_force_on_rays_starting_on_surfaces() {
             let [a, b, c] = g.triangle(prim);
             let (u, v) = halfway::sampling::uniform_triangle(Vec2::new(r.f(), r.f()));
             let o = a + u * (b - a) + v * (c - a);
-            let ray = Ray::new(o, r.dir());
+            let ray = Ray::new(o.into(), r.dir().into());
             agree(&g, &bvh, &ray, f32::INFINITY).unwrap_or_else(|e| panic!("{name}: {e}"));
         }
     }
@@ -134,7 +134,7 @@ fn bvh_matches_brute_force_on_rays_parallel_to_faces() {
         o[(axis + 1) % 3] = planes[i % 4];
         let mut d = Vec3::ZERO;
         d[axis] = if i % 2 == 0 { 1.0 } else { -1.0 };
-        agree(&g, &bvh, &Ray::new(o, d), f32::INFINITY).unwrap();
+        agree(&g, &bvh, &Ray::new(o.into(), d.into()), f32::INFINITY).unwrap();
     }
 }
 
@@ -157,7 +157,7 @@ fn closed_mesh_is_watertight_at_edges_and_vertices() {
             2 => b + (c - b) * r.f(),
             _ => c + (a - c) * r.f(),
         };
-        let ray = Ray::new(center, target - center);
+        let ray = Ray::new(center.into(), (target - center).into());
         if bvh.intersect(&ray, f32::INFINITY).is_none() {
             leaks += 1;
         }
@@ -169,7 +169,7 @@ fn closed_mesh_is_watertight_at_edges_and_vertices() {
 fn empty_geometry_answers_miss() {
     let g = Geometry::default();
     let bvh = Bvh::build(&g);
-    let ray = Ray::new(Vec3::ZERO, Vec3::X);
+    let ray = Ray::new(Vec3::ZERO.into(), Vec3::X.into());
     assert!(bvh.intersect(&ray, f32::INFINITY).is_none());
     assert!(!bvh.occluded(&ray, f32::INFINITY));
 }

@@ -54,7 +54,7 @@ fn compare_filtered(
     for i in 0..rays {
         let o =
             b.min + (b.max - b.min) * Vec3::new(r.f(), r.f(), r.f()) * 1.2 - (b.max - b.min) * 0.1;
-        let ray = Ray::new(o, uniform_sphere(Vec2::new(r.f(), r.f())));
+        let ray = Ray::new(o.into(), uniform_sphere(Vec2::new(r.f(), r.f())));
         let a = bvh.intersect(&ray, f32::INFINITY);
         let e = embree.intersect(&ray, f32::INFINITY);
         match (a, e) {
@@ -77,7 +77,7 @@ fn compare_filtered(
                     // built-in test hits Embree's triangle at the same distance too).
                     let at_edge = edge_distance(x.u, x.v).min(edge_distance(y.u, y.v)) < 1e-4;
                     let [p0, p1, p2] = g.triangle(y.prim);
-                    let shear = RayShear::new(ray.origin, ray.dir);
+                    let shear = RayShear::new(ray.origin.into(), ray.dir.into());
                     let coincident = triangle::intersect(&shear, p0, p1, p2, f32::INFINITY)
                         .is_some_and(|(t, _, _)| (t - x.t).abs() <= 1e-5 * scale);
                     assert!(
@@ -219,7 +219,7 @@ fn malformed_geometry_is_an_error_not_a_crash() {
         EmbreeOptions::default(),
     )
     .unwrap();
-    let ray = Ray::new(Vec3::ZERO, Vec3::X);
+    let ray = Ray::new(Vec3::ZERO.into(), Vec3::X.into());
     assert!(empty.intersect(&ray, f32::INFINITY).is_none() && !empty.occluded(&ray, 1.0));
 }
 
@@ -240,7 +240,10 @@ fn robust_mode_is_watertight_on_edges() {
             _ => c + (a - c) * r.f(),
         };
         if embree
-            .intersect(&Ray::new(center, target - center), f32::INFINITY)
+            .intersect(
+                &Ray::new(center.into(), (target - center).into()),
+                f32::INFINITY,
+            )
             .is_none()
         {
             leaks[i % 4] += 1;

@@ -624,7 +624,7 @@ fn vertex_colours_colour_the_render() {
     scene.punctual_lights.push(halfway::scene::PunctualLight {
         name: "white".into(),
         kind: halfway::scene::PunctualKind::Point,
-        position: camera.origin,
+        position: camera.origin.into(),
         direction: -Vec3::Z,
         intensity: Vec3::splat(size * size),
         range: None,
@@ -638,7 +638,7 @@ fn vertex_colours_colour_the_render() {
     for (k, c) in colors.iter().enumerate() {
         // A point near corner k, inside the triangle.
         let p = 0.8 * g.positions[g.indices[0][k] as usize] + 0.2 * centre;
-        let raster = camera.raster_of(p).expect("corner in view");
+        let raster = camera.raster_of(p.into()).expect("corner in view");
         let px = r.pixels[raster.y as usize * 64 + raster.x as usize];
         let want = c.truncate().max_position();
         let got = Vec3::from(px);
@@ -920,7 +920,7 @@ fn render_lit_from_the_camera(name: &str, scene: &mut halfway::scene::Scene, may
     scene.punctual_lights.push(halfway::scene::PunctualLight {
         name: "at the camera".into(),
         kind: halfway::scene::PunctualKind::Point,
-        position: camera.origin,
+        position: camera.origin.into(),
         direction: -Vec3::Z,
         intensity: Vec3::splat(size * size),
         range: None,

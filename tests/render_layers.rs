@@ -151,7 +151,7 @@ fn a_steep_normal_map_seen_from_below_its_plane_is_not_black() {
     // The plane's shading point where the camera looks, as the renderer computes it.
     let plane = scene.geometry.triangle_material.len() as u32 - 1;
     let sh = halfway::shading::surface_point(&scene, plane, 0.3, 0.3);
-    let wo = Vec3::Z;
+    let wo = glam::Vec3A::Z;
     assert!(
         wo.dot(sh.ns) < -0.2 && wo.dot(sh.ng) > 0.4,
         "{} {}",
@@ -161,7 +161,7 @@ fn a_steep_normal_map_seen_from_below_its_plane_is_not_black() {
     let p = halfway::shading::material_params(&scene, &sh);
     assert_eq!(
         (p.metallic, p.specular, p.base_color),
-        (0.0, 0.0, Vec3::ONE)
+        (0.0, 0.0, glam::Vec3A::ONE)
     );
     let bsdf = halfway::shading::bsdf_at(&scene, &sh);
     // Its albedo from the view: the mean of f·|wi·ns|/pdf over many samples.
@@ -223,7 +223,7 @@ fn a_coat_uses_its_own_normal_not_the_base_normal_map() {
         }
         let tri = scene.geometry.triangle_material.len() as u32 - 1;
         let sh = halfway::shading::surface_point(&scene, tri, 0.3, 0.3);
-        let wo = Vec3::Z;
+        let wo = glam::Vec3A::Z;
         let nc = halfway::shading::coat_normal(&scene, &sh);
         let (mapped, flat) = if coat_map { (nc, sh.ns) } else { (sh.ns, nc) };
         assert!((wo.dot(flat) - 0.5).abs() < 1e-4, "{flat}");

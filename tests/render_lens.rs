@@ -71,7 +71,7 @@ fn expected(scene: &Scene) -> Vec<f64> {
                 for k in 0..nl * nl {
                     let u = Vec2::new((k % nl) as f32 + 0.5, (k / nl) as f32 + 0.5) / nl as f32;
                     let d = halfway::sampling::concentric_disk(u) * (0.5 * APERTURE);
-                    let lens = Vec3::new(d.x, d.y, 0.0);
+                    let lens = glam::Vec3A::new(d.x, d.y, 0.0);
                     let dir = focal - lens;
                     let p = lens + dir * (DEPTH / -dir.z);
                     if p.x.abs() <= HALF && p.y.abs() <= HALF {

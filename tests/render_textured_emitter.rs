@@ -31,7 +31,7 @@ fn textured_emitter_samples_follow_their_pdf() {
     let mut total = 0.0f64;
     let mut pdfs = Vec::new();
     for &prim in &light_prims {
-        let [a, b, c] = g.triangle(prim);
+        let [a, b, c] = g.triangle(prim).map(glam::Vec3A::from);
         let area = halfway::shading::triangle_area(a, b, c) as f64;
         for slot in (0..fine.slots()).filter(|&s| fine.valid(s)) {
             let [p, q, r] = fine.corners(slot);

@@ -81,7 +81,7 @@ pub fn random_rays(bounds_half: f32, count: u32) -> Vec<(Ray, f32)> {
             let d = uniform_sphere(Vec2::new(hash_rng(i, 4), hash_rng(i, 5)));
             let q = (Vec3::new(hash_rng(i, 6), hash_rng(i, 7), hash_rng(i, 8)) * 2.0 - Vec3::ONE)
                 * bounds_half;
-            (Ray::new(o, d), (q - o).length())
+            (Ray::new(o.into(), d), (q - o).length())
         })
         .collect()
 }

@@ -574,7 +574,7 @@ impl Bvh {
         closest: &mut f32,
         best: &mut Option<Hit>,
     ) -> bool {
-        let shear = shear.get_or_insert_with(|| RayShear::new(ray.origin, ray.dir));
+        let shear = shear.get_or_insert_with(|| RayShear::new(ray.origin.into(), ray.dir.into()));
         let first = first as usize;
         let mut found = false;
         for pack in &self.packs[first..first + count as usize] {
@@ -761,7 +761,7 @@ impl RayQuery for Bvh {
 
 /// Reference answer for tests: every triangle, same watertight test.
 pub fn brute_force(geometry: &Geometry, ray: &Ray, t_max: f32) -> Option<Hit> {
-    let shear = RayShear::new(ray.origin, ray.dir);
+    let shear = RayShear::new(ray.origin.into(), ray.dir.into());
     let mut best: Option<Hit> = None;
     let mut closest = t_max;
     for t in 0..geometry.triangle_count() as u32 {

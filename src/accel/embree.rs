@@ -389,8 +389,8 @@ unsafe extern "C" fn filter_callback(args: *const sys::RTCFilterFunctionNArgumen
             }
             let r = |k: usize| *ray.add(k * n + i);
             let query = Ray::new(
-                glam::Vec3::new(r(0), r(1), r(2)),
-                glam::Vec3::new(r(4), r(5), r(6)),
+                glam::Vec3A::new(r(0), r(1), r(2)),
+                glam::Vec3A::new(r(4), r(5), r(6)),
             );
             let candidate = Hit {
                 t: r(8),

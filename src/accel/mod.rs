@@ -9,7 +9,7 @@ pub mod replay;
 pub mod timed;
 pub mod triangle;
 
-use glam::Vec3;
+use glam::Vec3A;
 
 use std::sync::Arc;
 
@@ -17,17 +17,17 @@ use crate::scene::{Geometry, Scene};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ray {
-    pub origin: Vec3,
+    pub origin: Vec3A,
     /// Need not be normalised; distances are in units of its length.
-    pub dir: Vec3,
+    pub dir: Vec3A,
 }
 
 impl Ray {
-    pub fn new(origin: Vec3, dir: Vec3) -> Ray {
+    pub fn new(origin: Vec3A, dir: Vec3A) -> Ray {
         Ray { origin, dir }
     }
     #[inline]
-    pub fn at(&self, t: f32) -> Vec3 {
+    pub fn at(&self, t: f32) -> Vec3A {
         self.origin + t * self.dir
     }
 }

@@ -174,7 +174,6 @@ impl RawRate {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::Vec3;
 
     #[test]
     fn records_up_to_the_cap_and_answers_as_the_backend() {
@@ -192,7 +191,7 @@ mod tests {
             }
         }
         assert!(!rec.full(), "only 50 any-hit queries were made");
-        let _ = rec.occluded(&Ray::new(Vec3::ZERO, Vec3::X), 1.0);
+        let _ = rec.occluded(&Ray::new(glam::Vec3A::ZERO, glam::Vec3A::X), 1.0);
         let (closest, any) = rec.into_queries();
         assert_eq!((closest.len(), any.len()), (100, 51));
         for (k, (r, len)) in closest.iter().enumerate() {

@@ -1,13 +1,13 @@
 //! Fresnel terms: the glTF specification's Schlick form, and the exact unpolarised
 //! dielectric equations used for transmitting materials.
 
-use glam::Vec3;
+use glam::Vec3A;
 
 #[inline]
-pub fn schlick(f0: Vec3, cos: f32) -> Vec3 {
+pub fn schlick(f0: Vec3A, cos: f32) -> Vec3A {
     let m = (1.0 - cos.abs()).clamp(0.0, 1.0);
     let m5 = (m * m) * (m * m) * m;
-    f0 + (Vec3::ONE - f0) * m5
+    f0 + (Vec3A::ONE - f0) * m5
 }
 
 /// Reflectance of a smooth dielectric interface. `cos_i` is measured against the
@@ -37,7 +37,7 @@ pub fn dielectric_f64(cos_i: f64, eta: f64) -> f64 {
 
 /// Refracts `wo` (pointing away from the surface, on the side of `n`) through an
 /// interface of relative index `eta` = n_t / n_i. None under total internal reflection.
-pub fn refract(wo: Vec3, n: Vec3, eta: f32) -> Option<Vec3> {
+pub fn refract(wo: Vec3A, n: Vec3A, eta: f32) -> Option<Vec3A> {
     let cos_i = wo.dot(n);
     let sin2_t = (1.0 - cos_i * cos_i).max(0.0) / (eta * eta);
     if sin2_t >= 1.0 {
@@ -62,8 +62,8 @@ mod tests {
 
     #[test]
     fn refraction_obeys_snell() {
-        let wo = Vec3::new(0.6, 0.0, 0.8);
-        let wt = refract(wo, Vec3::Z, 1.5).unwrap();
+        let wo = Vec3A::new(0.6, 0.0, 0.8);
+        let wt = refract(wo, Vec3A::Z, 1.5).unwrap();
         let sin_i = 0.6;
         let sin_t = wt.x.abs() / wt.length();
         assert!((sin_i - 1.5 * sin_t).abs() < 1e-5);

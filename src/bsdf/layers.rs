@@ -15,7 +15,7 @@
 //! The sheen is in the local frame of the shading normal, the coat in its own (the
 //! same one unless the coat has its own normal, see `Bsdf::with_coat_normal`).
 
-use glam::Vec3;
+use glam::Vec3A;
 use std::f32::consts::{FRAC_1_PI, PI};
 use std::sync::OnceLock;
 
@@ -33,7 +33,7 @@ pub const MIN_SHEEN_ROUGHNESS: f32 = 0.07;
 
 #[derive(Clone, Copy, Debug)]
 pub struct Sheen {
-    pub color: Vec3,
+    pub color: Vec3A,
     /// Sheen roughness (α = roughness²), clamped to [MIN_SHEEN_ROUGHNESS, 1].
     pub roughness: f32,
 }
@@ -106,9 +106,9 @@ fn sheen_lambda(cos: f32, alpha: f32) -> f32 {
 /// Below roughness ≈ 0.3 its albedo exceeds 1 at grazing views (2.5 at cos θ = 0.01
 /// for roughness 0.07): `Layers` divides it by its larger directional albedo there.
 #[inline]
-fn sheen_value(alpha: f32, o: Vec3, i: Vec3) -> f32 {
+fn sheen_value(alpha: f32, o: Vec3A, i: Vec3A) -> f32 {
     let h = (o + i).normalize_or_zero();
-    if h == Vec3::ZERO {
+    if h == Vec3A::ZERO {
         return 0.0;
     }
     let g = 1.0 / (1.0 + sheen_lambda(o.z, alpha) + sheen_lambda(i.z, alpha));
@@ -122,12 +122,12 @@ fn sheen_value(alpha: f32, o: Vec3, i: Vec3) -> f32 {
 
 /// The white coat lobe's value (GGX, Schlick Fresnel at the half vector).
 #[inline]
-fn coat_value(ggx: &Ggx, o: Vec3, i: Vec3) -> f32 {
+fn coat_value(ggx: &Ggx, o: Vec3A, i: Vec3A) -> f32 {
     let h = (o + i).normalize_or_zero();
-    if h == Vec3::ZERO {
+    if h == Vec3A::ZERO {
         return 0.0;
     }
-    let f = fresnel::schlick(Vec3::splat(COAT_F0), o.dot(h)).x;
+    let f = fresnel::schlick(Vec3A::splat(COAT_F0), o.dot(h)).x;
     f * ggx.d(h) * ggx.g2(o, i) / (4.0 * o.z * i.z)
 }
 
@@ -175,9 +175,9 @@ impl AlbedoTable {
     }
 }
 
-fn dir(cos: f32, phi: f32) -> Vec3 {
+fn dir(cos: f32, phi: f32) -> Vec3A {
     let s = (1.0 - cos * cos).max(0.0).sqrt();
-    Vec3::new(s * phi.cos(), s * phi.sin(), cos)
+    Vec3A::new(s * phi.cos(), s * phi.sin(), cos)
 }
 
 /// The white sheen lobe's albedo ∫ f cos θi dωi, by midpoint quadrature in (θi, φi)
@@ -185,7 +185,7 @@ fn dir(cos: f32, phi: f32) -> Vec3 {
 /// the plane of `o`).
 pub fn sheen_albedo_quadrature(cos_o: f32, roughness: f32, n: usize) -> f32 {
     let alpha = Sheen {
-        color: Vec3::ONE,
+        color: Vec3A::ONE,
         roughness,
     }
     .alpha();
@@ -197,7 +197,7 @@ pub fn sheen_albedo_quadrature(cos_o: f32, roughness: f32, n: usize) -> f32 {
         let (s, c) = theta.sin_cos();
         for b in 0..np {
             let phi = (b as f32 + 0.5) / np as f32 * PI;
-            let i = Vec3::new(s * phi.cos(), s * phi.sin(), c);
+            let i = Vec3A::new(s * phi.cos(), s * phi.sin(), c);
             sum += (sheen_value(alpha, o, i) * c * s) as f64;
         }
     }
@@ -221,7 +221,7 @@ pub fn coat_albedo_quadrature(cos_o: f32, roughness: f32, n: usize) -> f32 {
             if i.z <= 0.0 {
                 continue;
             }
-            let f = fresnel::schlick(Vec3::splat(COAT_F0), o.dot(h)).x;
+            let f = fresnel::schlick(Vec3A::splat(COAT_F0), o.dot(h)).x;
             sum += (f * ggx.g2(o, i) / ggx.g1(o)) as f64;
         }
     }
@@ -264,7 +264,7 @@ impl Layers {
     pub fn coat_albedo(&self, cos: f32) -> f32 {
         match &self.coat {
             None => 0.0,
-            Some(c) if self.coat_delta => c.weight * fresnel::schlick(Vec3::splat(COAT_F0), cos).x,
+            Some(c) if self.coat_delta => c.weight * fresnel::schlick(Vec3A::splat(COAT_F0), cos).x,
             Some(c) => c.weight * coat_table().lookup(cos, c.roughness),
         }
     }
@@ -291,15 +291,15 @@ impl Layers {
     /// The layered value from the base's value `base` between `o` (o.z > 0) and `i`
     /// (below the plane for a transmission, which only the base does), the coat in
     /// the same frame.
-    pub fn combine(&self, o: Vec3, i: Vec3, base: Vec3) -> Vec3 {
+    pub fn combine(&self, o: Vec3A, i: Vec3A, base: Vec3A) -> Vec3A {
         let (co, ci) = (o.z, i.z.abs());
-        Vec3::splat(self.coat_lobe(o, i))
+        Vec3A::splat(self.coat_lobe(o, i))
             + self.under(o, i, base, self.coat_albedo(co), self.coat_albedo(ci))
     }
 
     /// The rough coat's own lobe, c·f_coat, between `o` and `i` in the coat's frame
     /// (zero unless both are above it).
-    pub fn coat_lobe(&self, o: Vec3, i: Vec3) -> f32 {
+    pub fn coat_lobe(&self, o: Vec3A, i: Vec3A) -> f32 {
         match &self.coat {
             Some(c) if !self.coat_delta && o.z > 0.0 && i.z > 0.0 => {
                 c.weight * coat_value(&self.coat_ggx, o, i)
@@ -311,7 +311,7 @@ impl Layers {
     /// The base's value `base` with the sheen over it, times what the coat passes on:
     /// `1 − max(eco, eci)`, the coat's weighted albedos at the two directions (the
     /// coat's reflection from either is at most that).
-    pub fn under(&self, o: Vec3, i: Vec3, base: Vec3, eco: f32, eci: f32) -> Vec3 {
+    pub fn under(&self, o: Vec3A, i: Vec3A, base: Vec3A, eco: f32, eci: f32) -> Vec3A {
         let (co, ci) = (o.z, i.z.abs());
         let mut under = base * self.sheen_pass(co, ci);
         if i.z > 0.0 {
@@ -350,7 +350,7 @@ impl Layers {
     }
 
     /// The rough coat's pdf within its lobe, in its frame (o.z > 0).
-    pub fn coat_pdf(&self, o: Vec3, i: Vec3) -> f32 {
+    pub fn coat_pdf(&self, o: Vec3A, i: Vec3A) -> f32 {
         if i.z > 0.0 && self.has_rough_coat() {
             self.coat_ggx.pdf_reflect(o, i)
         } else {
@@ -359,12 +359,12 @@ impl Layers {
     }
 
     /// The sheen's pdf within its lobe (cosine-weighted, o.z > 0).
-    pub fn sheen_pdf(&self, i: Vec3) -> f32 {
+    pub fn sheen_pdf(&self, i: Vec3A) -> f32 {
         i.z.max(0.0) * FRAC_1_PI
     }
 
     /// A direction from the coat's visible normals (rough coat, o.z > 0).
-    pub fn sample_coat(&self, o: Vec3, u: glam::Vec2) -> Vec3 {
+    pub fn sample_coat(&self, o: Vec3A, u: glam::Vec2) -> Vec3A {
         let h = self.coat_ggx.sample_visible_normal(o, u);
         2.0 * o.dot(h) * h - o
     }

@@ -29,7 +29,7 @@ pub mod layers;
 pub mod microfacet;
 pub mod phong;
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3A};
 use std::f32::consts::FRAC_1_PI;
 
 use crate::sampling::{cosine_hemisphere, Frame};
@@ -52,11 +52,11 @@ pub enum TransportMode {
 /// The material parameters at a surface point, textures already applied.
 #[derive(Clone, Copy, Debug)]
 pub struct BsdfParams {
-    pub base_color: Vec3,
+    pub base_color: Vec3A,
     pub metallic: f32,
     pub roughness: f32,
     pub specular: f32,
-    pub specular_color: Vec3,
+    pub specular_color: Vec3A,
     pub ior: f32,
     pub transmission: f32,
     /// True when the mesh bounds a refracting volume (`KHR_materials_volume`).
@@ -64,7 +64,7 @@ pub struct BsdfParams {
     /// Reflect by the paper's modified Phong model instead (`--brdf phong`).
     pub phong: bool,
     /// `KHR_materials_sheen`: colour (zero: no sheen) and roughness.
-    pub sheen_color: Vec3,
+    pub sheen_color: Vec3A,
     pub sheen_roughness: f32,
     /// `KHR_materials_clearcoat`: weight (zero: no coat) and roughness.
     pub clearcoat: f32,
@@ -74,18 +74,18 @@ pub struct BsdfParams {
 impl BsdfParams {
     /// The glTF default material's parameters with the given base colour and no
     /// extension.
-    pub fn plain(base_color: Vec3) -> BsdfParams {
+    pub fn plain(base_color: Vec3A) -> BsdfParams {
         BsdfParams {
             base_color,
             metallic: 1.0,
             roughness: 1.0,
             specular: 1.0,
-            specular_color: Vec3::ONE,
+            specular_color: Vec3A::ONE,
             ior: 1.5,
             transmission: 0.0,
             volume: false,
             phong: false,
-            sheen_color: Vec3::ZERO,
+            sheen_color: Vec3A::ZERO,
             sheen_roughness: 0.0,
             clearcoat: 0.0,
             clearcoat_roughness: 0.0,
@@ -95,10 +95,10 @@ impl BsdfParams {
 
 #[derive(Clone, Copy, Debug)]
 pub struct BsdfSample {
-    pub wi: Vec3,
+    pub wi: Vec3A,
     /// BSDF value; for delta lobes the value whose product with `|wi·ns|/pdf` is the
     /// lobe's weight.
-    pub f: Vec3,
+    pub f: Vec3A,
     /// Solid-angle pdf, or the discrete lobe probability for delta lobes. (The walks
     /// take every density of a path record, the reverse ones included, from the
     /// stored points instead: `walk::surface_pdfs`.)
@@ -110,13 +110,13 @@ pub struct BsdfSample {
 #[derive(Clone, Copy, Debug)]
 pub struct Bsdf {
     pub frame: Frame,
-    pub ng: Vec3,
-    base: Vec3,
+    pub ng: Vec3A,
+    base: Vec3A,
     metallic: f32,
     ggx: Ggx,
     rough: bool,
     specular: f32,
-    f0: Vec3,
+    f0: Vec3A,
     ior: f32,
     transmission: f32,
     volume: bool,
@@ -132,7 +132,7 @@ pub struct Bsdf {
     /// The clear coat's own normal, when it differs from the shading normal
     /// (`set_coat_normal`; zero otherwise: the coat is in the base's frames). Its
     /// frame is built where it is needed, to keep the common BSDF small.
-    coat_normal: Vec3,
+    coat_normal: Vec3A,
     /// Only the diffuse lobe exists (metallic 0, specular 0, no transmission, no
     /// layers): the common case gets a short path through eval, pdf and sample.
     lambertian: bool,
@@ -157,7 +157,7 @@ pub const KAPPA: f32 = 0.2;
 #[derive(Clone, Copy, Debug)]
 struct Tilt {
     /// The unit vector perpendicular to ns towards g, in their plane.
-    u: Vec3,
+    u: Vec3A,
     /// The angle between ns and g.
     angle: f32,
     /// The geometric lobe's probability.
@@ -167,7 +167,7 @@ struct Tilt {
 impl Tilt {
     /// None when the normals agree to within 10⁻⁴ rad: the wedge between the planes
     /// is then too thin to matter, and the BSDF is zero there.
-    fn new(ns: Vec3, ng: Vec3) -> Option<Tilt> {
+    fn new(ns: Vec3A, ng: Vec3A) -> Option<Tilt> {
         let g = if ns.dot(ng) < 0.0 { -ng } else { ng };
         let cos = ns.dot(g);
         let u = g - ns * cos;
@@ -189,7 +189,7 @@ impl Tilt {
 /// Whether `wi` is on the side of `frame`'s plane (relative to `wo`'s) that it is
 /// on of the geometric surface: reflections above, transmissions below.
 #[inline]
-fn lobe_side_agrees(frame: &Frame, ng: Vec3, wo: Vec3, wi: Vec3) -> bool {
+fn lobe_side_agrees(frame: &Frame, ng: Vec3A, wo: Vec3A, wi: Vec3A) -> bool {
     sides_agree(wo.dot(frame.n), wi.dot(frame.n), wo.dot(ng), wi.dot(ng))
 }
 
@@ -212,7 +212,7 @@ struct Cosines {
 
 impl Cosines {
     #[inline]
-    fn new(b: &Bsdf, wo: Vec3, wi: Vec3) -> Cosines {
+    fn new(b: &Bsdf, wo: Vec3A, wi: Vec3A) -> Cosines {
         Cosines {
             o: wo.dot(b.frame.n),
             i: wi.dot(b.frame.n),
@@ -225,13 +225,13 @@ impl Cosines {
 /// `wo` in a frame, flipped into +z, and the way back to world space.
 struct LocalView<'a> {
     frame: &'a Frame,
-    o: Vec3,
+    o: Vec3A,
     flip: bool,
 }
 
 impl<'a> LocalView<'a> {
     #[inline]
-    fn new(frame: &'a Frame, wo: Vec3) -> Self {
+    fn new(frame: &'a Frame, wo: Vec3A) -> Self {
         let mut o = frame.to_local(wo);
         let flip = o.z < 0.0;
         if flip {
@@ -242,7 +242,7 @@ impl<'a> LocalView<'a> {
 
     /// A local direction of the flipped frame in world space.
     #[inline]
-    fn to_world(&self, mut v: Vec3) -> Vec3 {
+    fn to_world(&self, mut v: Vec3A) -> Vec3A {
         if self.flip {
             v.z = -v.z;
         }
@@ -252,7 +252,7 @@ impl<'a> LocalView<'a> {
 
 /// `wo` and `wi` in `frame`, both flipped so that `wo` is in +z.
 #[inline]
-fn local_pair(frame: &Frame, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
+fn local_pair(frame: &Frame, wo: Vec3A, wi: Vec3A) -> (Vec3A, Vec3A) {
     let mut o = frame.to_local(wo);
     let mut i = frame.to_local(wi);
     if o.z < 0.0 {
@@ -263,13 +263,13 @@ fn local_pair(frame: &Frame, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
 }
 
 #[inline]
-fn mean(v: Vec3) -> f32 {
+fn mean(v: Vec3A) -> f32 {
     (v.x + v.y + v.z) * (1.0 / 3.0)
 }
 
 /// A microfacet of lobe G that joins two directions (`Bsdf::glass_normal`).
 struct Facet {
-    h: Vec3,
+    h: Vec3A,
     oh: f32,
     fresnel: f32,
     /// Refraction only: |i·h| / (i·h + o·h/η)², the Jacobian dωh/dωi of the
@@ -290,7 +290,7 @@ struct LobeProbs {
 
 impl Bsdf {
     /// `ns` is the shading normal, `ng` the geometric one (any orientation each).
-    pub fn new(p: &BsdfParams, ns: Vec3, ng: Vec3) -> Bsdf {
+    pub fn new(p: &BsdfParams, ns: Vec3A, ng: Vec3A) -> Bsdf {
         Bsdf::of_material(p).at_normals(ns, ng)
     }
 
@@ -311,10 +311,10 @@ impl Bsdf {
             }),
         );
         let mut bsdf = Bsdf {
-            frame: Frame::from_normal(Vec3::Z),
+            frame: Frame::from_normal(Vec3A::Z),
             tilt: None,
-            coat_normal: Vec3::ZERO,
-            ng: Vec3::Z,
+            coat_normal: Vec3A::ZERO,
+            ng: Vec3A::Z,
             base: p.base_color,
             metallic: p.metallic,
             ggx: Ggx {
@@ -322,7 +322,7 @@ impl Bsdf {
             },
             rough: alpha >= DELTA_ALPHA,
             specular: p.specular,
-            f0: (r * r * p.specular_color).min(Vec3::ONE),
+            f0: (r * r * p.specular_color).min(Vec3A::ONE),
             ior: p.ior,
             transmission: p.transmission,
             volume: p.volume,
@@ -333,7 +333,7 @@ impl Bsdf {
                     p.metallic,
                     p.transmission,
                     p.specular,
-                    (r * r * p.specular_color).min(Vec3::ONE),
+                    (r * r * p.specular_color).min(Vec3A::ONE),
                     alpha.max(DELTA_ALPHA),
                 )
             }),
@@ -351,17 +351,17 @@ impl Bsdf {
     /// This BSDF's material at a point of shading normal `ns` and geometric normal `ng`
     /// (any orientation each), without a coat normal of its own: `new` there.
     #[inline]
-    pub fn at_normals(mut self, ns: Vec3, ng: Vec3) -> Bsdf {
+    pub fn at_normals(mut self, ns: Vec3A, ng: Vec3A) -> Bsdf {
         self.place_at_normals(ns, ng);
         self
     }
 
     /// `at_normals` in place.
     #[inline]
-    pub fn place_at_normals(&mut self, ns: Vec3, ng: Vec3) {
+    pub fn place_at_normals(&mut self, ns: Vec3A, ng: Vec3A) {
         self.frame = Frame::from_normal(ns);
         self.tilt = Tilt::new(ns, ng);
-        self.coat_normal = Vec3::ZERO;
+        self.coat_normal = Vec3A::ZERO;
         self.ng = ng;
     }
 
@@ -374,7 +374,7 @@ impl Bsdf {
     /// fades to that linearly over the last [`KAPPA`] of the direction's geometric
     /// cosine (`coat_view`), so that the base shows through instead of a black facet
     /// and nothing jumps at the coat's horizon.
-    pub fn set_coat_normal(&mut self, nc: Vec3) {
+    pub fn set_coat_normal(&mut self, nc: Vec3A) {
         let has_coat = self.layers.is_some_and(|l| l.has_coat());
         let nc = nc.normalize_or_zero();
         if has_coat && nc.is_finite() && nc.cross(self.frame.n).length() > 1e-4 {
@@ -383,7 +383,7 @@ impl Bsdf {
     }
 
     /// `self` with the coat's own normal (`set_coat_normal`).
-    pub fn with_coat_normal(mut self, nc: Vec3) -> Bsdf {
+    pub fn with_coat_normal(mut self, nc: Vec3A) -> Bsdf {
         self.set_coat_normal(nc);
         self
     }
@@ -391,7 +391,7 @@ impl Bsdf {
     /// The coat's own frame, if it has one.
     #[inline]
     fn coat_frame(&self) -> Option<Frame> {
-        (self.coat_normal != Vec3::ZERO).then(|| Frame::from_normal(self.coat_normal))
+        (self.coat_normal != Vec3A::ZERO).then(|| Frame::from_normal(self.coat_normal))
     }
 
     /// For a direction `w`: its cosine at the coat's own normal on `w`'s side of the
@@ -399,7 +399,7 @@ impl Bsdf {
     /// clamp(cos / (κ·|w·ng|), 0, 1), 1 wherever the coat normal keeps `w` as high as
     /// κ times its geometric cosine.
     #[inline]
-    fn coat_view(&self, w: Vec3) -> (f32, f32) {
+    fn coat_view(&self, w: Vec3A) -> (f32, f32) {
         let g = w.dot(self.ng);
         let n = self.coat_normal;
         let cos = if g < 0.0 { -w.dot(n) } else { w.dot(n) };
@@ -415,8 +415,8 @@ impl Bsdf {
     /// and so what it holds back from the layers below); `cos` is `w`'s cosine in the
     /// frame the coat shares with the base, when it does.
     #[inline]
-    fn coat_albedo_at(&self, l: &Layers, w: Vec3, cos: f32) -> f32 {
-        if self.coat_normal == Vec3::ZERO {
+    fn coat_albedo_at(&self, l: &Layers, w: Vec3A, cos: f32) -> f32 {
+        if self.coat_normal == Vec3A::ZERO {
             return l.coat_albedo(cos);
         }
         let (c, fade) = self.coat_view(w);
@@ -430,7 +430,7 @@ impl Bsdf {
     /// The layers' lobe probabilities for outgoing `wo` at cosine `co` in the frame
     /// it samples in, the base's lobe-weight sum `total`.
     #[inline]
-    fn layer_weights(&self, l: &Layers, wo: Vec3, co: f32, total: f32) -> layers::LayerWeights {
+    fn layer_weights(&self, l: &Layers, wo: Vec3A, co: f32, total: f32) -> layers::LayerWeights {
         l.weights(co, self.coat_albedo_at(l, wo, co), total)
     }
 
@@ -438,7 +438,7 @@ impl Bsdf {
     /// fades, when the coat can join them: both on one side of the surface and above
     /// the coat's plane there.
     #[inline]
-    fn coat_pair(&self, fc: &Frame, wo: Vec3, wi: Vec3) -> Option<(Vec3, Vec3, f32, f32)> {
+    fn coat_pair(&self, fc: &Frame, wo: Vec3A, wi: Vec3A) -> Option<(Vec3A, Vec3A, f32, f32)> {
         if wo.dot(self.ng) * wi.dot(self.ng) <= 0.0 {
             return None;
         }
@@ -457,24 +457,24 @@ impl Bsdf {
         &self,
         l: &Layers,
         fc: &Frame,
-        wo: Vec3,
-        wi: Vec3,
+        wo: Vec3A,
+        wi: Vec3A,
         mode: TransportMode,
-    ) -> Vec3 {
+    ) -> Vec3A {
         let Some((o, i, fade_o, fade_i)) = self.coat_pair(fc, wo, wi) else {
-            return Vec3::ZERO;
+            return Vec3A::ZERO;
         };
         let cos_ns = wi.dot(self.frame.n).abs();
         if cos_ns < 1e-7 {
-            return Vec3::ZERO;
+            return Vec3A::ZERO;
         }
         let factor = self.cosine_at(fc.n, wo, wi, cos_ns, mode);
-        Vec3::splat(l.coat_lobe(o, i) * fade_o * fade_i * factor)
+        Vec3A::splat(l.coat_lobe(o, i) * fade_o * fade_i * factor)
     }
 
     /// The rough coat's pdf within its lobe when it samples in its own frame.
     #[inline(never)]
-    fn own_coat_pdf(&self, l: &Layers, fc: &Frame, wo: Vec3, wi: Vec3) -> f32 {
+    fn own_coat_pdf(&self, l: &Layers, fc: &Frame, wo: Vec3A, wi: Vec3A) -> f32 {
         self.coat_pair(fc, wo, wi)
             .map_or(0.0, |(o, i, _, _)| l.coat_pdf(o, i))
     }
@@ -483,8 +483,8 @@ impl Bsdf {
     /// the same frame, or the sheen here and the coat's hold-back from its own frame
     /// (its own lobe is added by `own_coat_value`).
     #[inline]
-    fn layered(&self, l: &Layers, o: Vec3, i: Vec3, f: Vec3, wo: Vec3, wi: Vec3) -> Vec3 {
-        if self.coat_normal == Vec3::ZERO {
+    fn layered(&self, l: &Layers, o: Vec3A, i: Vec3A, f: Vec3A, wo: Vec3A, wi: Vec3A) -> Vec3A {
+        if self.coat_normal == Vec3A::ZERO {
             return l.combine(o, i, f);
         }
         let eco = self.coat_albedo_at(l, wo, o.z);
@@ -495,7 +495,7 @@ impl Bsdf {
     /// What the layers pass on to a delta lobe of the base from `wo` to `wi` (at the
     /// shading normal, which delta lobes use).
     #[inline]
-    fn delta_pass(&self, l: &Layers, wo: Vec3, wi: Vec3) -> f32 {
+    fn delta_pass(&self, l: &Layers, wo: Vec3A, wi: Vec3A) -> f32 {
         let (co, ci) = (wo.dot(self.frame.n).abs(), wi.dot(self.frame.n).abs());
         l.pass(
             co,
@@ -552,7 +552,7 @@ impl Bsdf {
 
     /// The ratio of refractive indices across the surface, n_t / n_i, for light
     /// leaving along `wo`'s side.
-    fn eta_for(&self, wo: Vec3) -> f32 {
+    fn eta_for(&self, wo: Vec3A) -> f32 {
         if !self.volume || wo.dot(self.ng) >= 0.0 {
             self.ior
         } else {
@@ -630,7 +630,7 @@ impl Bsdf {
 
     /// Local directions oriented so that `wo` is in +z.
     #[inline]
-    fn oriented(&self, wo: Vec3, wi: Vec3) -> (Vec3, Vec3) {
+    fn oriented(&self, wo: Vec3A, wi: Vec3A) -> (Vec3A, Vec3A) {
         local_pair(&self.frame, wo, wi)
     }
 
@@ -639,7 +639,7 @@ impl Bsdf {
     /// and σ·(w·n(θ)) = a cos θ + b sin θ = R cos(θ − δ) ≥ κ·|w·g| at the smallest θ.
     /// The geometric normal itself (θ = tilt) always satisfies it.
     #[inline]
-    fn bend_angle(&self, t: &Tilt, w: Vec3) -> f32 {
+    fn bend_angle(&self, t: &Tilt, w: Vec3A) -> f32 {
         // At the geometric normal on the shading normal's side (not stored with the
         // tilt: the BSDF is copied with every path vertex).
         let wg = w.dot(self.ng);
@@ -679,20 +679,20 @@ impl Bsdf {
     /// directions on one side is a reflection; on opposite sides, a transmission
     /// through the rough dielectric (the only non-delta lobe that transmits).
     #[inline]
-    fn consistent(&self, wo: Vec3, wi: Vec3, o: Vec3, i: Vec3) -> bool {
+    fn consistent(&self, wo: Vec3A, wi: Vec3A, o: Vec3A, i: Vec3A) -> bool {
         let side = wo.dot(self.ng) * wi.dot(self.ng);
         o.z > 0.0 && ((side > 0.0 && i.z > 0.0) || (self.rough_glass && side < 0.0 && i.z < 0.0))
     }
 
     /// Veach's adjoint correction for shading normals, applied to importance transport.
     #[inline]
-    fn adjoint_factor(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
+    fn adjoint_factor(&self, wo: Vec3A, wi: Vec3A, mode: TransportMode) -> f32 {
         self.adjoint_about(self.frame.n, wo, wi, mode)
     }
 
     /// The adjoint correction for a lobe about normal `n`.
     #[inline]
-    fn adjoint_about(&self, n: Vec3, wo: Vec3, wi: Vec3, mode: TransportMode) -> f32 {
+    fn adjoint_about(&self, n: Vec3A, wo: Vec3A, wi: Vec3A, mode: TransportMode) -> f32 {
         if mode == TransportMode::Radiance {
             return 1.0;
         }
@@ -706,12 +706,12 @@ impl Bsdf {
     }
 
     /// Value of the non-delta lobes.
-    pub fn eval(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Vec3 {
+    pub fn eval(&self, wo: Vec3A, wi: Vec3A, mode: TransportMode) -> Vec3A {
         self.eval_pdfs(wo, wi, mode).0
     }
 
     /// Solid-angle pdf with which `sample` produces `wi` from `wo` (non-delta lobes).
-    pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
+    pub fn pdf(&self, wo: Vec3A, wi: Vec3A) -> f32 {
         if let Some(t) = &self.tilt {
             return self.pdf_in(t, &self.frame_at(t, self.bend_angle(t, wo)), wo, wi);
         }
@@ -723,7 +723,7 @@ impl Bsdf {
     }
 
     /// `pdf(wo, wi)` and `pdf(wi, wo)` in one pass.
-    pub fn pdf_pair(&self, wo: Vec3, wi: Vec3) -> (f32, f32) {
+    pub fn pdf_pair(&self, wo: Vec3A, wi: Vec3A) -> (f32, f32) {
         if self.tilt.is_some() {
             return (self.pdf(wo, wi), self.pdf(wi, wo));
         }
@@ -748,14 +748,14 @@ impl Bsdf {
     /// in its own frame may still.
     fn pdf_local(
         &self,
-        mut o: Vec3,
-        mut i: Vec3,
+        mut o: Vec3A,
+        mut i: Vec3A,
         eta: f32,
-        wo: Vec3,
-        wi: Vec3,
+        wo: Vec3A,
+        wi: Vec3A,
         in_frame: bool,
     ) -> f32 {
-        let own_coat = self.coat_normal != Vec3::ZERO;
+        let own_coat = self.coat_normal != Vec3A::ZERO;
         if !in_frame && !own_coat {
             return 0.0;
         }
@@ -780,7 +780,7 @@ impl Bsdf {
     }
 
     /// The base's pdf (o.z > 0), its lobe probabilities `p` at `o`.
-    fn base_pdf(&self, o: Vec3, i: Vec3, eta: f32, p: &LobeProbs) -> f32 {
+    fn base_pdf(&self, o: Vec3A, i: Vec3A, eta: f32, p: &LobeProbs) -> f32 {
         let mut pdf = 0.0;
         if i.z > 0.0 {
             pdf += p.d * i.z * FRAC_1_PI;
@@ -804,7 +804,7 @@ impl Bsdf {
     /// the other lies near the critical angle, where 1 − F is ill-conditioned, and both
     /// orders of the same pair must give the same value.
     #[inline]
-    fn glass_normal(&self, o: Vec3, i: Vec3, eta: f32) -> Option<Facet> {
+    fn glass_normal(&self, o: Vec3A, i: Vec3A, eta: f32) -> Option<Facet> {
         let refracts = i.z < 0.0 && self.volume;
         // Renormalised: an f32 unit vector's length is off by ~10⁻⁷, which moves a
         // cosine near the critical angle as much as a 10⁻² error in the angle would.
@@ -833,7 +833,7 @@ impl Bsdf {
             // In f64 too: the denominator cancels where the two terms meet.
             let denom = ih + oh / eta64;
             Facet {
-                h: h.as_vec3(),
+                h: h.as_vec3a(),
                 oh: oh as f32,
                 fresnel: fresnel::dielectric_f64(oh, eta64) as f32,
                 dh_di: if refracts {
@@ -847,7 +847,7 @@ impl Bsdf {
 
     /// Lobe G's pdf (within the lobe) of `i` from `o` (o.z > 0): a visible normal, then
     /// reflection with probability F at it, refraction otherwise.
-    fn glass_pdf(&self, o: Vec3, i: Vec3, eta: f32) -> f32 {
+    fn glass_pdf(&self, o: Vec3A, i: Vec3A, eta: f32) -> f32 {
         let Some(m) = self.glass_normal(o, i, eta) else {
             return 0.0;
         };
@@ -863,16 +863,16 @@ impl Bsdf {
     }
 
     /// Lobe G's value (o.z > 0), the adjoint factor excluded.
-    fn glass_eval(&self, o: Vec3, i: Vec3, eta: f32, mode: TransportMode) -> Vec3 {
+    fn glass_eval(&self, o: Vec3A, i: Vec3A, eta: f32, mode: TransportMode) -> Vec3A {
         let Some(m) = self.glass_normal(o, i, eta) else {
-            return Vec3::ZERO;
+            return Vec3A::ZERO;
         };
         let (h, f) = (m.h, m.fresnel);
         let weight = (1.0 - self.metallic) * self.transmission;
         let dg = self.ggx.d(h) * self.ggx.g2(o, i);
         let cos = o.z * i.z.abs();
         if i.z > 0.0 {
-            return Vec3::splat(weight * f * dg / (4.0 * cos));
+            return Vec3A::splat(weight * f * dg / (4.0 * cos));
         }
         if !self.volume {
             return self.base * (weight * (1.0 - f) * dg / (4.0 * cos));
@@ -886,7 +886,7 @@ impl Bsdf {
     }
 
     /// The value and both pdfs (`wo`→`wi` and `wi`→`wo`) in one pass.
-    pub fn eval_pdfs(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Vec3, f32, f32) {
+    pub fn eval_pdfs(&self, wo: Vec3A, wi: Vec3A, mode: TransportMode) -> (Vec3A, f32, f32) {
         self.eval_with(wo, wi, mode, true)
     }
 
@@ -895,11 +895,11 @@ impl Bsdf {
     #[inline]
     fn eval_with(
         &self,
-        wo: Vec3,
-        wi: Vec3,
+        wo: Vec3A,
+        wi: Vec3A,
         mode: TransportMode,
         reverse: bool,
-    ) -> (Vec3, f32, f32) {
+    ) -> (Vec3A, f32, f32) {
         match &self.tilt {
             None => self.eval_pdfs_untilted(wo, wi, mode, reverse),
             Some(t) => self.eval_pdfs_tilted(t, wo, wi, mode, reverse),
@@ -911,13 +911,13 @@ impl Bsdf {
     fn eval_pdfs_tilted(
         &self,
         t: &Tilt,
-        wo: Vec3,
-        wi: Vec3,
+        wo: Vec3A,
+        wi: Vec3A,
         mode: TransportMode,
         reverse: bool,
-    ) -> (Vec3, f32, f32) {
+    ) -> (Vec3A, f32, f32) {
         if !self.sides_allowed(wo, wi) {
-            return (Vec3::ZERO, 0.0, 0.0);
+            return (Vec3A::ZERO, 0.0, 0.0);
         }
         let cos_ns = wi.dot(self.frame.n).abs();
         let (to, ti) = (self.bend_angle(t, wo), self.bend_angle(t, wi));
@@ -932,7 +932,7 @@ impl Bsdf {
         };
         let side = wo.dot(self.ng) * wi.dot(self.ng);
         if o.z <= 0.0 || i.z * side <= 0.0 || cos_ns < 1e-7 {
-            return (Vec3::ZERO, pdf, pdf_rev);
+            return (Vec3A::ZERO, pdf, pdf_rev);
         }
         let mut f = if self.lambertian {
             self.base * FRAC_1_PI
@@ -950,7 +950,7 @@ impl Bsdf {
     /// `n` (a bent one, the coat's) needs its own cosine instead, and for importance
     /// the adjoint of it (Veach's correction at `n`): the factor that converts.
     #[inline]
-    fn cosine_at(&self, n: Vec3, wo: Vec3, wi: Vec3, cos_ns: f32, mode: TransportMode) -> f32 {
+    fn cosine_at(&self, n: Vec3A, wo: Vec3A, wi: Vec3A, cos_ns: f32, mode: TransportMode) -> f32 {
         match mode {
             TransportMode::Radiance => wi.dot(n).abs() / cos_ns,
             TransportMode::Importance => {
@@ -967,27 +967,27 @@ impl Bsdf {
     /// The coat's own lobe when it has its own frame (zero otherwise: then
     /// `Layers::combine` has it).
     #[inline]
-    fn own_coat(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Vec3 {
-        if self.coat_normal == Vec3::ZERO {
-            return Vec3::ZERO;
+    fn own_coat(&self, wo: Vec3A, wi: Vec3A, mode: TransportMode) -> Vec3A {
+        if self.coat_normal == Vec3A::ZERO {
+            return Vec3A::ZERO;
         }
         match (&self.layers, self.coat_frame()) {
             (Some(l), Some(fc)) => self.own_coat_value(l, &fc, wo, wi, mode),
-            _ => Vec3::ZERO,
+            _ => Vec3A::ZERO,
         }
     }
 
     /// Reflection stays on its side of the geometric surface; only rough glass
     /// transmits through it (delta lobes are not evaluated).
     #[inline]
-    fn sides_allowed(&self, wo: Vec3, wi: Vec3) -> bool {
+    fn sides_allowed(&self, wo: Vec3A, wi: Vec3A) -> bool {
         let side = wo.dot(self.ng) * wi.dot(self.ng);
         side > 0.0 || (self.rough_glass && side < 0.0)
     }
 
     /// The density of sampling `wi` from `wo` with bent normals: the lobes in `fo`
     /// (the frame bent for `wo`), and the geometric lobe.
-    fn pdf_in(&self, t: &Tilt, fo: &Frame, wo: Vec3, wi: Vec3) -> f32 {
+    fn pdf_in(&self, t: &Tilt, fo: &Frame, wo: Vec3A, wi: Vec3A) -> f32 {
         if !self.sides_allowed(wo, wi) {
             return 0.0;
         }
@@ -1013,17 +1013,17 @@ impl Bsdf {
 
     fn eval_pdfs_untilted(
         &self,
-        wo: Vec3,
-        wi: Vec3,
+        wo: Vec3A,
+        wi: Vec3A,
         mode: TransportMode,
         reverse: bool,
-    ) -> (Vec3, f32, f32) {
+    ) -> (Vec3A, f32, f32) {
         if self.lambertian {
             return self.lambertian_eval_pdfs(&Cosines::new(self, wo, wi), mode);
         }
         let (o, i) = self.oriented(wo, wi);
         if !self.consistent(wo, wi, o, i) {
-            return (Vec3::ZERO, 0.0, 0.0);
+            return (Vec3A::ZERO, 0.0, 0.0);
         }
         let eta = self.eta_for(wo);
         let mut f = self.base_eval(o, i, eta, mode);
@@ -1046,12 +1046,12 @@ impl Bsdf {
     /// path (`oriented`, `consistent`, `adjoint_factor`), without the frame transforms
     /// whose other components it never reads.
     #[inline]
-    fn lambertian_eval_pdfs(&self, c: &Cosines, mode: TransportMode) -> (Vec3, f32, f32) {
+    fn lambertian_eval_pdfs(&self, c: &Cosines, mode: TransportMode) -> (Vec3A, f32, f32) {
         // `oriented`: wo in +z.
         let (o, i) = if c.o < 0.0 { (-c.o, -c.i) } else { (c.o, c.i) };
         // `consistent` (a diffuse-only BSDF has no rough glass).
         if !(o > 0.0 && c.go * c.gi > 0.0 && i > 0.0) {
-            return (Vec3::ZERO, 0.0, 0.0);
+            return (Vec3A::ZERO, 0.0, 0.0);
         }
         // `adjoint_factor`: |wo·n| = o and |wi·n| = i here.
         let adjoint = if mode == TransportMode::Radiance {
@@ -1074,7 +1074,7 @@ impl Bsdf {
     }
 
     /// The base's non-delta value (o.z > 0), the adjoint factor excluded.
-    fn base_eval(&self, o: Vec3, i: Vec3, eta: f32, mode: TransportMode) -> Vec3 {
+    fn base_eval(&self, o: Vec3A, i: Vec3A, eta: f32, mode: TransportMode) -> Vec3A {
         if i.z < 0.0 {
             // Transmission: lobe G only.
             return self.glass_eval(o, i, eta, mode);
@@ -1119,7 +1119,7 @@ impl Bsdf {
 
     pub fn sample(
         &self,
-        wo: Vec3,
+        wo: Vec3A,
         u_lobe: f32,
         u: Vec2,
         mode: TransportMode,
@@ -1169,7 +1169,7 @@ impl Bsdf {
     #[inline]
     fn lambertian_sample(
         &self,
-        wo: Vec3,
+        wo: Vec3A,
         u_lobe: f32,
         u: Vec2,
         mode: TransportMode,
@@ -1202,8 +1202,8 @@ impl Bsdf {
     fn non_delta(
         &self,
         frame: &Frame,
-        wo: Vec3,
-        wi: Vec3,
+        wo: Vec3A,
+        wi: Vec3A,
         mode: TransportMode,
         transmitted: bool,
     ) -> Option<BsdfSample> {
@@ -1221,7 +1221,7 @@ impl Bsdf {
             }
             self.eval_with(wo, wi, mode, false)
         };
-        (pdf > 0.0 && f != Vec3::ZERO).then_some(BsdfSample {
+        (pdf > 0.0 && f != Vec3A::ZERO).then_some(BsdfSample {
             wi,
             f,
             pdf,
@@ -1237,7 +1237,7 @@ impl Bsdf {
         &self,
         frame: &Frame,
         keep: f32,
-        wo: Vec3,
+        wo: Vec3A,
         u_lobe: f32,
         u: Vec2,
         mode: TransportMode,
@@ -1251,9 +1251,9 @@ impl Bsdf {
             return None;
         }
         let w = self.layer_weights(l, wo, o.z, self.probs(o.z, self.eta_for(wo)).total);
-        let unorient = |v: Vec3| view.to_world(v);
+        let unorient = |v: Vec3A| view.to_world(v);
         let non_delta =
-            |wi: Vec3, transmitted: bool| self.non_delta(frame, wo, wi, mode, transmitted);
+            |wi: Vec3A, transmitted: bool| self.non_delta(frame, wo, wi, mode, transmitted);
         if u_lobe < w.coat {
             if l.coat_is_delta() {
                 // A mirror about the coat's normal itself, never a bent one.
@@ -1271,7 +1271,7 @@ impl Bsdf {
                 };
                 return Some(BsdfSample {
                     wi,
-                    f: Vec3::splat(weight * self.adjoint_about(n, wo, wi, mode)) / cos_i,
+                    f: Vec3A::splat(weight * self.adjoint_about(n, wo, wi, mode)) / cos_i,
                     pdf: keep * w.coat,
                     delta: true,
                     transmitted: false,
@@ -1320,7 +1320,7 @@ impl Bsdf {
         &self,
         frame: &Frame,
         keep: f32,
-        wo: Vec3,
+        wo: Vec3A,
         u_lobe: f32,
         u: Vec2,
         mode: TransportMode,
@@ -1333,7 +1333,7 @@ impl Bsdf {
         let eta = self.eta_for(wo);
         let p = self.probs(o.z, eta);
         // A sampled direction of a non-delta lobe (local `i`).
-        let non_delta = |i: Vec3| self.non_delta(frame, wo, view.to_world(i), mode, i.z < 0.0);
+        let non_delta = |i: Vec3A| self.non_delta(frame, wo, view.to_world(i), mode, i.z < 0.0);
         if u_lobe < p.d + p.s {
             let i = if u_lobe < p.d {
                 cosine_hemisphere(u)
@@ -1364,7 +1364,7 @@ impl Bsdf {
             } else if reflect {
                 reflected
             } else {
-                Vec3::new(reflected.x, reflected.y, -reflected.z)
+                Vec3A::new(reflected.x, reflected.y, -reflected.z)
             };
             return non_delta(i);
         }
@@ -1372,7 +1372,7 @@ impl Bsdf {
         // bent one: then each direction of a pair is the other's image both ways.
         let view = LocalView::new(&self.frame, wo);
         let o = view.o;
-        let unorient = |v: Vec3| view.to_world(v);
+        let unorient = |v: Vec3A| view.to_world(v);
         let m = self.metallic;
         let t = self.transmission;
         let fe = if t > 0.0 {
@@ -1381,12 +1381,12 @@ impl Bsdf {
             0.0
         };
         if u_lobe < p.d + p.s + p.g + p.r {
-            let i = Vec3::new(-o.x, -o.y, o.z);
+            let i = Vec3A::new(-o.x, -o.y, o.z);
             let wi = unorient(i);
             if wo.dot(self.ng) * wi.dot(self.ng) <= 0.0 {
                 return None;
             }
-            let mut weight = (1.0 - m) * t * fe * Vec3::ONE;
+            let mut weight = (1.0 - m) * t * fe * Vec3A::ONE;
             if let (Some(ph), false) = (&self.phong, self.rough) {
                 // Phong's mirror limit: ks, without Fresnel.
                 weight += ph.ks;
@@ -1408,7 +1408,7 @@ impl Bsdf {
             return None;
         }
         let (i, radiance_scale) = if self.volume {
-            let i = fresnel::refract(o, Vec3::Z, eta)?;
+            let i = fresnel::refract(o, Vec3A::Z, eta)?;
             (i, 1.0 / (eta * eta))
         } else {
             (-o, 1.0)

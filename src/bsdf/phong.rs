@@ -21,7 +21,7 @@
 //! (`Bsdf::specularity`): (1 − α)⁴ = (1 − √(2/(n + 2)))⁴, 0 for n = 0 (a uniform lobe,
 //! as diffuse as a Lambertian one) rising to 1 as the lobe narrows to a mirror.
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3A};
 use std::f32::consts::PI;
 
 use crate::sampling::Frame;
@@ -47,8 +47,8 @@ impl BrdfModel {
 
 #[derive(Clone, Copy, Debug)]
 pub struct Phong {
-    pub kd: Vec3,
-    pub ks: Vec3,
+    pub kd: Vec3A,
+    pub ks: Vec3A,
     pub exponent: f32,
 }
 
@@ -56,11 +56,11 @@ impl Phong {
     /// The mapping in the module comment; `alpha` is roughness², `f0` the dielectric's
     /// normal-incidence reflectance.
     pub fn from_gltf(
-        base: Vec3,
+        base: Vec3A,
         metallic: f32,
         transmission: f32,
         specular: f32,
-        f0: Vec3,
+        f0: Vec3A,
         alpha: f32,
     ) -> Phong {
         let opaque = (1.0 - metallic) * (1.0 - transmission);
@@ -72,16 +72,16 @@ impl Phong {
     }
 
     #[inline]
-    fn cos_alpha(o: Vec3, i: Vec3) -> f32 {
-        Vec3::new(-o.x, -o.y, o.z).dot(i)
+    fn cos_alpha(o: Vec3A, i: Vec3A) -> f32 {
+        Vec3A::new(-o.x, -o.y, o.z).dot(i)
     }
 
     /// The glossy lobe's value (local frame, both directions above the surface).
     #[inline]
-    pub fn glossy(&self, o: Vec3, i: Vec3) -> Vec3 {
+    pub fn glossy(&self, o: Vec3A, i: Vec3A) -> Vec3A {
         let c = Self::cos_alpha(o, i);
         if c <= 0.0 {
-            return Vec3::ZERO;
+            return Vec3A::ZERO;
         }
         let n = self.exponent;
         self.ks * ((n + 2.0) / (2.0 * PI) * c.powf(n))
@@ -91,7 +91,7 @@ impl Phong {
     /// puts below the surface are lost (the walk stops), so the pdf integrates to
     /// less than 1 over the upper hemisphere.
     #[inline]
-    pub fn pdf(&self, o: Vec3, i: Vec3) -> f32 {
+    pub fn pdf(&self, o: Vec3A, i: Vec3A) -> f32 {
         let c = Self::cos_alpha(o, i);
         if c <= 0.0 {
             return 0.0;
@@ -101,12 +101,12 @@ impl Phong {
     }
 
     /// A direction from the glossy lobe about r(o) (may lie below the surface).
-    pub fn sample(&self, o: Vec3, u: Vec2) -> Vec3 {
-        let r = Vec3::new(-o.x, -o.y, o.z);
+    pub fn sample(&self, o: Vec3A, u: Vec2) -> Vec3A {
+        let r = Vec3A::new(-o.x, -o.y, o.z);
         let cos = u.x.powf(1.0 / (self.exponent + 1.0));
         let sin = (1.0 - cos * cos).max(0.0).sqrt();
         let phi = 2.0 * PI * u.y;
-        let local = Vec3::new(sin * phi.cos(), sin * phi.sin(), cos);
+        let local = Vec3A::new(sin * phi.cos(), sin * phi.sin(), cos);
         Frame::from_normal(r).to_world(local).normalize()
     }
 }

@@ -24,7 +24,7 @@ fn params(base: f32, metallic: f32, roughness: f32, specular: f32) -> BsdfParams
         metallic,
         roughness,
         specular,
-        ..BsdfParams::plain(Vec3::splat(base))
+        ..BsdfParams::plain(Vec3A::splat(base))
     }
 }
 
@@ -61,7 +61,7 @@ fn rough_materials() -> Vec<(&'static str, BsdfParams)> {
 /// `p` with a white-ish `KHR_materials_sheen` layer (colour `c`, its roughness).
 fn sheen(p: BsdfParams, c: f32, roughness: f32) -> BsdfParams {
     BsdfParams {
-        sheen_color: Vec3::new(c, 0.9 * c, 0.8 * c),
+        sheen_color: Vec3A::new(c, 0.9 * c, 0.8 * c),
         sheen_roughness: roughness,
         ..p
     }
@@ -103,9 +103,9 @@ fn rough_glass_materials() -> Vec<(&'static str, BsdfParams)> {
 /// Outgoing cosines to test rough glass at: from outside and from inside.
 const GLASS_COS: [f32; 5] = [0.9, 0.4, 0.1, -0.5, -0.95];
 
-fn dir(cos_theta: f32, phi: f32) -> Vec3 {
+fn dir(cos_theta: f32, phi: f32) -> Vec3A {
     let s = (1.0 - cos_theta * cos_theta).max(0.0).sqrt();
-    Vec3::new(s * phi.cos(), s * phi.sin(), cos_theta)
+    Vec3A::new(s * phi.cos(), s * phi.sin(), cos_theta)
 }
 
 #[test]
@@ -122,14 +122,14 @@ fn sampled_directions_follow_the_pdf_chi_square() {
         }
     }
     for (name, p, cos_o) in cases {
-        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        let bsdf = Bsdf::new(&p, Vec3A::Z, Vec3A::Z);
         check_sampling(&format!("{name}, cos_o {cos_o}"), &bsdf, dir(cos_o, 0.7));
     }
 }
 
 /// A million samples from `wo` against the pdf, in 20 × 40 bins of (cos θ, φ) over
 /// the sphere; each sample's value and pdf must be what `eval` and `pdf` give.
-fn check_sampling(what: &str, bsdf: &Bsdf, wo: Vec3) {
+fn check_sampling(what: &str, bsdf: &Bsdf, wo: Vec3A) {
     let (nc, np) = (20usize, 40usize);
     let mut rng = Lcg(17);
     let n = 1_000_000;
@@ -173,7 +173,7 @@ fn pdfs_integrate_to_at_most_one() {
     let mut rng = Lcg(5);
     let glass = rough_glass_materials();
     for (name, p) in rough_materials().into_iter().chain(glass) {
-        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        let bsdf = Bsdf::new(&p, Vec3A::Z, Vec3A::Z);
         let cosines: &[f32] = if p.transmission > 0.0 {
             &[0.95, 0.5, 0.05, -0.5, -0.95]
         } else {
@@ -219,7 +219,7 @@ fn pairs_agree(name: &str, bsdf: &Bsdf, mode_ab: TransportMode, seed: u64) -> us
             (fab - fba).abs().max_element() <= 1e-4 * fab.max_element().max(1e-3),
             "{name}: {a} → {b}: {fab} vs {fba}"
         );
-        if a.z * b.z < 0.0 && fab != Vec3::ZERO {
+        if a.z * b.z < 0.0 && fab != Vec3A::ZERO {
             transmitted += 1;
         }
     }
@@ -229,7 +229,7 @@ fn pairs_agree(name: &str, bsdf: &Bsdf, mode_ab: TransportMode, seed: u64) -> us
 #[test]
 fn reciprocity() {
     for (name, p) in rough_materials() {
-        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        let bsdf = Bsdf::new(&p, Vec3A::Z, Vec3A::Z);
         pairs_agree(name, &bsdf, TransportMode::Radiance, 9);
     }
 }
@@ -242,7 +242,7 @@ fn reciprocity() {
 fn importance_transport_is_the_adjoint_of_radiance_transport() {
     let glass = rough_glass_materials();
     for (name, p) in rough_materials().into_iter().chain(glass) {
-        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        let bsdf = Bsdf::new(&p, Vec3A::Z, Vec3A::Z);
         let transmitted = pairs_agree(name, &bsdf, TransportMode::Importance, 19);
         if p.transmission > 0.0 {
             assert!(
@@ -255,7 +255,7 @@ fn importance_transport_is_the_adjoint_of_radiance_transport() {
 
 /// The albedo seen from `wo` (of the largest channel), by 200 000 samples of the BSDF:
 /// its mean and standard error.
-fn albedo(bsdf: &Bsdf, wo: Vec3, mode: TransportMode, rng: &mut Lcg) -> (f64, f64) {
+fn albedo(bsdf: &Bsdf, wo: Vec3A, mode: TransportMode, rng: &mut Lcg) -> (f64, f64) {
     let n = 200_000;
     let (mut s, mut s2) = (0.0f64, 0.0f64);
     for _ in 0..n {
@@ -281,7 +281,7 @@ fn albedo(bsdf: &Bsdf, wo: Vec3, mode: TransportMode, rng: &mut Lcg) -> (f64, f6
 fn rough_glass_albedo_is_at_most_one() {
     let mut rng = Lcg(23);
     for (name, p) in rough_glass_materials() {
-        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        let bsdf = Bsdf::new(&p, Vec3A::Z, Vec3A::Z);
         for cos_o in GLASS_COS {
             let (mean, se) = albedo(&bsdf, dir(cos_o, 0.3), TransportMode::Importance, &mut rng);
             eprintln!("{name} cos {cos_o}: albedo {mean:.4} ± {se:.4}");
@@ -304,7 +304,7 @@ fn albedo_never_exceeds_one() {
     materials.push(("white plastic 0.3", params(1.0, 0.0, 0.3, 1.0)));
     materials.push(("white metal 0.3", params(1.0, 1.0, 0.3, 1.0)));
     for (name, p) in materials {
-        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        let bsdf = Bsdf::new(&p, Vec3A::Z, Vec3A::Z);
         for cos_o in [1.0f32, 0.7, 0.3, 0.05] {
             let (mean, se) = albedo(&bsdf, dir(cos_o, 0.3), TransportMode::Radiance, &mut rng);
             assert!(
@@ -317,29 +317,29 @@ fn albedo_never_exceeds_one() {
 
 #[test]
 fn lambertian_limit_is_exact() {
-    let bsdf = Bsdf::new(&params(0.6, 0.0, 1.0, 0.0), Vec3::Z, Vec3::Z);
+    let bsdf = Bsdf::new(&params(0.6, 0.0, 1.0, 0.0), Vec3A::Z, Vec3A::Z);
     let f = bsdf.eval(dir(0.3, 0.0), dir(0.8, 2.0), TransportMode::Radiance);
-    assert!((f - Vec3::splat(0.6 / PI)).abs().max_element() < 1e-6);
+    assert!((f - Vec3A::splat(0.6 / PI)).abs().max_element() < 1e-6);
     // Light arriving from below the surface is not reflected up.
     assert_eq!(
         bsdf.eval(dir(0.3, 0.0), dir(-0.8, 2.0), TransportMode::Radiance),
-        Vec3::ZERO
+        Vec3A::ZERO
     );
 }
 
 #[test]
 fn perfect_mirror_is_a_delta_of_weight_one() {
-    let bsdf = Bsdf::new(&params(1.0, 1.0, 0.0, 1.0), Vec3::Z, Vec3::Z);
+    let bsdf = Bsdf::new(&params(1.0, 1.0, 0.0, 1.0), Vec3A::Z, Vec3A::Z);
     assert!(bsdf.is_delta());
     let wo = dir(0.6, 1.0);
     let s = bsdf
         .sample(wo, 0.5, Vec2::new(0.3, 0.3), TransportMode::Radiance)
         .unwrap();
     assert!(s.delta);
-    assert!((s.wi - Vec3::new(-wo.x, -wo.y, wo.z)).length() < 1e-5);
+    assert!((s.wi - Vec3A::new(-wo.x, -wo.y, wo.z)).length() < 1e-5);
     let w = s.f * s.wi.z.abs() / s.pdf;
-    assert!((w - Vec3::ONE).abs().max_element() < 1e-5, "{w}");
-    assert_eq!(bsdf.eval(wo, s.wi, TransportMode::Radiance), Vec3::ZERO);
+    assert!((w - Vec3A::ONE).abs().max_element() < 1e-5, "{w}");
+    assert_eq!(bsdf.eval(wo, s.wi, TransportMode::Radiance), Vec3A::ZERO);
 }
 
 #[test]
@@ -350,7 +350,7 @@ fn smooth_glass_conserves_energy_and_refracts() {
         roughness: 0.0,
         ..params(1.0, 0.0, 0.0, 1.0)
     };
-    let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+    let bsdf = Bsdf::new(&p, Vec3A::Z, Vec3A::Z);
     assert!(bsdf.is_delta());
     let mut rng = Lcg(3);
     for cos_o in [0.9f32, 0.5, 0.1] {
@@ -389,8 +389,8 @@ fn smooth_glass_conserves_energy_and_refracts() {
 #[test]
 fn shading_normal_never_leaks_through_the_geometric_surface() {
     // Shading normal tilted 60° from the geometric one.
-    let ns = Vec3::new(0.866, 0.0, 0.5);
-    let bsdf = Bsdf::new(&params(0.8, 0.0, 1.0, 0.0), ns, Vec3::Z);
+    let ns = Vec3A::new(0.866, 0.0, 0.5);
+    let bsdf = Bsdf::new(&params(0.8, 0.0, 1.0, 0.0), ns, Vec3A::Z);
     let mut rng = Lcg(21);
     for _ in 0..10_000 {
         let wo = crate::sampling::uniform_sphere(rng.v2());
@@ -409,22 +409,22 @@ fn shading_normal_never_leaks_through_the_geometric_surface() {
 #[test]
 fn phong_follows_its_formula() {
     let p = BsdfParams {
-        base_color: Vec3::new(0.6, 0.4, 0.2),
+        base_color: Vec3A::new(0.6, 0.4, 0.2),
         metallic: 0.25,
         ..phong(0.5, 0.25, 0.5)
     };
-    let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+    let bsdf = Bsdf::new(&p, Vec3A::Z, Vec3A::Z);
     let f0 = 0.04f32;
     let kd = 0.75 * p.base_color * (1.0 - f0);
-    let ks = 0.25 * p.base_color + Vec3::splat(0.75 * f0);
+    let ks = 0.25 * p.base_color + Vec3A::splat(0.75 * f0);
     let n = 2.0 / (0.25f32 * 0.25) - 2.0;
     let (wo, wi) = (dir(0.8, 0.0), dir(0.7, 3.0));
-    let cos_a = Vec3::new(-wo.x, -wo.y, wo.z).dot(wi);
+    let cos_a = Vec3A::new(-wo.x, -wo.y, wo.z).dot(wi);
     let want = kd / PI + ks * ((n + 2.0) / (2.0 * PI) * cos_a.max(0.0).powf(n));
     let got = bsdf.eval(wo, wi, TransportMode::Radiance);
     assert!((got - want).abs().max_element() < 1e-5, "{got} vs {want}");
     // Near the mirror direction the glossy term dominates.
-    let r = Vec3::new(-wo.x, -wo.y, wo.z);
+    let r = Vec3A::new(-wo.x, -wo.y, wo.z);
     let peak = bsdf.eval(wo, r, TransportMode::Radiance);
     let want = kd / PI + ks * ((n + 2.0) / (2.0 * PI));
     assert!(
@@ -432,20 +432,20 @@ fn phong_follows_its_formula() {
         "{peak}"
     );
     // Mirror limit: a delta of weight ks.
-    let mirror = Bsdf::new(&phong(0.8, 1.0, 0.0), Vec3::Z, Vec3::Z);
+    let mirror = Bsdf::new(&phong(0.8, 1.0, 0.0), Vec3A::Z, Vec3A::Z);
     assert!(mirror.is_delta());
     let s = mirror
         .sample(wo, 0.5, Vec2::new(0.2, 0.7), TransportMode::Radiance)
         .unwrap();
     let w = s.f * s.wi.z.abs() / s.pdf;
-    assert!((w - Vec3::splat(0.8)).abs().max_element() < 1e-5, "{w}");
+    assert!((w - Vec3A::splat(0.8)).abs().max_element() < 1e-5, "{w}");
     // White furnace at normal incidence: a white Phong metal reflects exactly all.
-    let white = Bsdf::new(&phong(1.0, 1.0, 0.5), Vec3::Z, Vec3::Z);
-    let (mean, se) = albedo(&white, Vec3::Z, TransportMode::Radiance, &mut Lcg(29));
+    let white = Bsdf::new(&phong(1.0, 1.0, 0.5), Vec3A::Z, Vec3A::Z);
+    let (mean, se) = albedo(&white, Vec3A::Z, TransportMode::Radiance, &mut Lcg(29));
     assert!((mean - 1.0).abs() < 4.0 * se + 1e-6, "albedo {mean} ± {se}");
     // Its specularity is that of a GGX lobe of the same α.
-    let g = Bsdf::new(&params(0.9, 1.0, 0.5, 1.0), Vec3::Z, Vec3::Z);
-    let ph = Bsdf::new(&phong(0.9, 1.0, 0.5), Vec3::Z, Vec3::Z);
+    let g = Bsdf::new(&params(0.9, 1.0, 0.5, 1.0), Vec3A::Z, Vec3A::Z);
+    let ph = Bsdf::new(&phong(0.9, 1.0, 0.5), Vec3A::Z, Vec3A::Z);
     assert!((g.specularity() - ph.specularity()).abs() < 1e-6);
 }
 
@@ -460,7 +460,7 @@ fn layers_follow_their_formulas() {
     let black = params(0.0, 0.0, 1.0, 0.0);
     // Sheen: roughness 0.6 (α 0.36) keeps its albedo below 1, so nothing rescales it.
     let alpha = 0.36f32;
-    let bsdf = Bsdf::new(&sheen(black, 0.5, 0.6), Vec3::Z, Vec3::Z);
+    let bsdf = Bsdf::new(&sheen(black, 0.5, 0.6), Vec3A::Z, Vec3A::Z);
     let l = |c: f32| {
         let t = (1.0 - alpha) * (1.0 - alpha);
         let m = |a1: f32, a0: f32| a1 * (1.0 - t) + a0 * t;
@@ -477,27 +477,27 @@ fn layers_follow_their_formulas() {
     };
     let d = (2.0 + 1.0 / alpha) * (1.0 - h.z * h.z).powf(0.5 / alpha) / (2.0 * PI);
     let v = 1.0 / ((1.0 + lambda(wo.z) + lambda(wi.z)) * 4.0 * wo.z * wi.z);
-    let want = Vec3::new(0.5, 0.45, 0.4) * d * v;
+    let want = Vec3A::new(0.5, 0.45, 0.4) * d * v;
     let got = bsdf.eval(wo, wi, TransportMode::Radiance);
     assert!(
         (got - want).abs().max_element() < 1e-5 * want.max_element().max(1.0),
         "{got} vs {want}"
     );
     // A rough coat of weight 0.7 over black.
-    let bsdf = Bsdf::new(&coat(black, 0.7, 0.5), Vec3::Z, Vec3::Z);
+    let bsdf = Bsdf::new(&coat(black, 0.7, 0.5), Vec3A::Z, Vec3A::Z);
     let g = microfacet::Ggx { alpha: 0.25 };
     let f = 0.04 + 0.96 * (1.0 - wo.dot(h)).powi(5);
     let want = 0.7 * f * g.d(h) * g.g2(wo, wi) / (4.0 * wo.z * wi.z);
     let got = bsdf.eval(wo, wi, TransportMode::Radiance);
     assert!(
-        (got - Vec3::splat(want)).abs().max_element() < 1e-5,
+        (got - Vec3A::splat(want)).abs().max_element() < 1e-5,
         "{got} vs {want}"
     );
     // Over a Lambertian base: the base term scaled by what the coat passes on, the
     // coat's directional albedo measured here by sampling it alone.
     let base = params(0.6, 0.0, 1.0, 0.0);
-    let coated = Bsdf::new(&coat(base, 0.7, 0.5), Vec3::Z, Vec3::Z);
-    let coat_only = Bsdf::new(&coat(black, 1.0, 0.5), Vec3::Z, Vec3::Z);
+    let coated = Bsdf::new(&coat(base, 0.7, 0.5), Vec3A::Z, Vec3A::Z);
+    let coat_only = Bsdf::new(&coat(black, 1.0, 0.5), Vec3A::Z, Vec3A::Z);
     let (e_o, se_o) = albedo(&coat_only, wo, TransportMode::Radiance, &mut Lcg(41));
     let (e_i, se_i) = albedo(&coat_only, wi, TransportMode::Radiance, &mut Lcg(43));
     let pass = 1.0 - 0.7 * e_o.max(e_i) as f32;
@@ -513,12 +513,12 @@ fn layers_follow_their_formulas() {
 #[test]
 fn smooth_coat_is_a_delta_of_its_fresnel_weight() {
     let p = coat(params(1.0, 0.0, 0.7, 1.0), 0.8, 0.0);
-    let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+    let bsdf = Bsdf::new(&p, Vec3A::Z, Vec3A::Z);
     assert!(!bsdf.is_delta());
     let mirror_base = Bsdf::new(
         &coat(params(1.0, 1.0, 0.0, 1.0), 0.8, 0.0),
-        Vec3::Z,
-        Vec3::Z,
+        Vec3A::Z,
+        Vec3A::Z,
     );
     assert!(mirror_base.is_delta());
     let mut rng = Lcg(47);
@@ -532,7 +532,7 @@ fn smooth_coat_is_a_delta_of_its_fresnel_weight() {
                 let w = (s.f * s.wi.z.abs() / s.pdf).x as f64;
                 sum2 += w * w;
                 if s.delta {
-                    assert!((s.wi - Vec3::new(-wo.x, -wo.y, wo.z)).length() < 1e-5);
+                    assert!((s.wi - Vec3A::new(-wo.x, -wo.y, wo.z)).length() < 1e-5);
                     delta_sum += w;
                     delta_count += 1;
                 } else {
@@ -591,10 +591,10 @@ fn layered_white_furnace() {
     }
     for (name, p) in cases {
         let p = BsdfParams {
-            sheen_color: p.sheen_color.max_element() * Vec3::ONE,
+            sheen_color: p.sheen_color.max_element() * Vec3A::ONE,
             ..p
         };
-        let bsdf = Bsdf::new(&p, Vec3::Z, Vec3::Z);
+        let bsdf = Bsdf::new(&p, Vec3A::Z, Vec3A::Z);
         for cos_o in [1.0f32, 0.7, 0.3, 0.05, 0.01] {
             let (mean, se) = albedo(&bsdf, dir(cos_o, 0.3), TransportMode::Radiance, &mut rng);
             assert!(
@@ -609,24 +609,24 @@ fn layered_white_furnace() {
 }
 
 /// Shading normals tilted 37° and 60° from the geometric one (towards +x).
-fn tilted_normals() -> [Vec3; 2] {
-    [Vec3::new(0.6, 0.0, 0.8), Vec3::new(0.866_025_4, 0.0, 0.5)]
+fn tilted_normals() -> [Vec3A; 2] {
+    [Vec3A::new(0.6, 0.0, 0.8), Vec3A::new(0.866_025_4, 0.0, 0.5)]
 }
 
 /// Outgoing directions for tilted normals: well above both planes, grazing the
 /// shading plane, and between the planes (below the shading plane, above the
 /// surface: where a plain shading normal gives a black facet), from above and, for
 /// glass, from below.
-fn tilted_views(transmits: bool) -> Vec<Vec3> {
+fn tilted_views(transmits: bool) -> Vec<Vec3A> {
     let mut v = vec![
-        Vec3::new(0.3, 0.2, 0.93).normalize(),
-        Vec3::new(-0.8, 0.1, 0.59).normalize(),
-        Vec3::new(-0.95, 0.05, 0.3).normalize(),
-        Vec3::new(-0.9, -0.3, 0.1).normalize(),
+        Vec3A::new(0.3, 0.2, 0.93).normalize(),
+        Vec3A::new(-0.8, 0.1, 0.59).normalize(),
+        Vec3A::new(-0.95, 0.05, 0.3).normalize(),
+        Vec3A::new(-0.9, -0.3, 0.1).normalize(),
     ];
     if transmits {
-        v.push(Vec3::new(0.2, 0.3, -0.93).normalize());
-        v.push(Vec3::new(0.9, 0.1, -0.4).normalize());
+        v.push(Vec3A::new(0.2, 0.3, -0.93).normalize());
+        v.push(Vec3A::new(0.9, 0.1, -0.4).normalize());
     }
     v
 }
@@ -657,7 +657,7 @@ fn tilted_materials() -> Vec<(&'static str, BsdfParams)> {
 fn tilted_normals_sample_their_pdf_chi_square() {
     for ns in tilted_normals() {
         for (name, p) in tilted_materials() {
-            let bsdf = Bsdf::new(&p, ns, Vec3::Z);
+            let bsdf = Bsdf::new(&p, ns, Vec3A::Z);
             for wo in tilted_views(p.transmission > 0.0) {
                 check_sampling(&format!("{name}, ns {ns}, wo {wo}"), &bsdf, wo);
             }
@@ -670,7 +670,7 @@ fn tilted_normals_sample_their_pdf_chi_square() {
 /// multiply by the shading cosine of the direction they leave along and convert the
 /// one they arrive along by its geometric cosine). Asserts it for (a, b) and returns
 /// the light walk's side.
-fn adjoint_pair(what: &str, bsdf: &Bsdf, ns: Vec3, a: Vec3, b: Vec3) -> Vec3 {
+fn adjoint_pair(what: &str, bsdf: &Bsdf, ns: Vec3A, a: Vec3A, b: Vec3A) -> Vec3A {
     let light = bsdf.eval(a, b, TransportMode::Importance) * b.dot(ns).abs() * a.z.abs();
     let eye = bsdf.eval(b, a, TransportMode::Radiance) * a.dot(ns).abs() * b.z.abs();
     assert!(
@@ -686,14 +686,14 @@ fn adjoint_pair(what: &str, bsdf: &Bsdf, ns: Vec3, a: Vec3, b: Vec3) -> Vec3 {
 fn tilted_normals_are_adjoint_and_do_not_leak() {
     for ns in tilted_normals() {
         for (name, p) in tilted_materials() {
-            let bsdf = Bsdf::new(&p, ns, Vec3::Z);
+            let bsdf = Bsdf::new(&p, ns, Vec3A::Z);
             let mut rng = Lcg(31);
             let mut transmitted = 0;
             for _ in 0..20_000 {
                 let a = crate::sampling::uniform_sphere(rng.v2());
                 let b = crate::sampling::uniform_sphere(rng.v2());
                 let light = adjoint_pair(&format!("{name}, ns {ns}"), &bsdf, ns, a, b);
-                if a.z * b.z < 0.0 && light != Vec3::ZERO {
+                if a.z * b.z < 0.0 && light != Vec3A::ZERO {
                     transmitted += 1;
                 }
             }
@@ -716,8 +716,8 @@ fn tilted_normals_are_adjoint_and_do_not_leak() {
 fn tilted_normals_have_no_black_facets_and_keep_energy() {
     let mut rng = Lcg(59);
     for ns in tilted_normals() {
-        let white = Bsdf::new(&params(1.0, 0.0, 1.0, 0.0), ns, Vec3::Z);
-        let plastic = Bsdf::new(&params(1.0, 0.0, 0.4, 1.0), ns, Vec3::Z);
+        let white = Bsdf::new(&params(1.0, 0.0, 1.0, 0.0), ns, Vec3A::Z);
+        let plastic = Bsdf::new(&params(1.0, 0.0, 0.4, 1.0), ns, Vec3A::Z);
         for wo in tilted_views(false) {
             for (name, bsdf) in [("white", &white), ("white plastic", &plastic)] {
                 let (mean, se) = albedo(bsdf, wo, TransportMode::Radiance, &mut rng);
@@ -749,11 +749,11 @@ fn tilted_normals_never_cross_the_surface() {
             if ns.z < 0.0 {
                 ns = -ns;
             }
-            let bsdf = Bsdf::new(&p, ns, Vec3::Z);
+            let bsdf = Bsdf::new(&p, ns, Vec3A::Z);
             for _ in 0..50 {
                 let wo = crate::sampling::uniform_sphere(rng.v2());
                 if let Some(s) = bsdf.sample(wo, rng.next(), rng.v2(), TransportMode::Radiance) {
-                    if s.f != Vec3::ZERO && wo.z * s.wi.z < 0.0 {
+                    if s.f != Vec3A::ZERO && wo.z * s.wi.z < 0.0 {
                         panic!(
                             "{name}: sample leak ns {ns} wo {wo} wi {} f {} delta {}",
                             s.wi, s.f, s.delta
@@ -763,7 +763,7 @@ fn tilted_normals_never_cross_the_surface() {
                 let wi = crate::sampling::uniform_sphere(rng.v2());
                 if wo.z * wi.z < 0.0 {
                     let f = bsdf.eval(wo, wi, TransportMode::Radiance);
-                    assert_eq!(f, Vec3::ZERO, "{name}: eval leak ns {ns} wo {wo} wi {wi}");
+                    assert_eq!(f, Vec3A::ZERO, "{name}: eval leak ns {ns} wo {wo} wi {wi}");
                 }
             }
         }
@@ -775,20 +775,20 @@ fn tilted_normals_never_cross_the_surface() {
 /// normal map under a coat on the flat vertex normal (ns 37° towards +x); and both,
 /// tilted opposite ways, so that each direction can be between one plane and the
 /// surface while above the other.
-fn coat_normal_cases() -> [(Vec3, Vec3); 3] {
-    let coat_tilted = Vec3::new(-0.642_787_6, 0.0, 0.766_044_4);
+fn coat_normal_cases() -> [(Vec3A, Vec3A); 3] {
+    let coat_tilted = Vec3A::new(-0.642_787_6, 0.0, 0.766_044_4);
     let ns = tilted_normals()[0];
-    [(Vec3::Z, coat_tilted), (ns, Vec3::Z), (ns, coat_tilted)]
+    [(Vec3A::Z, coat_tilted), (ns, Vec3A::Z), (ns, coat_tilted)]
 }
 
 /// Views for them: high, grazing on either side, and the two wedges (below the coat's
 /// plane on +x, below the shading plane on −x).
-fn coat_normal_views() -> [Vec3; 4] {
+fn coat_normal_views() -> [Vec3A; 4] {
     [
-        Vec3::new(0.3, 0.2, 0.93).normalize(),
-        Vec3::new(0.95, 0.05, 0.3).normalize(),
-        Vec3::new(0.9, -0.3, 0.1).normalize(),
-        Vec3::new(-0.95, 0.05, 0.3).normalize(),
+        Vec3A::new(0.3, 0.2, 0.93).normalize(),
+        Vec3A::new(0.95, 0.05, 0.3).normalize(),
+        Vec3A::new(0.9, -0.3, 0.1).normalize(),
+        Vec3A::new(-0.95, 0.05, 0.3).normalize(),
     ]
 }
 
@@ -815,7 +815,7 @@ fn coat_normal_materials() -> [(&'static str, BsdfParams); 3] {
 fn own_coat_normal_samples_its_pdf_chi_square() {
     for (ns, nc) in coat_normal_cases() {
         for (name, p) in coat_normal_materials().into_iter().take(2) {
-            let bsdf = Bsdf::new(&p, ns, Vec3::Z).with_coat_normal(nc);
+            let bsdf = Bsdf::new(&p, ns, Vec3A::Z).with_coat_normal(nc);
             assert!(bsdf.coat_frame().is_some());
             for wo in coat_normal_views() {
                 check_sampling(&format!("{name}, ns {ns}, nc {nc}, wo {wo}"), &bsdf, wo);
@@ -832,24 +832,24 @@ fn own_coat_normal_samples_its_pdf_chi_square() {
 fn own_coat_normal_is_adjoint_does_not_leak_and_is_used() {
     for (ns, nc) in coat_normal_cases() {
         for (name, p) in coat_normal_materials() {
-            let bsdf = Bsdf::new(&p, ns, Vec3::Z).with_coat_normal(nc);
+            let bsdf = Bsdf::new(&p, ns, Vec3A::Z).with_coat_normal(nc);
             let mut rng = Lcg(71);
             for _ in 0..20_000 {
                 let a = crate::sampling::uniform_sphere(rng.v2());
                 let b = crate::sampling::uniform_sphere(rng.v2());
                 let light = adjoint_pair(&format!("{name}, ns {ns}, nc {nc}"), &bsdf, ns, a, b);
                 if a.z * b.z < 0.0 {
-                    assert_eq!(light, Vec3::ZERO, "{name}: light through the surface");
+                    assert_eq!(light, Vec3A::ZERO, "{name}: light through the surface");
                 }
                 let s = bsdf.sample(a, rng.next(), rng.v2(), TransportMode::Radiance);
-                if let Some(s) = s.filter(|s| s.f != Vec3::ZERO) {
+                if let Some(s) = s.filter(|s| s.f != Vec3A::ZERO) {
                     assert!(a.z * s.wi.z > 0.0, "{name}: sample through the surface");
                 }
             }
         }
-        let black = Bsdf::new(&coat_normal_materials()[2].1, ns, Vec3::Z).with_coat_normal(nc);
-        let wo = Vec3::new(0.1, 0.3, 0.95).normalize();
-        let mirror = |n: Vec3| 2.0 * wo.dot(n) * n - wo;
+        let black = Bsdf::new(&coat_normal_materials()[2].1, ns, Vec3A::Z).with_coat_normal(nc);
+        let wo = Vec3A::new(0.1, 0.3, 0.95).normalize();
+        let mirror = |n: Vec3A| 2.0 * wo.dot(n) * n - wo;
         let at_coat = black.eval(wo, mirror(nc), TransportMode::Radiance).x;
         let at_shading = black.eval(wo, mirror(ns), TransportMode::Radiance).x;
         assert!(
@@ -869,7 +869,7 @@ fn own_coat_normal_keeps_energy_and_has_no_black_facets() {
     let mut rng = Lcg(73);
     for (ns, nc) in coat_normal_cases() {
         for (name, r) in [("rough coat", 0.3f32), ("smooth coat", 0.0)] {
-            let bsdf = Bsdf::new(&coat(params(1.0, 0.0, 1.0, 0.0), 1.0, r), ns, Vec3::Z)
+            let bsdf = Bsdf::new(&coat(params(1.0, 0.0, 1.0, 0.0), 1.0, r), ns, Vec3A::Z)
                 .with_coat_normal(nc);
             for wo in coat_normal_views() {
                 let (mean, se) = albedo(&bsdf, wo, TransportMode::Radiance, &mut rng);
@@ -892,7 +892,7 @@ fn own_coat_normal_keeps_energy_and_has_no_black_facets() {
                         let want = 2.0 * wo.dot(nc) * nc - wo;
                         assert!((s.wi - want).length() < 1e-5, "{}: {}", s.wi, want);
                         let fc = 0.04 + 0.96 * (1.0 - wo.dot(nc)).powi(5);
-                        let fade = |w: Vec3| (w.dot(nc) / (KAPPA * w.z)).clamp(0.0, 1.0);
+                        let fade = |w: Vec3A| (w.dot(nc) / (KAPPA * w.z)).clamp(0.0, 1.0);
                         let weight = s.f.x * s.wi.dot(ns).abs();
                         let want = fc * fade(wo) * fade(s.wi);
                         assert!((weight - want).abs() < 1e-5, "{weight} vs {want}");

@@ -3,7 +3,7 @@
 //! `pt` and `lt` are the same code with fewer strategies; strategies the weighting
 //! gives zero are skipped before their shadow ray is traced.
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3A};
 
 use super::mis::{self, JoinDensities, PartialSums, PathEnds, PathVertex};
 use super::vertex::{transmittance, Vertex, VertexKind};
@@ -18,7 +18,7 @@ use crate::shading::{emission, sampled_emission, shadow_ray, RayEnd, SHADOW_T_MA
 #[derive(Clone, Copy, Debug)]
 pub struct Splat {
     pub pixel: u32,
-    pub value: Vec3,
+    pub value: Vec3A,
 }
 
 /// Per-thread walks and the path record the weights are computed on: no allocation per
@@ -210,7 +210,7 @@ fn join_densities(
         if t >= 2 && all {
             let prev = &eye[t - 2];
             let light_vertex =
-                Vertex::light(Some(*hit), end.p, end.ng, Vec3::ZERO, 0.0, false, u32::MAX);
+                Vertex::light(Some(*hit), end.p, end.ng, Vec3A::ZERO, 0.0, false, u32::MAX);
             join.eye_prev = pdf_towards(ctx, None, &light_vertex, prev);
         }
     } else {
@@ -270,8 +270,8 @@ pub struct StrategyRecord {
     pub t: u16,
     /// The pixel it lands on for t = 1; None: the sample's own pixel.
     pub pixel: Option<u32>,
-    pub weighted: Vec3,
-    pub unweighted: Vec3,
+    pub weighted: Vec3A,
+    pub unweighted: Vec3A,
 }
 
 /// Index of strategy (s, t) among those of at most `depth` scattering events, ordered
@@ -291,7 +291,7 @@ pub fn strategy_count(depth: u32) -> usize {
 /// contribution, the segment that must be unoccluded, and for s = 1 the light point
 /// sampled for it.
 struct Candidate {
-    value: Vec3,
+    value: Vec3A,
     shadow: Option<Ray>,
     /// Which end, if any, is a vertex sampled for this strategy alone, left in the
     /// caller's `fresh` slot: the light point of s = 1, or for t = 1 through a thin lens
@@ -321,7 +321,7 @@ pub fn sample(
     scratch: &mut BdptScratch,
     splats: &mut Vec<Splat>,
     stats: &mut RayStats,
-) -> Vec3 {
+) -> Vec3A {
     let Strategies {
         integrator,
         max_depth,
@@ -357,7 +357,7 @@ pub fn sample(
         let start = WalkStart {
             ray,
             pdf_dir: cam.pdf_direction(ray.origin, ray.dir),
-            beta: Vec3::ONE,
+            beta: Vec3A::ONE,
             mode: TransportMode::Radiance,
             max_bounces: max_depth,
             reverse_pdfs: integrator != IntegratorKind::Pt,
@@ -394,7 +394,7 @@ pub fn sample(
             beta,
         );
     }
-    let mut l = Vec3::ZERO;
+    let mut l = Vec3A::ZERO;
     // The vertex a candidate sampled for itself (`Candidate::fresh`).
     let mut fresh = Vertex::camera(cam.origin, cam.forward);
     for t in 1..=eye.len() {
@@ -429,7 +429,7 @@ pub fn sample(
                 *nonfinite = true;
                 continue;
             }
-            if c.value == Vec3::ZERO {
+            if c.value == Vec3A::ZERO {
                 continue;
             }
             let mut weigh = || {
@@ -508,7 +508,7 @@ pub fn sample(
                 });
             }
             match pixel {
-                Some(pixel) if weighted != Vec3::ZERO => splats.push(Splat {
+                Some(pixel) if weighted != Vec3A::ZERO => splats.push(Splat {
                     pixel,
                     value: weighted,
                 }),
@@ -525,7 +525,7 @@ fn emitter_hit(ctx: &RenderContext, eye: &[Vertex], t: usize) -> Option<Candidat
     let v = &eye[t - 1];
     let hit = v.hit.as_ref()?;
     let le = emission(ctx.scene, hit, v.wo);
-    if le == Vec3::ZERO {
+    if le == Vec3A::ZERO {
         return None;
     }
     Some(Candidate {
@@ -584,7 +584,7 @@ fn next_event(
     }
     let wo = Vertex::towards_prev(eye, t - 1);
     let (f, towards, back) = bsdf.eval_pdfs(wo, wi, TransportMode::Radiance);
-    if f == Vec3::ZERO {
+    if f == Vec3A::ZERO {
         return None;
     }
     let (le, hit) = if ls.delta_pos {
@@ -593,7 +593,7 @@ fn next_event(
         let hit = crate::shading::light_sample_point(ctx.scene, ls.prim, ls.b.x, ls.b.y);
         (sampled_emission(ctx.scene, &hit, -wi), Some(hit))
     };
-    if le == Vec3::ZERO {
+    if le == Vec3A::ZERO {
         return None;
     }
     *fresh = Vertex::at_light_sample(&ls, hit, le);
@@ -635,7 +635,7 @@ fn join(
     );
     let (fe, e_towards, e_back) = be.eval_pdfs(wo_e, w_el, TransportMode::Radiance);
     let (fl, l_towards, l_back) = bl.eval_pdfs(wo_l, -w_el, TransportMode::Importance);
-    if fe == Vec3::ZERO || fl == Vec3::ZERO {
+    if fe == Vec3A::ZERO || fl == Vec3A::ZERO {
         return None;
     }
     let g = w_el.dot(ee.ns).abs() * w_el.dot(le.ns).abs() / d2;
@@ -643,7 +643,7 @@ fn join(
     // at a rough boundary.
     let tr = transmittance(ctx.scene, ee.medium_towards(w_el), d2.sqrt());
     let value = ee.beta * fe * fl * le.beta * tr * g;
-    if value == Vec3::ZERO {
+    if value == Vec3A::ZERO {
         return None;
     }
     Some(Candidate {
@@ -708,7 +708,7 @@ fn camera_join(
         }
         VertexKind::Camera => return None,
     };
-    if throughput == Vec3::ZERO {
+    if throughput == Vec3A::ZERO {
         return None;
     }
     let pixel = raster.y as u32 * cam.width + raster.x as u32;
@@ -754,7 +754,7 @@ mod tests {
         if t >= 2 {
             let wo = Vertex::towards_prev(eye, t - 1);
             let (f, towards, back) = ee.bsdf?.eval_pdfs(wo, w, TransportMode::Radiance);
-            if f == Vec3::ZERO {
+            if f == Vec3A::ZERO {
                 return None;
             }
             pdfs.eye = Some((towards, back));
@@ -762,7 +762,7 @@ mod tests {
         if s >= 2 {
             let wo = Vertex::towards_prev(light, s - 1);
             let (f, towards, back) = le.bsdf?.eval_pdfs(wo, -w, TransportMode::Importance);
-            if f == Vec3::ZERO {
+            if f == Vec3A::ZERO {
                 return None;
             }
             pdfs.light = Some((towards, back));
@@ -799,7 +799,7 @@ mod tests {
                             light_end.hit,
                             light_end.p,
                             light_end.ng,
-                            Vec3::ZERO,
+                            Vec3A::ZERO,
                             0.0,
                             false,
                             u32::MAX,
@@ -891,7 +891,7 @@ mod tests {
                         let hit = (!ls.delta_pos).then(|| {
                             crate::shading::light_sample_point(&scene, ls.prim, ls.b.x, ls.b.y)
                         });
-                        fresh = [Vertex::at_light_sample(&ls, hit, Vec3::ONE)];
+                        fresh = [Vertex::at_light_sample(&ls, hit, Vec3A::ONE)];
                         &fresh
                     } else {
                         &light

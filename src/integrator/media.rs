@@ -16,7 +16,7 @@
 //! nothing is probed and every stack starts empty. Refraction at an interface between
 //! two volumes still uses each material's index against vacuum.
 
-use glam::Vec3;
+use glam::Vec3A;
 
 use crate::accel::{Ray, RayQuery};
 use crate::lights::{Emitter, Lights};
@@ -30,10 +30,10 @@ const MAX_NESTING: usize = 6;
 
 /// Probe directions: irrational-looking, so that they do not run along the axes or
 /// the diagonals that modelled scenes are full of.
-const PROBES: [Vec3; 3] = [
-    Vec3::new(0.317_31, 0.934_12, 0.162_59),
-    Vec3::new(-0.712_09, 0.146_33, -0.686_67),
-    Vec3::new(0.254_87, -0.591_03, 0.765_33),
+const PROBES: [Vec3A; 3] = [
+    Vec3A::new(0.317_31, 0.934_12, 0.162_59),
+    Vec3A::new(-0.712_09, 0.146_33, -0.686_67),
+    Vec3A::new(0.254_87, -0.591_03, 0.765_33),
 ];
 
 /// A probe gives up after this many surfaces (a scene is not that deep).
@@ -121,8 +121,11 @@ pub struct StartMedia {
 impl StartMedia {
     /// Probes the starting points when some volume absorbs; otherwise every walk
     /// starts outside (and nothing is traced).
-    pub fn build(scene: &Scene, accel: &dyn RayQuery, lights: &Lights, camera: Vec3) -> Self {
-        let absorbing = scene.materials.iter().any(|m| m.absorption() != Vec3::ZERO);
+    pub fn build(scene: &Scene, accel: &dyn RayQuery, lights: &Lights, camera: Vec3A) -> Self {
+        let absorbing = scene
+            .materials
+            .iter()
+            .any(|m| m.absorption() != glam::Vec3::ZERO);
         if !absorbing {
             return StartMedia::default();
         }
@@ -169,7 +172,7 @@ impl StartMedia {
 }
 
 /// The volumes containing `p`, by the vote of the probes.
-pub fn media_at(scene: &Scene, accel: &dyn RayQuery, p: Vec3) -> MediumStack {
+pub fn media_at(scene: &Scene, accel: &dyn RayQuery, p: Vec3A) -> MediumStack {
     // Per probe: (material, exits − entries, distance of its first exit).
     let votes: Vec<Vec<(u32, i32, f32)>> =
         PROBES.iter().map(|&d| probe(scene, accel, p, d)).collect();
@@ -201,7 +204,7 @@ pub fn media_at(scene: &Scene, accel: &dyn RayQuery, p: Vec3) -> MediumStack {
     s
 }
 
-fn probe(scene: &Scene, accel: &dyn RayQuery, p: Vec3, d: Vec3) -> Vec<(u32, i32, f32)> {
+fn probe(scene: &Scene, accel: &dyn RayQuery, p: Vec3A, d: Vec3A) -> Vec<(u32, i32, f32)> {
     let mut out: Vec<(u32, i32, f32)> = Vec::new();
     let mut ray = Ray::new(p, d);
     let mut travelled = 0.0f32;

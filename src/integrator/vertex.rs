@@ -2,7 +2,7 @@
 //! that reached it, and the forward and reverse pdfs in area measure (pbrt-v4's layout),
 //! so that strategy weights are arithmetic over stored numbers.
 
-use glam::Vec3;
+use glam::Vec3A;
 
 use crate::bsdf::Bsdf;
 use crate::lights::LightSample;
@@ -18,20 +18,20 @@ pub enum VertexKind {
 #[derive(Clone, Copy, Debug)]
 pub struct Vertex {
     pub kind: VertexKind,
-    pub p: Vec3,
-    pub ng: Vec3,
-    pub ns: Vec3,
+    pub p: Vec3A,
+    pub ng: Vec3A,
+    pub ns: Vec3A,
     /// Surface vertices only.
     pub hit: Option<SurfaceHit>,
     pub bsdf: Option<Bsdf>,
     /// Unit direction towards the previous vertex: the direction of the ray that
     /// arrived (which left an offset origin).
-    pub wo: Vec3,
+    pub wo: Vec3A,
     /// Surface vertices of walks that record every density (`WalkStart::reverse_pdfs`),
     /// else zero: `towards_prev`, kept for the joins, which read it once per strategy.
-    pub to_prev: Vec3,
+    pub to_prev: Vec3A,
     /// Throughput of the subpath up to this vertex, its own BSDF excluded.
-    pub beta: Vec3,
+    pub beta: Vec3A,
     /// Area pdf of this vertex, sampled from the previous one.
     pub pdf_fwd: f32,
     /// Area pdf of the previous vertex, sampled from this one.
@@ -54,21 +54,21 @@ pub const NO_MEDIUM: u32 = u32::MAX;
 /// The fraction of light that crosses `distance` inside the volume `medium`
 /// (Beer–Lambert). Inlined for the common case outside every volume.
 #[inline]
-pub fn transmittance(scene: &crate::scene::Scene, medium: u32, distance: f32) -> Vec3 {
+pub fn transmittance(scene: &crate::scene::Scene, medium: u32, distance: f32) -> Vec3A {
     if medium == NO_MEDIUM {
-        return Vec3::ONE;
+        return Vec3A::ONE;
     }
     absorbed(scene, medium, distance)
 }
 
 #[inline(never)]
-fn absorbed(scene: &crate::scene::Scene, medium: u32, distance: f32) -> Vec3 {
-    let sigma = scene.materials[medium as usize].absorption();
-    if sigma == Vec3::ZERO {
-        return Vec3::ONE;
+fn absorbed(scene: &crate::scene::Scene, medium: u32, distance: f32) -> Vec3A {
+    let sigma = Vec3A::from(scene.materials[medium as usize].absorption());
+    if sigma == Vec3A::ZERO {
+        return Vec3A::ONE;
     }
     let x = -sigma * distance;
-    Vec3::new(x.x.exp(), x.y.exp(), x.z.exp())
+    Vec3A::new(x.x.exp(), x.y.exp(), x.z.exp())
 }
 
 impl Vertex {
@@ -76,7 +76,7 @@ impl Vertex {
     /// walk arrived through, unless `w` crosses the surface (rough glass transmits
     /// into or out of a volume there).
     #[inline]
-    pub fn medium_towards(&self, w: Vec3) -> u32 {
+    pub fn medium_towards(&self, w: Vec3A) -> u32 {
         if self.kind != VertexKind::Surface || w.dot(self.ng) * self.wo.dot(self.ng) >= 0.0 {
             self.medium
         } else {
@@ -84,7 +84,7 @@ impl Vertex {
         }
     }
 
-    pub fn camera(p: Vec3, forward: Vec3) -> Vertex {
+    pub fn camera(p: Vec3A, forward: Vec3A) -> Vertex {
         Vertex {
             kind: VertexKind::Camera,
             p,
@@ -92,9 +92,9 @@ impl Vertex {
             ns: forward,
             hit: None,
             bsdf: None,
-            wo: Vec3::ZERO,
-            to_prev: Vec3::ZERO,
-            beta: Vec3::ONE,
+            wo: Vec3A::ZERO,
+            to_prev: Vec3A::ZERO,
+            beta: Vec3A::ONE,
             pdf_fwd: 1.0,
             pdf_rev: 0.0,
             delta: false,
@@ -110,9 +110,9 @@ impl Vertex {
     /// names).
     pub fn light(
         hit: Option<SurfaceHit>,
-        p: Vec3,
-        n: Vec3,
-        beta: Vec3,
+        p: Vec3A,
+        n: Vec3A,
+        beta: Vec3A,
         pdf_pos: f32,
         delta_pos: bool,
         emitter: u32,
@@ -124,8 +124,8 @@ impl Vertex {
             ns: n,
             hit,
             bsdf: None,
-            wo: Vec3::ZERO,
-            to_prev: Vec3::ZERO,
+            wo: Vec3A::ZERO,
+            to_prev: Vec3A::ZERO,
             beta,
             pdf_fwd: pdf_pos,
             pdf_rev: 0.0,
@@ -138,7 +138,7 @@ impl Vertex {
 
     /// The light vertex at a point chosen by `Lights::sample`, emitting `le` (radiance,
     /// or intensity for punctual lights); `hit` is the emitter's surface point.
-    pub fn at_light_sample(ls: &LightSample, hit: Option<SurfaceHit>, le: Vec3) -> Vertex {
+    pub fn at_light_sample(ls: &LightSample, hit: Option<SurfaceHit>, le: Vec3A) -> Vertex {
         Vertex::light(
             hit,
             ls.p,
@@ -155,9 +155,9 @@ impl Vertex {
     /// the walk reached it from (`wo`); taking that side rather than the connection's
     /// keeps a connection that runs within the surface's plane, whose side is rounding
     /// noise, from starting on the far side of a zero-thickness wall.
-    pub fn offset_side(&self, towards: Vec3) -> Vec3 {
+    pub fn offset_side(&self, towards: Vec3A) -> Vec3A {
         match &self.bsdf {
-            Some(b) if !b.transmits() && self.wo != Vec3::ZERO => self.wo,
+            Some(b) if !b.transmits() && self.wo != Vec3A::ZERO => self.wo,
             _ => towards,
         }
     }
@@ -173,9 +173,9 @@ impl Vertex {
     /// offset of the ray's origin. A join evaluates its ends' BSDFs along it, so their
     /// densities go into the path record unchanged.
     #[inline]
-    pub fn towards_prev(walk: &[Vertex], k: usize) -> Vec3 {
+    pub fn towards_prev(walk: &[Vertex], k: usize) -> Vec3A {
         let v = &walk[k];
-        if v.to_prev != Vec3::ZERO {
+        if v.to_prev != Vec3A::ZERO {
             return v.to_prev;
         }
         let d = walk[k - 1].p - v.p;
@@ -187,7 +187,7 @@ impl Vertex {
 
     /// This vertex as the end of a shadow ray towards `towards`.
     #[inline]
-    pub fn ray_end(&self, towards: Vec3) -> RayEnd {
+    pub fn ray_end(&self, towards: Vec3A) -> RayEnd {
         RayEnd {
             p: self.p,
             ng: self.ng,
@@ -208,8 +208,8 @@ impl Vertex {
     pub fn solid_angle_to_area(
         &self,
         pdf: f32,
-        next_p: Vec3,
-        next_ng: Vec3,
+        next_p: Vec3A,
+        next_ng: Vec3A,
         next_on_surface: bool,
     ) -> f32 {
         let d = next_p - self.p;

@@ -2,7 +2,7 @@
 //! vertex, sample the BSDF, continue. Eye and light walks differ only in the transport
 //! mode (which decides the adjoint corrections inside the BSDF).
 
-use glam::Vec3;
+use glam::Vec3A;
 
 use super::dims;
 use super::media::{is_volume, MediumStack};
@@ -25,7 +25,7 @@ pub struct WalkStart {
     pub pdf_dir: f32,
     /// Throughput carried by the first ray (1 for camera rays; Le·cos/pdfs for light
     /// rays).
-    pub beta: Vec3,
+    pub beta: Vec3A,
     pub mode: TransportMode,
     pub max_bounces: u32,
     /// Record every vertex's densities. Without (`pt`'s eye walk) the reverse ones
@@ -89,7 +89,7 @@ pub fn random_walk(
             hit: Some(sh),
             bsdf: None,
             wo,
-            to_prev: Vec3::ZERO,
+            to_prev: Vec3A::ZERO,
             beta,
             pdf_fwd: 0.0,
             pdf_rev: 0.0,
@@ -143,7 +143,7 @@ pub fn random_walk(
         };
         let cos = s.wi.dot(sh.ns).abs();
         beta *= s.f * (cos / s.pdf);
-        if !beta.is_finite() || beta == Vec3::ZERO {
+        if !beta.is_finite() || beta == Vec3A::ZERO {
             break;
         }
         let n = path.len();
@@ -212,7 +212,7 @@ pub fn light_walk(
         let le = ctx.lights.radiance(ctx.scene, &ls, d);
         (d, emission_pdf_dir(m, ls.n, d), le, local.z)
     };
-    if le == Vec3::ZERO || pdf_dir <= 0.0 {
+    if le == Vec3A::ZERO || pdf_dir <= 0.0 {
         return;
     }
     let hit = (!ls.delta_pos).then(|| light_sample_point(ctx.scene, ls.prim, ls.b.x, ls.b.y));
@@ -242,7 +242,7 @@ pub fn light_walk(
 /// Solid-angle pdf with which `light_walk` emits direction `w` from an area emitter of
 /// front normal `n`: cosine-weighted on the front (on both faces, each with probability
 /// ½, for double-sided emitters).
-pub fn emission_pdf_dir(double_sided: bool, n: Vec3, w: Vec3) -> f32 {
+pub fn emission_pdf_dir(double_sided: bool, n: Vec3A, w: Vec3A) -> f32 {
     let c = n.dot(w);
     if double_sided {
         0.5 * c.abs() * std::f32::consts::FRAC_1_PI
@@ -254,7 +254,7 @@ pub fn emission_pdf_dir(double_sided: bool, n: Vec3, w: Vec3) -> f32 {
 /// `d` normalised the one way every density of a path record is computed, so that
 /// densities computed in different places (the walks, the joins, `pdf_towards`) agree
 /// bit for bit; None for the zero vector.
-pub(crate) fn direction(d: Vec3) -> Option<Vec3> {
+pub(crate) fn direction(d: Vec3A) -> Option<Vec3A> {
     let d2 = d.length_squared();
     (d2 != 0.0).then(|| d / d2.sqrt())
 }
@@ -305,7 +305,7 @@ pub fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, nex
 }
 
 /// The emission direction pdf of a light vertex (area emitter or point light).
-fn light_pdf_dir(ctx: &RenderContext, light: &Vertex, w: Vec3) -> f32 {
+fn light_pdf_dir(ctx: &RenderContext, light: &Vertex, w: Vec3A) -> f32 {
     match light.hit {
         None => ctx.lights.punctual_pdf_dir(light.emitter, w),
         Some(h) => emission_pdf_dir(

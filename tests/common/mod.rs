@@ -82,7 +82,7 @@ pub fn pixel_grid(x: u32, y: u32, g: u32) -> impl Iterator<Item = glam::Vec2> {
 pub fn floor_hit(ray: &halfway::accel::Ray) -> Option<glam::Vec3> {
     let t = -ray.origin.y / ray.dir.y;
     let p = ray.origin + t * ray.dir;
-    (t > 0.0 && p.x.abs() <= 2.0 && p.z.abs() <= 2.0).then_some(p)
+    (t > 0.0 && p.x.abs() <= 2.0 && p.z.abs() <= 2.0).then_some(p.into())
 }
 
 /// Renders with the scene's first camera (or automatic framing) and checks that no
