@@ -18,7 +18,8 @@ use crate::shading::{emission, sampled_emission, shadow_ray, RayEnd, SHADOW_T_MA
 #[derive(Clone, Copy, Debug)]
 pub struct Splat {
     pub pixel: u32,
-    pub value: Vec3A,
+    /// Compact: a pass holds up to 2¹⁸ samples' splats.
+    pub value: glam::Vec3,
 }
 
 /// Per-thread walks and the path record the weights are computed on: no allocation per
@@ -510,7 +511,7 @@ pub fn sample(
             match pixel {
                 Some(pixel) if weighted != Vec3A::ZERO => splats.push(Splat {
                     pixel,
-                    value: weighted,
+                    value: weighted.into(),
                 }),
                 Some(_) => {}
                 None => l += weighted,
