@@ -183,6 +183,16 @@ impl Sampler {
         to_unit(hash_combine(self.sample_key, dim))
     }
 
+    #[inline(never)]
+    fn sobol_1d(&self, dim: u32) -> f32 {
+        self.sobol(dim)
+    }
+
+    #[inline(never)]
+    fn sobol_2d(&self, dim: u32) -> Vec2 {
+        Vec2::new(self.sobol(dim), self.sobol(dim + 1))
+    }
+
     #[inline]
     fn sobol(&self, dim: u32) -> f32 {
         // The Sobol tables cover 2^16 samples and 256 dimensions; beyond those, fresh
@@ -196,12 +206,14 @@ impl Sampler {
         sobol_burley::sample(self.index & 0xffff, dim % 256, seed)
     }
 
-    #[inline]
+    /// Inlined into every caller (a call cost a fifth of a draw: the saved registers
+    /// the Sobol branch's call needs); that branch stays out of line.
+    #[inline(always)]
     pub fn next_1d(&mut self) -> f32 {
         let d = self.dim;
         self.dim += 1;
         match self.kind {
-            SamplerKind::Sobol => self.sobol(d),
+            SamplerKind::Sobol => self.sobol_1d(d),
             SamplerKind::Stratified => {
                 let n = self.side * self.side;
                 let stratum = permute(self.slot, n, hash_combine(self.group_key, d));
@@ -210,12 +222,12 @@ impl Sampler {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn next_2d(&mut self) -> Vec2 {
         let d = self.dim;
         self.dim += 2;
         match self.kind {
-            SamplerKind::Sobol => Vec2::new(self.sobol(d), self.sobol(d + 1)),
+            SamplerKind::Sobol => self.sobol_2d(d),
             SamplerKind::Stratified => {
                 let n = self.side * self.side;
                 let stratum = permute(self.slot, n, hash_combine(self.group_key ^ 0x68e31da4, d));
