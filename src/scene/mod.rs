@@ -234,7 +234,9 @@ pub struct CameraDesc {
     pub transform: Mat4,
 }
 
-/// World-space triangles: what rays are shot at and what shading reads.
+/// World-space triangles: what rays are shot at and what shading reads. Vectors are
+/// stored as compact `Vec3` (12 bytes); shading converts what it reads to the `Vec3A`
+/// the renderer computes with.
 #[derive(Clone, Debug, Default)]
 pub struct Geometry {
     pub positions: Vec<Vec3>,
