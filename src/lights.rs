@@ -7,7 +7,7 @@ use glam::{Vec2, Vec3A};
 use std::f32::consts::PI;
 
 use crate::sampling::{uniform_triangle, AliasTable, Frame, TriangleGrid};
-use crate::scene::{AlphaMode, PunctualKind, Scene};
+use crate::scene::{PunctualKind, Scene};
 use crate::shading::{sampled_emission, surface_point, triangle_area};
 
 #[derive(Clone, Debug)]
@@ -473,8 +473,8 @@ impl Lights {
             return Vec3A::ZERO;
         }
         let m = scene.material_of(s.prim);
-        if m.emissive_tex.is_none() && m.alpha_mode == AlphaMode::Opaque {
-            // Untextured: no need to interpolate the surface point's attributes.
+        if m.emits_uniformly() {
+            // No need to interpolate the surface point's attributes.
             return if m.double_sided || w.dot(s.n) > 0.0 {
                 m.emissive.into()
             } else {
