@@ -1,6 +1,8 @@
 #!/usr/bin/env python3
 """The share of a renderer's CPU time spent inside Embree, measured in place: halfway's
-integrators and, with --mitsuba, Mitsuba 3's vectorised path tracer on the same scene.
+integrators and, with --mitsuba, Mitsuba 3's vectorised path tracer on the same scene;
+with --cycles, Blender's Cycles (a scalar path tracer, like halfway's integrators) on the
+glTF itself, through Blender's importer (benches/cycles_share.py).
 
 benches/embree_share.c (built here with cc) is preloaded into each renderer. It counts
 the rays handed to Embree's trace calls (active lanes of Mitsuba's packets) and the
@@ -13,7 +15,7 @@ these sample counts.
 Usage (Embree build of halfway; Mitsuba as in benches/mitsuba_cornell.py):
   DRJIT_LIBLLVM_PATH=/usr/lib/x86_64-linux-gnu/libLLVM-19.so python3 benches/embree_share.py \\
       --halfway ./target/release/halfway --scene scenes/cornell-box/cornell-box.gltf \\
-      --mitsuba scenes/cornell-box/mitsuba/mitsuba.xml --width 256 --spp 64
+      --mitsuba scenes/cornell-box/mitsuba/mitsuba.xml --cycles blender --width 256 --spp 64
 Prints a Markdown table. Not a dependency of the renderer."""
 import argparse, os, re, subprocess, sys, tempfile
 
@@ -46,7 +48,7 @@ def parse(text, tag):
 def run(cmd, env):
     p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if p.returncode != 0:
-        sys.exit(f"failed: {' '.join(cmd)}\n{p.stderr}")
+        sys.exit(f"failed (exit {p.returncode}): {' '.join(cmd)}\n{p.stdout[-2000:]}{p.stderr}")
     return p.stdout + p.stderr
 
 
@@ -56,6 +58,8 @@ def main():
                     help="the binary, or several separated by commas (alternated, named by file name)")
     ap.add_argument("--scene", required=True)
     ap.add_argument("--mitsuba", help="Mitsuba 3 XML of the same scene (benches/mitsuba_export.py)")
+    ap.add_argument("--cycles", metavar="BLENDER",
+                    help="Blender binary whose Cycles renders the glTF too (Debian's blender 3.4)")
     ap.add_argument("--width", type=int, default=256)
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--integrators", default="pt,bdpt")
@@ -87,6 +91,17 @@ def main():
             out = run([sys.executable, "-c", MITSUBA_CHILD, a.mitsuba, str(a.spp), str(a.width)], env)
             samples = int(re.search(r"samples=(\d+)", out).group(1))
             rows.append(("Mitsuba 3 `path` (llvm_ad_rgb)", samples, parse(out, "mitsuba")))
+        if a.cycles:
+            # Debian's Blender takes its Python's home from the first python3 on PATH:
+            # leave out this interpreter's (a pyenv or venv one lacks Debian's numpy).
+            path = os.pathsep.join(d for d in os.environ.get("PATH", "").split(os.pathsep)
+                                   if not os.path.abspath(d).startswith(sys.prefix))
+            env = dict(os.environ, LD_PRELOAD=shim, SHIM_QUIET="1", PATH=path)
+            out = run([a.cycles, "-b", "--python-exit-code", "1", "-P", os.path.join(HERE, "cycles_share.py"), "--",
+                       os.path.abspath(a.scene), str(a.width), str(a.spp),
+                       os.path.join(tmp, "cycles.exr")], env)
+            samples = int(re.search(r"samples=(\d+)", out).group(1))
+            rows.append(("Cycles (Blender 3.4, CPU)", samples, parse(out, "cycles")))
     print(f"{a.scene}, {a.width}², {a.spp} spp, {os.cpu_count()} threads\n")
     print("| renderer | rays per sample | Mrays/s | CPU share inside Embree "
           "| ns of CPU per ray: inside Embree / outside |")
