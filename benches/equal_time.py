@@ -17,6 +17,11 @@ at the sample count that a 16-spp calibration run says fills it (Mitsuba has no 
 budget), timed without its JIT warm-up (benches/mitsuba_cornell.py), and compared with
 the same reference. Runs are interleaved: each repeat of a budget renders every
 configuration, then Mitsuba, so that a slow spell of the machine falls on all alike.
+With `--cycles BLENDER --cycles-reference EXR`, Blender's Cycles renders the glTF itself
+the same way (benches/cycles_share.py; calibrated sample counts, the render call timed).
+Its Principled BSDF is not glTF's BRDF, so its images converge to a slightly different
+answer: its relMSE is measured against its own converged render (EXR), which makes its
+efficiency a measure of its noise per second, as everyone else's is against theirs.
 Prints a Markdown table. Not a dependency of the renderer: it drives the CLI."""
 import argparse, os, re, subprocess, sys, tempfile
 
@@ -40,6 +45,8 @@ def main():
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--configs", default=",".join(f"{i}/{w}" for i, w in CONFIGS))
     ap.add_argument("--mitsuba", help="Mitsuba 3 scene XML of the same scene")
+    ap.add_argument("--cycles", metavar="BLENDER", help="Blender binary (Debian's blender 3.4)")
+    ap.add_argument("--cycles-reference", help="Cycles' own converged render of the scene (EXR)")
     a = ap.parse_args()
     configs = [tuple(c.split("/")) for c in a.configs.split(",")]
     budgets = [float(t) for t in a.time.split(",")]
@@ -52,6 +59,9 @@ def main():
         m = re.search(r"closest-hit queries ([\d.]+)%.*shadow queries ([\d.]+)%", out)
         shares[(integrator, weights)] = (float(m.group(1)), float(m.group(2))) if m else (float("nan"),) * 2
     mitsuba = Mitsuba(a, tmp) if a.mitsuba else None
+    if a.cycles and not a.cycles_reference:
+        sys.exit("--cycles needs --cycles-reference: Cycles' own converged render")
+    cycles = Cycles(a, tmp) if a.cycles else None
     # Interleaved: each repeat of a budget runs every configuration (and Mitsuba) in
     # turn, so that a slow spell of a shared machine falls on all of them alike.
     results = {}
@@ -70,22 +80,30 @@ def main():
                 secs, spp = mitsuba.render(budget, 100 + r, img)
                 results.setdefault(("mitsuba", "", budget), []).append(
                     (secs, spp, relmse(a, img), float("nan")))
+            if cycles:
+                img = os.path.join(tmp, f"cycles_{budget}_{r}.exr")
+                secs, spp = cycles.render(budget, 100 + r, img)
+                results.setdefault(("cycles", "", budget), []).append(
+                    (secs, spp, relmse(a, img, a.cycles_reference), float("nan")))
     mean = lambda v: sum(v) / len(v)
     rows = []
-    keys = list(configs) + ([("mitsuba", "")] if mitsuba else [])
+    keys = (list(configs) + ([("mitsuba", "")] if mitsuba else [])
+            + ([("cycles", "")] if cycles else []))
+    names = {"mitsuba": ("Mitsuba 3 path", "(llvm_ad_rgb)"),
+             "cycles": ("Cycles path", "(Blender 3.4; own reference)")}
     for integrator, weights in keys:
         for budget in budgets:
             res = results[(integrator, weights, budget)]
             secs, spp, rel, rps = (mean([x[k] for x in res]) for k in range(4))
             cl, sh = shares.get((integrator, weights), (float("nan"),) * 2)
-            label = ("Mitsuba 3 path", "(llvm_ad_rgb)") if integrator == "mitsuba" else (integrator, weights)
+            label = names.get(integrator, (integrator, weights))
             rows.append((*label, budget, secs, spp, rel, 1.0 / (rel * secs), rps, cl, sh))
             print(f"{label[0]}/{label[1]} {budget}s: relMSE {rel:.5f}", file=sys.stderr)
     print("| integrator | weights | budget (s) | time (s) | spp | relMSE | efficiency 1/(relMSE·s) |"
           " rays/sample | closest-hit share | shadow-ray share |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for (i, w, b, s, spp, rel, eff, rps, cl, sh) in rows:
-        # Mitsuba counts no rays.
+        # Mitsuba and Cycles count no rays here.
         extra = "— | — | —" if rps != rps else f"{rps:.2f} | {cl:.1f}% | {sh:.1f}%"
         print(f"| {i} | {w} | {b:g} | {s:.2f} | {spp:.0f} | {rel:.5f} | {eff:.2f} | {extra} |")
     print(f"\n(relMSE and time are means over {a.repeats} seeds.)")
@@ -96,8 +114,8 @@ def halfway_cmd(a, integrator, weights):
             "--weights", weights]
 
 
-def relmse(a, img):
-    out = run([a.halfway, "compare", img, a.reference])
+def relmse(a, img, reference=None):
+    out = run([a.halfway, "compare", img, reference or a.reference])
     return float(re.search(r"relMSE ([\d.e+-]+)", out).group(1))
 
 
@@ -119,6 +137,32 @@ class Mitsuba:
         if p.returncode != 0:
             sys.exit(f"failed: {' '.join(cmd)}\n{p.stderr}")
         return float(re.search(r"spp: ([\d.]+) s", p.stdout).group(1))
+
+    def render(self, budget, seed, img):
+        spp = max(1, round(budget / self.per_spp))
+        return self._run(spp, seed, img), spp
+
+
+class Cycles:
+    """Blender's Cycles on the glTF itself (benches/cycles_share.py), calibrated like
+    Mitsuba; the time is that of Blender's render call, start-up and import left out."""
+
+    def __init__(self, a, tmp):
+        self.a = a
+        self.script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "cycles_share.py")
+        # Debian's Blender takes its Python's home from the first python3 on PATH.
+        path = os.pathsep.join(d for d in os.environ.get("PATH", "").split(os.pathsep)
+                               if not os.path.abspath(d).startswith(sys.prefix))
+        self.env = dict(os.environ, PATH=path)
+        self.per_spp = self._run(16, 99, os.path.join(tmp, "cycles_calibration.exr")) / 16
+
+    def _run(self, spp, seed, img):
+        cmd = [self.a.cycles, "-b", "--python-exit-code", "1", "-P", self.script, "--",
+               os.path.abspath(self.a.scene), str(self.a.width), str(spp), img, str(seed)]
+        p = subprocess.run(cmd, capture_output=True, text=True, env=self.env)
+        if p.returncode != 0:
+            sys.exit(f"failed: {' '.join(cmd)}\n{p.stdout[-2000:]}{p.stderr}")
+        return float(re.search(r"seconds=([\d.]+)", p.stdout).group(1))
 
     def render(self, budget, seed, img):
         spp = max(1, round(budget / self.per_spp))
