@@ -19,6 +19,8 @@ Usage (Embree build of halfway; Mitsuba as in benches/mitsuba_cornell.py):
 Prints a Markdown table. Not a dependency of the renderer."""
 import argparse, os, re, subprocess, sys, tempfile
 
+from blender_env import blender_env
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 MITSUBA_CHILD = r"""
@@ -92,11 +94,7 @@ def main():
             samples = int(re.search(r"samples=(\d+)", out).group(1))
             rows.append(("Mitsuba 3 `path` (llvm_ad_rgb)", samples, parse(out, "mitsuba")))
         if a.cycles:
-            # Debian's Blender takes its Python's home from the first python3 on PATH:
-            # leave out this interpreter's (a pyenv or venv one lacks Debian's numpy).
-            path = os.pathsep.join(d for d in os.environ.get("PATH", "").split(os.pathsep)
-                                   if not os.path.abspath(d).startswith(sys.prefix))
-            env = dict(os.environ, LD_PRELOAD=shim, SHIM_QUIET="1", PATH=path)
+            env = blender_env(LD_PRELOAD=shim, SHIM_QUIET="1")
             out = run([a.cycles, "-b", "--python-exit-code", "1", "-P", os.path.join(HERE, "cycles_share.py"), "--",
                        os.path.abspath(a.scene), str(a.width), str(a.spp),
                        os.path.join(tmp, "cycles.exr")], env)

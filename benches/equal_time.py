@@ -25,6 +25,8 @@ efficiency a measure of its noise per second, as everyone else's is against thei
 Prints a Markdown table. Not a dependency of the renderer: it drives the CLI."""
 import argparse, os, re, subprocess, sys, tempfile
 
+from blender_env import blender_env
+
 CONFIGS = [("pt", "power"), ("bdpt", "paper"), ("bdpt", "power")]
 
 
@@ -119,54 +121,57 @@ def relmse(a, img, reference=None):
     return float(re.search(r"relMSE ([\d.e+-]+)", out).group(1))
 
 
-class Mitsuba:
-    """Mitsuba 3's path tracer on the same scene: each budget at the sample count that a
-    16-spp calibration run says fills it (it has no time budget of its own)."""
+class Calibrated:
+    """Another renderer, which has no time budget of its own: each budget is rendered at
+    the sample count that a 16-spp calibration run says fills it. A subclass gives the
+    command (`_cmd`), its environment (`env`) and where its output says the time
+    (`TIME`)."""
 
-    def __init__(self, a, tmp):
+    def __init__(self, a, tmp, name):
         self.a = a
-        self.script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "mitsuba_cornell.py")
-        self.env = dict(os.environ)
-        self.env.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
-        self.per_spp = self._run(16, 99, os.path.join(tmp, "mitsuba_calibration.exr")) / 16
+        self.per_spp = self._run(16, 99, os.path.join(tmp, f"{name}_calibration.exr")) / 16
 
     def _run(self, spp, seed, img):
-        cmd = [sys.executable, self.script, "llvm_ad_rgb", str(spp), img, "--scene", self.a.mitsuba,
-               "--res", str(self.a.width), "--seed", str(seed)]
-        p = subprocess.run(cmd, capture_output=True, text=True, env=self.env)
-        if p.returncode != 0:
-            sys.exit(f"failed: {' '.join(cmd)}\n{p.stderr}")
-        return float(re.search(r"spp: ([\d.]+) s", p.stdout).group(1))
-
-    def render(self, budget, seed, img):
-        spp = max(1, round(budget / self.per_spp))
-        return self._run(spp, seed, img), spp
-
-
-class Cycles:
-    """Blender's Cycles on the glTF itself (benches/cycles_share.py), calibrated like
-    Mitsuba; the time is that of Blender's render call, start-up and import left out."""
-
-    def __init__(self, a, tmp):
-        self.a = a
-        self.script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "cycles_share.py")
-        # Debian's Blender takes its Python's home from the first python3 on PATH.
-        path = os.pathsep.join(d for d in os.environ.get("PATH", "").split(os.pathsep)
-                               if not os.path.abspath(d).startswith(sys.prefix))
-        self.env = dict(os.environ, PATH=path)
-        self.per_spp = self._run(16, 99, os.path.join(tmp, "cycles_calibration.exr")) / 16
-
-    def _run(self, spp, seed, img):
-        cmd = [self.a.cycles, "-b", "--python-exit-code", "1", "-P", self.script, "--",
-               os.path.abspath(self.a.scene), str(self.a.width), str(spp), img, str(seed)]
+        cmd = self._cmd(spp, seed, img)
         p = subprocess.run(cmd, capture_output=True, text=True, env=self.env)
         if p.returncode != 0:
             sys.exit(f"failed: {' '.join(cmd)}\n{p.stdout[-2000:]}{p.stderr}")
-        return float(re.search(r"seconds=([\d.]+)", p.stdout).group(1))
+        return float(re.search(self.TIME, p.stdout).group(1))
 
     def render(self, budget, seed, img):
         spp = max(1, round(budget / self.per_spp))
         return self._run(spp, seed, img), spp
+
+
+class Mitsuba(Calibrated):
+    """Mitsuba 3's path tracer on the same scene (benches/mitsuba_cornell.py), timed
+    without its JIT warm-up."""
+    TIME = r"spp: ([\d.]+) s"
+
+    def __init__(self, a, tmp):
+        self.script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "mitsuba_cornell.py")
+        self.env = dict(os.environ)
+        self.env.setdefault("DRJIT_LIBLLVM_PATH", "/usr/lib/x86_64-linux-gnu/libLLVM-19.so")
+        super().__init__(a, tmp, "mitsuba")
+
+    def _cmd(self, spp, seed, img):
+        return [sys.executable, self.script, "llvm_ad_rgb", str(spp), img, "--scene", self.a.mitsuba,
+                "--res", str(self.a.width), "--seed", str(seed)]
+
+
+class Cycles(Calibrated):
+    """Blender's Cycles on the glTF itself (benches/cycles_share.py); the time is that of
+    Blender's render call, start-up and import left out."""
+    TIME = r"seconds=([\d.]+)"
+
+    def __init__(self, a, tmp):
+        self.script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "cycles_share.py")
+        self.env = blender_env()
+        super().__init__(a, tmp, "cycles")
+
+    def _cmd(self, spp, seed, img):
+        return [self.a.cycles, "-b", "--python-exit-code", "1", "-P", self.script, "--",
+                os.path.abspath(self.a.scene), str(self.a.width), str(spp), img, str(seed)]
 
 
 if __name__ == "__main__":
