@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """The share of a renderer's CPU time spent inside Embree, measured in place: halfway's
-integrators and, with --mitsuba, Mitsuba 3's vectorised path tracer on the same scene;
+integrators and, with --mitsuba, Mitsuba 3's vectorised path tracer on the same scene
+(--mitsuba-variants llvm_ad_rgb,scalar_rgb adds its one-path-at-a-time build);
 with --cycles, Blender's Cycles (a scalar path tracer, like halfway's integrators) on the
 glTF itself, through Blender's importer (benches/cycles_share.py).
 
@@ -26,8 +27,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 MITSUBA_CHILD = r"""
 import ctypes, sys, time
 import mitsuba as mi, drjit as dr
-xml, spp, res = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
-mi.set_variant("llvm_ad_rgb")
+xml, spp, res, variant = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+mi.set_variant(variant)
 shim = ctypes.CDLL(None)
 scene = mi.load_file(xml, res=res)
 img = mi.render(scene, spp=4); dr.eval(img); dr.sync_thread()  # JIT warm-up
@@ -60,6 +61,9 @@ def main():
                     help="the binary, or several separated by commas (alternated, named by file name)")
     ap.add_argument("--scene", required=True)
     ap.add_argument("--mitsuba", help="Mitsuba 3 XML of the same scene (benches/mitsuba_export.py)")
+    ap.add_argument("--mitsuba-variants", default="llvm_ad_rgb",
+                    help="Mitsuba variants to run, comma-separated: llvm_ad_rgb (8 paths per "
+                         "instruction), scalar_rgb (one path at a time)")
     ap.add_argument("--cycles", metavar="BLENDER",
                     help="Blender binary whose Cycles renders the glTF too (Debian's blender 3.4)")
     ap.add_argument("--width", type=int, default=256)
@@ -90,9 +94,11 @@ def main():
             import mitsuba
             lib = os.path.join(os.path.dirname(mitsuba.__file__), "libembree3.so")
             env = dict(os.environ, LD_PRELOAD=shim, SHIM_EMBREE=lib, SHIM_QUIET="1")
-            out = run([sys.executable, "-c", MITSUBA_CHILD, a.mitsuba, str(a.spp), str(a.width)], env)
-            samples = int(re.search(r"samples=(\d+)", out).group(1))
-            rows.append(("Mitsuba 3 `path` (llvm_ad_rgb)", samples, parse(out, "mitsuba")))
+            for variant in a.mitsuba_variants.split(","):
+                out = run([sys.executable, "-c", MITSUBA_CHILD, a.mitsuba, str(a.spp), str(a.width),
+                           variant], env)
+                samples = int(re.search(r"samples=(\d+)", out).group(1))
+                rows.append((f"Mitsuba 3 `path` ({variant})", samples, parse(out, "mitsuba")))
         if a.cycles:
             env = blender_env(LD_PRELOAD=shim, SHIM_QUIET="1")
             out = run([a.cycles, "-b", "--python-exit-code", "1", "-P", os.path.join(HERE, "cycles_share.py"), "--",
