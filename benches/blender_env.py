@@ -1,6 +1,17 @@
-"""The environment in which the bench drivers run Blender (benches/cycles_share.py)."""
+"""How the bench drivers run Blender's Cycles on a glTF (benches/cycles_share.py): the
+command line and its environment."""
 import os
 import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def cycles_command(blender, scene, res, spp, out, seed=None):
+    """Blender rendering `scene` with Cycles at res² and `spp` into `out` (EXR); a failing
+    script fails the process."""
+    cmd = [blender, "-b", "--python-exit-code", "1", "-P", os.path.join(HERE, "cycles_share.py"),
+           "--", os.path.abspath(scene), str(res), str(spp), out]
+    return cmd + ([str(seed)] if seed is not None else [])
 
 
 def blender_env(**extra):

@@ -1,5 +1,6 @@
-"""Blender's side of benches/embree_share.py --cycles and equal_time.py --cycles: imports a glTF scene with Blender's
-own importer and renders it with Cycles on the CPU (Embree), inside the shim's window.
+"""Blender's side of benches/embree_share.py --cycles and equal_time.py --cycles: imports
+a glTF scene with Blender's own importer and renders it with Cycles on the CPU (Embree),
+inside the shim's window.
 
 Run by embree_share.py as
   LD_PRELOAD=embree_share.so SHIM_QUIET=1 blender -b -P benches/cycles_share.py -- SCENE RES SPP OUT.exr [SEED]

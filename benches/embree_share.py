@@ -20,7 +20,7 @@ Usage (Embree build of halfway; Mitsuba as in benches/mitsuba_cornell.py):
 Prints a Markdown table. Not a dependency of the renderer."""
 import argparse, os, re, subprocess, sys, tempfile
 
-from blender_env import blender_env
+from blender_env import blender_env, cycles_command
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -101,9 +101,8 @@ def main():
                 rows.append((f"Mitsuba 3 `path` ({variant})", samples, parse(out, "mitsuba")))
         if a.cycles:
             env = blender_env(LD_PRELOAD=shim, SHIM_QUIET="1")
-            out = run([a.cycles, "-b", "--python-exit-code", "1", "-P", os.path.join(HERE, "cycles_share.py"), "--",
-                       os.path.abspath(a.scene), str(a.width), str(a.spp),
-                       os.path.join(tmp, "cycles.exr")], env)
+            out = run(cycles_command(a.cycles, a.scene, a.width, a.spp,
+                                     os.path.join(tmp, "cycles.exr")), env)
             samples = int(re.search(r"samples=(\d+)", out).group(1))
             rows.append(("Cycles (Blender 3.4, CPU)", samples, parse(out, "cycles")))
     print(f"{a.scene}, {a.width}², {a.spp} spp, {os.cpu_count()} threads\n")

@@ -25,15 +25,15 @@ efficiency a measure of its noise per second, as everyone else's is against thei
 Prints a Markdown table. Not a dependency of the renderer: it drives the CLI."""
 import argparse, os, re, subprocess, sys, tempfile
 
-from blender_env import blender_env
+from blender_env import blender_env, cycles_command
 
 CONFIGS = [("pt", "power"), ("bdpt", "paper"), ("bdpt", "power")]
 
 
-def run(cmd):
-    p = subprocess.run(cmd, capture_output=True, text=True)
+def run(cmd, env=None):
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if p.returncode != 0:
-        sys.exit(f"failed: {' '.join(cmd)}\n{p.stderr}")
+        sys.exit(f"failed: {' '.join(cmd)}\n{p.stdout[-2000:]}{p.stderr}")
     return p.stdout + p.stderr
 
 
@@ -132,11 +132,7 @@ class Calibrated:
         self.per_spp = self._run(16, 99, os.path.join(tmp, f"{name}_calibration.exr")) / 16
 
     def _run(self, spp, seed, img):
-        cmd = self._cmd(spp, seed, img)
-        p = subprocess.run(cmd, capture_output=True, text=True, env=self.env)
-        if p.returncode != 0:
-            sys.exit(f"failed: {' '.join(cmd)}\n{p.stdout[-2000:]}{p.stderr}")
-        return float(re.search(self.TIME, p.stdout).group(1))
+        return float(re.search(self.TIME, run(self._cmd(spp, seed, img), self.env)).group(1))
 
     def render(self, budget, seed, img):
         spp = max(1, round(budget / self.per_spp))
@@ -165,13 +161,11 @@ class Cycles(Calibrated):
     TIME = r"seconds=([\d.]+)"
 
     def __init__(self, a, tmp):
-        self.script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "cycles_share.py")
         self.env = blender_env()
         super().__init__(a, tmp, "cycles")
 
     def _cmd(self, spp, seed, img):
-        return [self.a.cycles, "-b", "--python-exit-code", "1", "-P", self.script, "--",
-                os.path.abspath(self.a.scene), str(self.a.width), str(spp), img, str(seed)]
+        return cycles_command(self.a.cycles, self.a.scene, self.a.width, spp, img, seed)
 
 
 if __name__ == "__main__":
