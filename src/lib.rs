@@ -6,7 +6,6 @@
 //! (the bench command: error against time, and its figures).
 
 pub mod accel;
-pub mod alpha;
 pub mod bench;
 pub mod bsdf;
 pub mod camera;

@@ -485,3 +485,66 @@ impl Lights {
         sampled_emission(scene, &hit, w)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shading::{coverage, light_sample_point};
+    use glam::Vec3A;
+
+    /// A light point as next-event estimation builds it gives the same emission,
+    /// coverage, position, normal, scale and identity as the full surface point, on
+    /// every emitter triangle of the shipped scenes and of corpus files with emissive
+    /// textures, emission strength, alpha blending and masks; where emission or alpha
+    /// vary it is the full point.
+    #[test]
+    fn light_sample_points_read_as_surface_points() {
+        let files = crate::scene::shipped_scenes_and_corpus(&[
+            "01_principled_material",
+            "22_factors",
+            "11_factors_and_textures",
+            "09_texture_transform",
+            "01_alpha_blend",
+            "01_alpha_mask",
+        ]);
+        let (mut uniform, mut varying) = (0, 0);
+        for file in files {
+            let scene = crate::scene::load(&file, &Default::default()).unwrap();
+            let lights = Lights::build(&scene);
+            for prim in 0..scene.geometry.indices.len() as u32 {
+                let m = &scene.materials[scene.geometry.triangle_material[prim as usize] as usize];
+                if !lights.is_emitter(prim) && !m.is_emissive() {
+                    continue;
+                }
+                for (b1, b2) in [(0.2, 0.3), (0.7, 0.1), (1.0 / 3.0, 1.0 / 3.0), (0.0, 0.999)] {
+                    let want = surface_point(&scene, prim, b1, b2);
+                    let got = light_sample_point(&scene, prim, b1, b2);
+                    let what = format!("{} triangle {prim}", file.display());
+                    assert_eq!(got.p, want.p, "{what}");
+                    assert_eq!(got.ng, want.ng, "{what}");
+                    assert_eq!(got.scale, want.scale, "{what}");
+                    assert_eq!(
+                        (got.prim, got.b, got.material),
+                        (want.prim, want.b, want.material),
+                        "{what}"
+                    );
+                    for wo in [want.ng, -want.ng, (want.ng + Vec3A::X).normalize_or_zero()] {
+                        assert_eq!(
+                            sampled_emission(&scene, &got, wo),
+                            sampled_emission(&scene, &want, wo),
+                            "{what}"
+                        );
+                    }
+                    assert_eq!(coverage(&scene, &got), coverage(&scene, &want), "{what}");
+                    if m.emits_uniformly() {
+                        uniform += 1;
+                    } else {
+                        assert_eq!(format!("{got:?}"), format!("{want:?}"), "{what}");
+                        varying += 1;
+                    }
+                }
+            }
+        }
+        assert!(uniform > 100 && varying > 10, "{uniform} {varying}");
+    }
+}

@@ -4,9 +4,9 @@
 
 use glam::{Vec2, Vec3A, Vec4};
 
-use crate::accel::{Hit, Ray};
+use crate::accel::{alpha, Hit, Ray};
 use crate::bsdf::{Bsdf, BsdfParams};
-use crate::scene::{Scene, TextureRef};
+use crate::scene::{AlphaMode, Scene, TextureRef};
 
 #[derive(Clone, Copy, Debug)]
 pub struct SurfaceHit {
@@ -454,15 +454,29 @@ pub fn emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3A) -> Vec3A {
     le
 }
 
+/// The coverage at a surface point: base-colour alpha × texture alpha × `COLOR_0` alpha.
+pub fn coverage(scene: &Scene, hit: &SurfaceHit) -> f32 {
+    let m = &scene.materials[hit.material as usize];
+    if m.alpha_mode == AlphaMode::Opaque {
+        return 1.0;
+    }
+    let mut alpha = m.base_color.w * hit.color.w;
+    if let Some(r) = &m.base_color_tex {
+        let uv = hit.uv[(r.texcoord as usize).min(1)];
+        alpha *= scene.textures[r.texture as usize].lookup(r.apply(uv)).w;
+    }
+    alpha::coverage_of(m.alpha_mode, m.alpha_cutoff, alpha)
+}
+
 /// Radiance emitted towards `wo` from a point chosen on an emitter by light sampling
 /// rather than reached by a ray: weighted by its alpha coverage, since a ray would
-/// have stopped there only with that probability (see `crate::alpha`).
+/// have stopped there only with that probability (see `accel::alpha`).
 pub fn sampled_emission(scene: &Scene, hit: &SurfaceHit, wo: Vec3A) -> Vec3A {
     let le = emission(scene, hit, wo);
     if le == Vec3A::ZERO {
         return le;
     }
-    le * crate::alpha::coverage(scene, hit)
+    le * coverage(scene, hit)
 }
 
 /// Origin for a ray leaving `p` towards `dir`: moved along the geometric normal, to
@@ -564,27 +578,6 @@ mod tests {
         }
     }
 
-    /// Every shipped scene's glTF, and the named files of the Blender corpus.
-    fn shipped_scenes_and_corpus(names: &[&str]) -> Vec<std::path::PathBuf> {
-        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-        let corpus = root.join("tests/corpus/blender-roundtrip");
-        let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(root.join("scenes"))
-            .unwrap()
-            .map(|e| {
-                let dir = e.unwrap().path();
-                let name = dir.file_name().unwrap().to_str().unwrap().to_owned();
-                dir.join(format!("{name}.gltf"))
-            })
-            .filter(|p| p.exists())
-            .collect();
-        files.extend(
-            names
-                .iter()
-                .map(|n| corpus.join(n).join(format!("{n}.gltf"))),
-        );
-        files
-    }
-
     /// A material's uniform BSDF, placed at a hit, is the BSDF `material_params` gives
     /// there (`bsdf_at`), field for field; textured materials (and vertex colours)
     /// have none and take the general path. Over every triangle of the shipped scenes
@@ -592,7 +585,7 @@ mod tests {
     /// transmission.
     #[test]
     fn uniform_bsdfs_are_the_bsdfs_of_the_material_parameters() {
-        let files = shipped_scenes_and_corpus(&[
+        let files = crate::scene::shipped_scenes_and_corpus(&[
             "01_textured_sphere",
             "01_color_attribute",
             "04_common_materials",
@@ -629,66 +622,6 @@ mod tests {
             uniform_hits > 1000 && varying_hits > 100,
             "{uniform_hits} {varying_hits}"
         );
-    }
-
-    /// A light point as next-event estimation builds it gives the same emission,
-    /// coverage, position, normal, scale and identity as the full surface point, on
-    /// every emitter triangle of the shipped scenes and of corpus files with emissive
-    /// textures, emission strength, alpha blending and masks; where emission or alpha
-    /// vary it is the full point.
-    #[test]
-    fn light_sample_points_read_as_surface_points() {
-        let files = shipped_scenes_and_corpus(&[
-            "01_principled_material",
-            "22_factors",
-            "11_factors_and_textures",
-            "09_texture_transform",
-            "01_alpha_blend",
-            "01_alpha_mask",
-        ]);
-        let (mut uniform, mut varying) = (0, 0);
-        for file in files {
-            let scene = crate::scene::load(&file, &Default::default()).unwrap();
-            let lights = crate::lights::Lights::build(&scene);
-            for prim in 0..scene.geometry.indices.len() as u32 {
-                let m = &scene.materials[scene.geometry.triangle_material[prim as usize] as usize];
-                if !lights.is_emitter(prim) && !m.is_emissive() {
-                    continue;
-                }
-                for (b1, b2) in [(0.2, 0.3), (0.7, 0.1), (1.0 / 3.0, 1.0 / 3.0), (0.0, 0.999)] {
-                    let want = surface_point(&scene, prim, b1, b2);
-                    let got = light_sample_point(&scene, prim, b1, b2);
-                    let what = format!("{} triangle {prim}", file.display());
-                    assert_eq!(got.p, want.p, "{what}");
-                    assert_eq!(got.ng, want.ng, "{what}");
-                    assert_eq!(got.scale, want.scale, "{what}");
-                    assert_eq!(
-                        (got.prim, got.b, got.material),
-                        (want.prim, want.b, want.material),
-                        "{what}"
-                    );
-                    for wo in [want.ng, -want.ng, (want.ng + Vec3A::X).normalize_or_zero()] {
-                        assert_eq!(
-                            sampled_emission(&scene, &got, wo),
-                            sampled_emission(&scene, &want, wo),
-                            "{what}"
-                        );
-                    }
-                    assert_eq!(
-                        crate::alpha::coverage(&scene, &got),
-                        crate::alpha::coverage(&scene, &want),
-                        "{what}"
-                    );
-                    if m.emits_uniformly() {
-                        uniform += 1;
-                    } else {
-                        assert_eq!(format!("{got:?}"), format!("{want:?}"), "{what}");
-                        varying += 1;
-                    }
-                }
-            }
-        }
-        assert!(uniform > 100 && varying > 10, "{uniform} {varying}");
     }
 
     #[test]

@@ -134,7 +134,7 @@ fn backends_agree_on_a_million_rays() {
 fn backends_agree_with_the_alpha_test() {
     let scene = common::cornell_with_alpha();
     let filter: Arc<dyn HitFilter> =
-        Arc::new(halfway::alpha::AlphaTest::from_scene(&scene).expect("alpha materials"));
+        Arc::new(halfway::accel::alpha::AlphaTest::from_scene(&scene).expect("alpha materials"));
     let shadow = compare_filtered(
         "cornell box with alpha",
         &scene.geometry,

@@ -153,7 +153,7 @@ fn predicted(scene: &Scene, n: u32, emitted: impl Fn(u32) -> f32) -> Vec<f32> {
                         break;
                     };
                     let sh = halfway::shading::surface_hit(scene, &hit);
-                    let c = halfway::alpha::coverage(scene, &sh);
+                    let c = halfway::shading::coverage(scene, &sh);
                     sum += through * c * emitted(sh.material);
                     through *= 1.0 - c;
                     ray = halfway::shading::spawn_ray(sh.p, sh.ng, ray.dir, sh.scale);

@@ -1,6 +1,7 @@
 //! Ray queries: one small interface, two backends (the built-in BVH in `bvh.rs`, and
 //! Embree when compiled in). The acceleration structures see triangles only.
 
+pub mod alpha;
 pub mod bench;
 pub mod bvh;
 #[cfg(feature = "embree")]
@@ -43,7 +44,7 @@ pub struct Hit {
 }
 
 /// Decides whether a candidate hit stops the ray (true) or lets it pass (false): the
-/// alpha test (`crate::alpha`). Backends call it on every candidate of every query,
+/// alpha test (`alpha.rs`). Backends call it on every candidate of every query,
 /// closest-hit and any-hit alike, and only when a scene installs one.
 pub trait HitFilter: Send + Sync {
     fn accepts(&self, ray: &Ray, hit: &Hit) -> bool;
@@ -99,8 +100,7 @@ pub struct Accel {
 /// Builds the chosen backend over the scene's world geometry, with the scene's alpha
 /// test installed when it has one.
 pub fn build(scene: &Scene, backend: Backend) -> Result<Accel, AccelError> {
-    let filter =
-        crate::alpha::AlphaTest::from_scene(scene).map(|a| Arc::new(a) as Arc<dyn HitFilter>);
+    let filter = alpha::AlphaTest::from_scene(scene).map(|a| Arc::new(a) as Arc<dyn HitFilter>);
     build_geometry(&scene.geometry, backend, filter)
 }
 

@@ -5,8 +5,9 @@
 
 use glam::{Vec2, Vec3A};
 
+use super::media::transmittance;
 use super::mis::{self, JoinDensities, PartialSums, PathEnds, PathVertex};
-use super::vertex::{transmittance, Vertex, VertexKind};
+use super::vertex::{Vertex, VertexKind};
 use super::walk::{light_walk, pdf_towards, random_walk, WalkStart};
 use super::{dims, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::accel::Ray;
@@ -738,7 +739,7 @@ mod tests {
     //! of all strategies of each of these paths then sum to one.
     use super::*;
     use crate::camera::{image_size, Camera};
-    use crate::integrator::walk::direction;
+    use crate::integrator::vertex::direction;
     use crate::lights::Lights;
     use crate::sampler::SamplerKind;
 

@@ -23,7 +23,28 @@ use crate::lights::{Emitter, Lights};
 use crate::scene::Scene;
 use crate::shading::{offset_origin, spawn_ray, surface_hit, surface_point};
 
-use super::vertex::NO_MEDIUM;
+/// No volume: light travels unattenuated.
+pub const NO_MEDIUM: u32 = u32::MAX;
+
+/// The fraction of light that crosses `distance` inside the volume `medium`
+/// (Beer–Lambert). Inlined for the common case outside every volume.
+#[inline]
+pub fn transmittance(scene: &Scene, medium: u32, distance: f32) -> Vec3A {
+    if medium == NO_MEDIUM {
+        return Vec3A::ONE;
+    }
+    absorbed(scene, medium, distance)
+}
+
+#[inline(never)]
+fn absorbed(scene: &Scene, medium: u32, distance: f32) -> Vec3A {
+    let sigma = Vec3A::from(scene.materials[medium as usize].absorption());
+    if sigma == Vec3A::ZERO {
+        return Vec3A::ONE;
+    }
+    let x = -sigma * distance;
+    Vec3A::new(x.x.exp(), x.y.exp(), x.z.exp())
+}
 
 /// Deeper nesting keeps the innermost volumes.
 const MAX_NESTING: usize = 6;

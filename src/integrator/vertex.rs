@@ -8,6 +8,8 @@ use crate::bsdf::Bsdf;
 use crate::lights::LightSample;
 use crate::shading::{RayEnd, SurfaceHit};
 
+use super::media::NO_MEDIUM;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum VertexKind {
     Camera,
@@ -46,29 +48,6 @@ pub struct Vertex {
     /// Surface vertices: the volume on the other side of the surface (the one a
     /// transmission here runs into); `medium` where the surface bounds no volume.
     pub beyond: u32,
-}
-
-/// No volume: light travels unattenuated.
-pub const NO_MEDIUM: u32 = u32::MAX;
-
-/// The fraction of light that crosses `distance` inside the volume `medium`
-/// (Beer–Lambert). Inlined for the common case outside every volume.
-#[inline]
-pub fn transmittance(scene: &crate::scene::Scene, medium: u32, distance: f32) -> Vec3A {
-    if medium == NO_MEDIUM {
-        return Vec3A::ONE;
-    }
-    absorbed(scene, medium, distance)
-}
-
-#[inline(never)]
-fn absorbed(scene: &crate::scene::Scene, medium: u32, distance: f32) -> Vec3A {
-    let sigma = Vec3A::from(scene.materials[medium as usize].absorption());
-    if sigma == Vec3A::ZERO {
-        return Vec3A::ONE;
-    }
-    let x = -sigma * distance;
-    Vec3A::new(x.x.exp(), x.y.exp(), x.z.exp())
 }
 
 impl Vertex {
@@ -168,7 +147,7 @@ impl Vertex {
     }
 
     /// The unit direction from walk vertex `k` to its predecessor between the two
-    /// points, as every density of the path record is computed (`walk::direction`;
+    /// points, as every density of the path record is computed ([`direction`];
     /// `wo` where the points give none); a ray's own direction differs from it by the
     /// offset of the ray's origin. A join evaluates its ends' BSDFs along it, so their
     /// densities go into the path record unchanged.
@@ -179,7 +158,7 @@ impl Vertex {
             return v.to_prev;
         }
         let d = walk[k - 1].p - v.p;
-        match super::walk::direction(d) {
+        match direction(d) {
             Some(w) if d.length_squared().is_finite() => w,
             _ => v.wo,
         }
@@ -223,4 +202,12 @@ impl Vertex {
         }
         pdf
     }
+}
+
+/// `d` normalised the one way every density of a path record is computed, so that
+/// densities computed in different places (the walks, the joins, `pdf_towards`) agree
+/// bit for bit; None for the zero vector.
+pub(crate) fn direction(d: Vec3A) -> Option<Vec3A> {
+    let d2 = d.length_squared();
+    (d2 != 0.0).then(|| d / d2.sqrt())
 }

@@ -5,8 +5,8 @@
 use glam::Vec3A;
 
 use super::dims;
-use super::media::{is_volume, MediumStack};
-use super::vertex::{transmittance, Vertex, VertexKind};
+use super::media::{is_volume, transmittance, MediumStack};
+use super::vertex::{direction, Vertex, VertexKind};
 use super::{RayStats, RenderContext};
 use crate::accel::Ray;
 use crate::bsdf::TransportMode;
@@ -249,14 +249,6 @@ pub fn emission_pdf_dir(double_sided: bool, n: Vec3A, w: Vec3A) -> f32 {
     } else {
         c.max(0.0) * std::f32::consts::FRAC_1_PI
     }
-}
-
-/// `d` normalised the one way every density of a path record is computed, so that
-/// densities computed in different places (the walks, the joins, `pdf_towards`) agree
-/// bit for bit; None for the zero vector.
-pub(crate) fn direction(d: Vec3A) -> Option<Vec3A> {
-    let d2 = d.length_squared();
-    (d2 != 0.0).then(|| d / d2.sqrt())
 }
 
 /// Both area densities at a surface vertex `cur` between `prev` and `next` in one BSDF

@@ -454,3 +454,25 @@ pub fn flatten(meshes: &[Mesh], instances: &[Instance]) -> Geometry {
     }
     g
 }
+
+/// Every shipped scene's glTF, and the named files of the Blender corpus.
+#[cfg(test)]
+pub(crate) fn shipped_scenes_and_corpus(names: &[&str]) -> Vec<std::path::PathBuf> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let corpus = root.join("tests/corpus/blender-roundtrip");
+    let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(root.join("scenes"))
+        .unwrap()
+        .map(|e| {
+            let dir = e.unwrap().path();
+            let name = dir.file_name().unwrap().to_str().unwrap().to_owned();
+            dir.join(format!("{name}.gltf"))
+        })
+        .filter(|p| p.exists())
+        .collect();
+    files.extend(
+        names
+            .iter()
+            .map(|n| corpus.join(n).join(format!("{n}.gltf"))),
+    );
+    files
+}

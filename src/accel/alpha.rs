@@ -8,14 +8,15 @@
 //! pass it with probability 1 − α, which estimates the transmittance without a weight.
 //! The MIS weights stay functions of the path's vertices only, so they still sum to 1.
 //! The one place where α becomes a factor is a point chosen on an emitter by light
-//! sampling rather than by a ray: its emission is weighted by [`coverage`].
+//! sampling rather than by a ray: its emission is weighted by its coverage
+//! (`shading::coverage`).
 //!
 //! The filter exists only when some triangle has such a material; scenes without one
 //! install none and pay nothing.
 
 use glam::{Vec2, Vec3A};
 
-use crate::accel::{Hit, HitFilter, Ray};
+use super::{Hit, HitFilter, Ray};
 use crate::scene::{AlphaMode, Material, Scene, Texture, TextureRef};
 
 /// The fraction of the surface present at a point whose alpha is `alpha`: 0 or 1 for
@@ -40,20 +41,6 @@ pub fn coverage_of(mode: AlphaMode, cutoff: f32, alpha: f32) -> f32 {
             }
         }
     }
-}
-
-/// The coverage at a surface point: base-colour alpha × texture alpha × `COLOR_0` alpha.
-pub fn coverage(scene: &Scene, hit: &crate::shading::SurfaceHit) -> f32 {
-    let m = &scene.materials[hit.material as usize];
-    if m.alpha_mode == AlphaMode::Opaque {
-        return 1.0;
-    }
-    let mut alpha = m.base_color.w * hit.color.w;
-    if let Some(r) = &m.base_color_tex {
-        let uv = hit.uv[(r.texcoord as usize).min(1)];
-        alpha *= scene.textures[r.texture as usize].lookup(r.apply(uv)).w;
-    }
-    coverage_of(m.alpha_mode, m.alpha_cutoff, alpha)
 }
 
 /// A uniform number in [0, 1) from the ray and the triangle. A function of the query,
