@@ -13,8 +13,9 @@
 
 use glam::{Mat4, Vec2, Vec3A};
 
-use crate::accel::Ray;
-use crate::scene::{Bounds, CameraDesc, Projection};
+use crate::accel::{Ray, RayQuery};
+use crate::error::SetupError;
+use crate::scene::{Bounds, CameraDesc, Projection, Scene};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum CameraKind {
@@ -70,6 +71,47 @@ pub fn image_size(
             ((DEFAULT_WIDTH as f32 / aspect).round() as u32).max(1),
         ),
     }
+}
+
+/// The camera a render of a scene uses, and whether it was made up for it.
+pub struct ChosenCamera {
+    pub camera: Camera,
+    /// The scene has no camera: this one frames its bounding box from +Z.
+    pub framed: bool,
+}
+
+/// The glTF camera `index` of `scene` (default: the first it reaches; or, when it has
+/// none, one framing its bounds from +Z) at the resolution asked for ([`image_size`]).
+pub fn choose(
+    scene: &Scene,
+    index: Option<usize>,
+    width: Option<u32>,
+    height: Option<u32>,
+) -> Result<ChosenCamera, SetupError> {
+    let desc = match index {
+        Some(i) => Some(
+            scene
+                .cameras
+                .get(i)
+                .ok_or_else(|| SetupError::NoSuchCamera {
+                    file: scene.source.clone(),
+                    index: i,
+                    count: scene.cameras.len(),
+                })?,
+        ),
+        None => scene.cameras.first(),
+    };
+    let (w, h) = image_size(desc, width, height);
+    Ok(match desc {
+        Some(d) => ChosenCamera {
+            camera: Camera::from_desc(d, w, h),
+            framed: false,
+        },
+        None => ChosenCamera {
+            camera: Camera::auto_frame(&scene.geometry.bounds(), w, h),
+            framed: true,
+        },
+    })
 }
 
 impl Camera {
@@ -186,6 +228,18 @@ impl Camera {
             focus_distance,
         });
         Ok(self)
+    }
+
+    /// Where a lens focuses unless told: the distance along the view direction to the
+    /// first surface the image centre sees, or to the centre of `bounds` when it sees
+    /// none.
+    pub fn autofocus_distance(&self, accel: &dyn RayQuery, bounds: &Bounds) -> f32 {
+        let centre = Vec2::new(self.width as f32, self.height as f32) * 0.5;
+        let ray = self.generate_ray(centre);
+        match accel.intersect(&ray, f32::INFINITY) {
+            Some(hit) => hit.t * ray.dir.dot(self.forward),
+            None => (Vec3A::from(bounds.center()) - self.origin).dot(self.forward),
+        }
     }
 
     /// Light can be joined to a perspective camera (pinhole or thin lens), not to an

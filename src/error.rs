@@ -53,4 +53,41 @@ pub enum OutputError {
     Format { file: PathBuf },
     #[error("{file}: cannot encode image: {message}")]
     Encode { file: PathBuf, message: String },
+    #[error("{file}: cannot write: folder {folder} does not exist")]
+    NoFolder { file: PathBuf, folder: PathBuf },
+    #[error("{file}: cannot write into {folder}: {source}")]
+    Folder {
+        file: PathBuf,
+        folder: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}: cannot write: it is a folder")]
+    IsFolder { file: PathBuf },
+}
+
+/// A render or bench that cannot be set up as asked, found before any work is done.
+#[derive(Debug, thiserror::Error)]
+pub enum SetupError {
+    #[error("{file}: --camera {index}: the scene has {count} camera(s)")]
+    NoSuchCamera {
+        file: PathBuf,
+        index: usize,
+        count: usize,
+    },
+    #[error("{width}×{height}: the film would need {gib:.1} GiB (limit {limit_gib} GiB); lower --width/--height")]
+    FilmTooLarge {
+        width: u32,
+        height: u32,
+        gib: f64,
+        limit_gib: u64,
+    },
+    #[error("--write-strategies: {strategies} strategies at {width}×{height} would need {gib:.1} GiB (limit {limit_gib} GiB); lower --strategy-depth or the resolution")]
+    StrategiesTooLarge {
+        strategies: usize,
+        width: u32,
+        height: u32,
+        gib: f64,
+        limit_gib: u64,
+    },
 }

@@ -5,7 +5,16 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::error::OutputError;
+use crate::error::{OutputError, SetupError};
+
+/// The most memory the image's own film may ask for.
+pub const FILM_MEMORY_LIMIT: u64 = 16 << 30;
+/// The most memory the per-strategy films (`--write-strategies`) may ask for.
+pub const STRATEGY_MEMORY_LIMIT: u64 = 8 << 30;
+
+fn gib(bytes: u64) -> f64 {
+    bytes as f64 / (1u64 << 30) as f64
+}
 
 /// Accumulated radiance. A pixel's value is the sum over its samples divided by the
 /// sample count: the box filter over the pixel footprint.
@@ -34,6 +43,20 @@ impl Film {
     /// Memory a `width`×`height` film needs (its three per-pixel sums).
     pub fn bytes_needed(width: u32, height: u32) -> u64 {
         width as u64 * height as u64 * 3 * std::mem::size_of::<[f64; 3]>() as u64
+    }
+
+    /// Refuses a film that would not fit in [`FILM_MEMORY_LIMIT`], before it is allocated.
+    pub fn check_size(width: u32, height: u32) -> Result<(), SetupError> {
+        let need = Film::bytes_needed(width, height);
+        if need > FILM_MEMORY_LIMIT {
+            return Err(SetupError::FilmTooLarge {
+                width,
+                height,
+                gib: gib(need),
+                limit_gib: FILM_MEMORY_LIMIT >> 30,
+            });
+        }
+        Ok(())
     }
 
     /// The mean radiance per pixel after `spp` samples per pixel. Splats are divided
@@ -113,6 +136,59 @@ impl StrategyFilm {
             * height as u64
             * crate::integrator::bdpt::strategy_count(depth) as u64
             * std::mem::size_of::<[f64; 6]>() as u64
+    }
+
+    /// Refuses films that would not fit in [`STRATEGY_MEMORY_LIMIT`]: they are dense,
+    /// so this is checked before anything is allocated.
+    pub fn check_size(width: u32, height: u32, depth: u32) -> Result<(), SetupError> {
+        let need = StrategyFilm::bytes_needed(width, height, depth);
+        if need > STRATEGY_MEMORY_LIMIT {
+            return Err(SetupError::StrategiesTooLarge {
+                strategies: crate::integrator::bdpt::strategy_count(depth),
+                width,
+                height,
+                gib: gib(need),
+                limit_gib: STRATEGY_MEMORY_LIMIT >> 30,
+            });
+        }
+        Ok(())
+    }
+
+    /// Writes one EXR per strategy (s, t) into `dir`: `s{s}_t{t}.exr` weighted (they
+    /// sum to the image) and `s{s}_t{t}_unweighted.exr`, each with `info` and the
+    /// strategy in its header.
+    pub fn write_images(&self, dir: &Path, spp: u32, info: &ImageInfo) -> Result<(), OutputError> {
+        for n in 2..=self.depth as usize + 2 {
+            for t in 1..=n {
+                let s = n - t;
+                let k = crate::integrator::bdpt::strategy_index(s, t);
+                for weighted in [true, false] {
+                    let name = if weighted {
+                        format!("s{s}_t{t}.exr")
+                    } else {
+                        format!("s{s}_t{t}_unweighted.exr")
+                    };
+                    let mut info = info.clone();
+                    info.attributes.push((
+                        "halfway/strategy".into(),
+                        AttrValue::Text(format!("{s},{t}")),
+                    ));
+                    info.attributes.push((
+                        "halfway/weighted".into(),
+                        AttrValue::Text(weighted.to_string()),
+                    ));
+                    write_image(
+                        &dir.join(name),
+                        self.width,
+                        self.height,
+                        &self.image(k, weighted, spp),
+                        &info,
+                        0.0,
+                    )?;
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The image of strategy `k` after `spp` samples per pixel, normalised as
@@ -312,6 +388,67 @@ pub fn write_rescue_image(
         }
     }
     Err(errors)
+}
+
+/// Writes a finished render to each of `paths`. A path that fails now, after the
+/// render, must not lose it: the image is rescued once to another file
+/// ([`write_rescue_image`]), and each failure's message names where it went. Returns
+/// one message per output that could not be written.
+pub fn write_images_or_rescue(
+    paths: &[PathBuf],
+    width: u32,
+    height: u32,
+    pixels: &[[f32; 3]],
+    info: &ImageInfo,
+    exposure: f32,
+) -> Vec<String> {
+    let mut errors = Vec::new();
+    let mut rescued: Option<Result<PathBuf, String>> = None;
+    for path in paths {
+        if let Err(e) = write_image(path, width, height, pixels, info, exposure) {
+            let saved = rescued.get_or_insert_with(|| {
+                write_rescue_image(path, width, height, pixels, info).map_err(|errors| {
+                    let all: Vec<String> = errors.iter().map(|e| e.to_string()).collect();
+                    all.join("; ")
+                })
+            });
+            errors.push(match saved {
+                Ok(p) => format!("{e}; the render is saved in {} instead", p.display()),
+                Err(why) => format!("{e}; the render could not be saved elsewhere either ({why})"),
+            });
+        }
+    }
+    errors
+}
+
+/// Fails early, before a render, when `path`'s folder does not exist or cannot be
+/// written, or `path` is a folder.
+pub fn check_writable(path: &Path) -> Result<(), OutputError> {
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    if !folder.is_dir() {
+        return Err(OutputError::NoFolder {
+            file: path.to_path_buf(),
+            folder,
+        });
+    }
+    let probe = folder.join(format!(".halfway-write-test-{}", std::process::id()));
+    if let Err(source) = std::fs::write(&probe, b"") {
+        return Err(OutputError::Folder {
+            file: path.to_path_buf(),
+            folder,
+            source,
+        });
+    }
+    let _ = std::fs::remove_file(&probe);
+    if path.is_dir() {
+        return Err(OutputError::IsFolder {
+            file: path.to_path_buf(),
+        });
+    }
+    Ok(())
 }
 
 /// Reads the first RGB(A) layer of an EXR file as linear RGB, row 0 at the top.

@@ -9,7 +9,9 @@ use std::time::{Duration, Instant};
 use glam::Vec2;
 use rayon::prelude::*;
 
-use crate::film::{Film, StrategyFilm};
+use crate::bsdf::BrdfModel;
+use crate::camera::Camera;
+use crate::film::{AttrValue, Film, ImageInfo, StrategyFilm};
 use crate::integrator::bdpt::{self, BdptScratch, Splat, Strategies, StrategyRecord};
 use crate::integrator::{dims, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::sampler::{Sampler, SamplerKind};
@@ -79,6 +81,68 @@ pub struct Progress {
     pub elapsed: Duration,
     pub time_budget: Option<Duration>,
     pub samples_per_second: f64,
+}
+
+/// The EXR header of a finished render: what made it (samples, integrator, weights,
+/// lens, BRDF model, sampler, seed, time, build, backend) and what it met (rejected
+/// samples, rays by kind, whether it was interrupted).
+pub fn image_info(
+    settings: &RenderSettings,
+    result: &RenderResult,
+    camera: &Camera,
+    brdf: BrdfModel,
+    backend: &str,
+) -> ImageInfo {
+    let mut info = ImageInfo::default();
+    let a = &mut info.attributes;
+    a.push(("halfway/spp".into(), AttrValue::Int(result.spp as i32)));
+    a.push((
+        "halfway/integrator".into(),
+        AttrValue::Text(settings.integrator.name().into()),
+    ));
+    a.push((
+        "halfway/weights".into(),
+        AttrValue::Text(settings.weights.name().into()),
+    ));
+    if let Some(l) = camera.lens {
+        a.push(("halfway/aperture".into(), AttrValue::Float(2.0 * l.radius)));
+        a.push((
+            "halfway/focusDistance".into(),
+            AttrValue::Float(l.focus_distance),
+        ));
+    }
+    a.push(("halfway/brdf".into(), AttrValue::Text(brdf.name().into())));
+    a.push((
+        "halfway/sampler".into(),
+        AttrValue::Text(settings.sampler.name().into()),
+    ));
+    a.push(("halfway/seed".into(), AttrValue::Int(settings.seed as i32)));
+    a.push((
+        "halfway/renderTime".into(),
+        AttrValue::Float(result.elapsed.as_secs_f32()),
+    ));
+    a.push((
+        "halfway/version".into(),
+        AttrValue::Text(concat!(env!("CARGO_PKG_VERSION"), " ", env!("HALFWAY_COMMIT")).into()),
+    ));
+    a.push(("halfway/backend".into(), AttrValue::Text(backend.into())));
+    a.push((
+        "halfway/rejectedSamples".into(),
+        AttrValue::Int(result.rejected_samples.min(i32::MAX as u64) as i32),
+    ));
+    for (name, n) in [
+        ("halfway/raysCamera", result.rays.camera),
+        ("halfway/raysExtension", result.rays.extension),
+        ("halfway/raysShadow", result.rays.shadow),
+    ] {
+        // EXR has no 64-bit integer attribute; a float keeps the magnitude.
+        a.push((name.into(), AttrValue::Float(n as f32)));
+    }
+    a.push((
+        "halfway/interrupted".into(),
+        AttrValue::Text(result.interrupted.to_string()),
+    ));
+    info
 }
 
 /// Caps unlimited depth so a pathological scene cannot recurse forever; roulette ends

@@ -151,6 +151,30 @@ pub fn student_t_quantile(p: f64, dof: f64) -> f64 {
     lo
 }
 
+/// What `halfway compare` reports of an image against a reference of the same size:
+/// relMSE, RMSE, each channel's mean in both, and the image's non-finite values.
+pub fn comparison_report(image: &[[f32; 3]], reference: &[[f32; 3]]) -> String {
+    let mean = |v: &[[f32; 3]]| {
+        let mut m = [0f64; 3];
+        for p in v {
+            for c in 0..3 {
+                m[c] += p[c] as f64 / v.len() as f64;
+            }
+        }
+        m
+    };
+    let (ma, mb) = (mean(image), mean(reference));
+    let nonfinite = image.iter().flatten().filter(|v| !v.is_finite()).count();
+    let mut out = format!("relMSE {:.6}\n", rel_mse(image, reference));
+    out += &format!("RMSE   {:.6}\n", rmse(image, reference));
+    out += &format!(
+        "mean   [{:.5}, {:.5}, {:.5}] (reference [{:.5}, {:.5}, {:.5}])\n",
+        ma[0], ma[1], ma[2], mb[0], mb[1], mb[2]
+    );
+    out += &format!("non-finite values {nonfinite}\n");
+    out
+}
+
 /// relMSE of the references: mean over pixels and channels of (x − ref)² / (ref² + 0.01).
 pub fn rel_mse(image: &[[f32; 3]], reference: &[[f32; 3]]) -> f64 {
     assert_eq!(image.len(), reference.len());

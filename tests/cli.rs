@@ -498,3 +498,145 @@ fn write_strategies_writes_every_strategy_weighted_and_unweighted() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("film would need"), "{}", stderr(&o));
 }
+
+/// Every error path of the command line says each cause once: no part of the message
+/// (between ": ") comes twice, as it did when an error both quoted its cause and
+/// reported it as its source.
+#[test]
+fn error_messages_say_each_cause_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_owned();
+    std::fs::write(d("bad.gltf"), b"{ not json").unwrap();
+    std::fs::write(d("a-file"), b"x").unwrap();
+    std::fs::write(d("bad.exr"), b"not an exr").unwrap();
+    let out = d("x.exr");
+    let cases: Vec<Vec<String>> = [
+        vec!["render", "no/such/scene.gltf", "-o", &out],
+        vec!["info", "no/such/scene.gltf"],
+        vec!["render", &d("bad.gltf"), "-o", &out],
+        vec!["render", CORNELL, "-o", "/nonexistent-dir/out.exr"],
+        vec!["render", CORNELL, "-o", &d("x.tiff")],
+        vec!["render", CORNELL, "-o", &d("a-file/x.exr")],
+        vec!["render", CORNELL, "-o", &out, "--camera", "5"],
+        vec!["render", CORNELL, "-o", &out, "--aperture", "-1"],
+        vec![
+            "render",
+            CORNELL,
+            "-o",
+            &out,
+            "--write-strategies",
+            &d("a-file"),
+        ],
+        vec![
+            "bench",
+            "no/such/scene.gltf",
+            "--reference",
+            "auto",
+            "--out",
+            &d("b"),
+        ],
+        vec![
+            "bench",
+            CORNELL,
+            "--reference",
+            &d("missing.exr"),
+            "--out",
+            &d("b"),
+        ],
+        vec![
+            "bench",
+            CORNELL,
+            "--reference",
+            &d("bad.exr"),
+            "--out",
+            &d("b"),
+        ],
+        vec![
+            "bench",
+            CORNELL,
+            "--reference",
+            "auto",
+            "--out",
+            &d("a-file"),
+        ],
+        vec!["compare", &d("missing.exr"), &d("bad.exr")],
+    ]
+    .iter()
+    .map(|c| c.iter().map(|s| s.to_string()).collect())
+    .collect();
+    for args in &cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = halfway(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+        let e = stderr(&o);
+        let line = e
+            .lines()
+            .find_map(|l| l.strip_prefix("halfway: error: "))
+            .unwrap_or_else(|| panic!("{args:?}: no error line in {e}"));
+        let parts: Vec<&str> = line.split(": ").map(str::trim).collect();
+        for (i, p) in parts.iter().enumerate() {
+            assert!(
+                !parts[i + 1..].contains(p),
+                "{args:?}: '{p}' said twice in: {line}"
+            );
+        }
+    }
+}
+
+/// Numeric options refuse what they cannot mean, as usage errors or, for the lens,
+/// naming the option, before anything is rendered.
+#[test]
+fn numeric_options_refuse_what_they_cannot_mean() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("x.png");
+    let png = png.to_str().unwrap();
+    let b = dir.path().join("b");
+    let b = b.to_str().unwrap();
+    for (args, code, needle) in [
+        (
+            vec!["render", CORNELL, "-o", png, "--exposure", "nan"],
+            2,
+            "--exposure",
+        ),
+        (
+            vec!["render", CORNELL, "-o", png, "--exposure", "inf"],
+            2,
+            "--exposure",
+        ),
+        (
+            vec![
+                "bench",
+                CORNELL,
+                "--reference",
+                "auto",
+                "--out",
+                b,
+                "--exposure",
+                "NaN",
+            ],
+            2,
+            "--exposure",
+        ),
+        (vec!["bench-rays", "--triangles", "0"], 2, "--triangles"),
+        (
+            vec!["render", CORNELL, "-o", png, "--aperture", "nan"],
+            1,
+            "--aperture",
+        ),
+        (
+            vec!["render", CORNELL, "-o", png, "--focus-distance", "nan"],
+            1,
+            "--focus-distance",
+        ),
+        (
+            vec!["render", CORNELL, "-o", png, "--focus-distance", "-2"],
+            1,
+            "--focus-distance",
+        ),
+    ] {
+        let o = halfway(&args);
+        assert_eq!(o.status.code(), Some(code), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+        assert!(!Path::new(png).exists(), "{args:?} wrote an image");
+    }
+}

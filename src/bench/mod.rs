@@ -1,11 +1,14 @@
 //! `halfway bench`: renders one scene under several configurations (integrator and
 //! weights) and budgets (seconds or samples per pixel), and measures each image against
 //! a reference: relMSE, RMSE, rays by kind (camera, extension, shadow, as the paper's
-//! Table 1 counts them) and Monte Carlo efficiency 1/(relMSE·time). The command line
-//! (main.rs) loads the scene and reports; this module renders, measures and writes the
-//! tables; `plot` draws the figures.
+//! Table 1 counts them) and Monte Carlo efficiency 1/(relMSE·time). This module runs
+//! and measures the plan and writes the tables; `reference` gets the image to measure
+//! against, `session` runs a whole bench and writes its folder, `plot` draws the
+//! figures.
 
 pub mod plot;
+pub mod reference;
+pub mod session;
 
 use std::fmt::Write as _;
 use std::sync::atomic::AtomicBool;
@@ -155,6 +158,40 @@ impl Plan {
             .wrapping_add(repeat.wrapping_mul(self.budgets.len() as u32))
             .wrapping_add(budget as u32)
     }
+}
+
+/// Why a bench could not run or finish.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error("{file}: cannot read: {source}")]
+    Read {
+        file: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// An EXR that cannot be read (the message names the file).
+    #[error("{0}")]
+    Image(String),
+    #[error("{file}: {message}")]
+    Reference {
+        file: std::path::PathBuf,
+        message: String,
+    },
+    #[error("interrupted while rendering the reference; nothing measured")]
+    Interrupted,
+    #[error("--out {folder}: cannot create it: {source}")]
+    Folder {
+        folder: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The render itself failed (worker threads, the raw-Embree replay).
+    #[error("{0}")]
+    Render(String),
+    #[error("cannot draw the figures: {0}")]
+    Plot(String),
+    #[error(transparent)]
+    Output(#[from] crate::error::OutputError),
 }
 
 /// One measured render.
