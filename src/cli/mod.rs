@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::Arc;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 
 use halfway::accel::Backend;
 use halfway::bsdf::BrdfModel;
@@ -52,7 +52,7 @@ impl SceneArgs {
             Some(AccelArg::Embree) => Ok(Backend::Embree),
             #[cfg(not(feature = "embree"))]
             Some(AccelArg::Embree) => {
-                bail!("--accel embree: this build has no Embree backend (rebuild with --features embree)")
+                anyhow::bail!("--accel embree: this build has no Embree backend (rebuild with --features embree)")
             }
             None => Ok(Backend::default_for_build()),
         }
