@@ -145,8 +145,7 @@ pub struct LightSample {
 }
 
 /// Textured emitters are sampled in proportion to their radiance, piecewise constant
-/// over this grid of sub-triangles (ALGORITHM.md §1: "∝ radiance for textured
-/// emitters").
+/// over this grid of sub-triangles (docs/algorithm.md §1).
 pub const GRID: TriangleGrid = TriangleGrid { n: 8 };
 
 /// A textured emitter gets a radiance grid when its texture footprint holds at least

@@ -152,7 +152,7 @@ fn estimators_agree_on_the_glossy_scene() {
 /// Normal maps (a field of bumps tilting the shading normal by up to 55°, with a band
 /// of texels that point below the surface) on every wall and box: the shading normals
 /// make the BSDF non-symmetric, and light tracing and the light-walk strategies agree
-/// with path tracing only through the adjoint correction (ALGORITHM.md §5).
+/// with path tracing only through the adjoint correction (docs/algorithm.md §5).
 ///
 /// Checked by hand once: with the correction's factor set to 1, `lt` differs from
 /// `bdpt/power` by 155 standard errors and `pt` by 111 (limit 7.3).

@@ -1,4 +1,4 @@
-//! Alpha: `alphaMode` MASK cut-outs and BLEND as stochastic transparency (SCENES.md).
+//! Alpha: `alphaMode` MASK cut-outs and BLEND as stochastic transparency (docs/scenes.md).
 //!
 //! Both act in the ray queries, as a hit filter the backends call on every candidate
 //! hit (`accel::HitFilter`): a cut-out texel lets every ray through, a blended one lets

@@ -42,7 +42,7 @@ pub const DELTA_ALPHA: f32 = 1e-3;
 
 /// Which quantity a walk carries: radiance (eye walks) or importance (light walks).
 /// They differ for refraction (the 1/η² scaling of radiance) and shading normals (the
-/// adjoint correction of ALGORITHM.md §5).
+/// adjoint correction of docs/algorithm.md §5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TransportMode {
     Radiance,
@@ -505,7 +505,7 @@ impl Bsdf {
         )
     }
 
-    /// The paper's specularity W ∈ [0, 1] (ALGORITHM.md §3) at this point. It depends
+    /// The paper's specularity W ∈ [0, 1] (docs/algorithm.md §3) at this point. It depends
     /// on the material only, not on directions, so every strategy that builds a path
     /// sees the same value: the lobe probabilities at normal incidence, delta lobes
     /// counting 1, the GGX lobe (1 − α)⁴ (rising to 1 as it narrows), the diffuse lobe 0.

@@ -1,5 +1,5 @@
 //! Bidirectional path tracing: an eye subpath and a light subpath from the one random
-//! walk, every strategy (s, t) joining them (ALGORITHM.md §2), each weighted by `mis`.
+//! walk, every strategy (s, t) joining them (docs/algorithm.md §2), each weighted by `mis`.
 //! `pt` and `lt` are the same code with fewer strategies; strategies the weighting
 //! gives zero are skipped before their shadow ray is traced.
 
@@ -772,7 +772,7 @@ mod tests {
         Some(pdfs)
     }
 
-    /// The full path's densities from its vertices (camera first), as ALGORITHM.md §2
+    /// The full path's densities from its vertices (camera first), as docs/algorithm.md §2
     /// defines them: the eye walk's density for each vertex, the light walk's, with
     /// zero next to a delta scattering event (both constructions store zero there).
     fn reference_path(ctx: &RenderContext, z: &[Vertex], delta: &[bool]) -> Vec<PathVertex> {

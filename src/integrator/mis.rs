@@ -1,4 +1,4 @@
-//! Strategy weights (ALGORITHM.md §3) for a full path of n = s + t vertices, computed
+//! Strategy weights (docs/algorithm.md §3) for a full path of n = s + t vertices, computed
 //! from per-vertex densities in area measure: `pdf_cam[k]` is the density with which
 //! the eye walk generates vertex k, `pdf_light[k]` the density with which the light
 //! walk does. Both are the same numbers whichever strategy built the path (the
@@ -102,7 +102,7 @@ fn for_each_ratio(
 /// The paper gives the remainder P(t−2) to next-event estimation at the last eye
 /// vertex and lets the eye path score an emitter only at t = 2; that agrees with this
 /// where next-event estimation joins at W = 0, and moving the remainder to s = 0 keeps
-/// lights seen in mirrors and sharp glossy reflections (ALGORITHM.md §3).
+/// lights seen in mirrors and sharp glossy reflections (docs/algorithm.md §3).
 /// `prefix[k]` = P(k), precomputed once per path so each raw weight is O(1).
 fn paper_raw(path: &[PathVertex], prefix: &[f64], s: usize, t: usize) -> f64 {
     let n = path.len();
@@ -153,7 +153,7 @@ fn heuristic_weight<const BETA: i32>(
 
 /// The weight of strategy (s, t) for the path. Raw weights are normalised over the
 /// feasible strategies that exist; where they sum to zero, the balance heuristic over
-/// those strategies is used instead (ALGORITHM.md §3).
+/// those strategies is used instead (docs/algorithm.md §3).
 pub fn weight(
     path: &[PathVertex],
     ends: PathEnds,

@@ -1,4 +1,4 @@
-//! The integrators of ALGORITHM.md: one random walk (`walk.rs`) builds subpaths of
+//! The integrators of docs/algorithm.md: one random walk (`walk.rs`) builds subpaths of
 //! [`vertex::Vertex`] records (`vertex.rs`); the strategies that join them (`bdpt.rs`)
 //! are weighted by `mis.rs`. `pt`, `lt` and `bdpt` differ only in which strategies
 //! exist, and so in which walks are traced.
@@ -14,7 +14,7 @@ use crate::camera::Camera;
 use crate::lights::Lights;
 use crate::scene::Scene;
 
-/// Which strategies exist (ALGORITHM.md §3).
+/// Which strategies exist (docs/algorithm.md §3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum IntegratorKind {
     /// Eye walk with next-event estimation and emitter hits (s ∈ {0, 1}).

@@ -1,4 +1,4 @@
-//! The one random walk of ALGORITHM.md §1: from a starting ray, hit a surface, record a
+//! The one random walk of docs/algorithm.md §1: from a starting ray, hit a surface, record a
 //! vertex, sample the BSDF, continue. Eye and light walks differ only in the transport
 //! mode (which decides the adjoint corrections inside the BSDF).
 
@@ -175,7 +175,7 @@ pub fn random_walk(
     }
 }
 
-/// Starts a light subpath (ALGORITHM.md §1, paper Eq. 1): an emitter chosen by power, a
+/// Starts a light subpath (docs/algorithm.md §1, paper Eq. 1): an emitter chosen by power, a
 /// point on it uniformly by area, a direction ∝ Le·cos (cosine-weighted; uniform for
 /// point lights). Pushes the light vertex and walks on in importance mode.
 /// `max_depth` bounds the scattering events of the full paths the light vertices can

@@ -1,4 +1,4 @@
-//! The scene model: plain data addressed by integer ids (see STYLE.md).
+//! The scene model: plain data addressed by integer ids (see ARCHITECTURE.md).
 //!
 //! Meshes and instances keep the file's structure for reporting; the renderer works on
 //! [`Geometry`], every instance's triangles flattened into world space (see `accel/bvh.rs`
@@ -23,7 +23,7 @@ pub enum AlphaMode {
     Blend,
 }
 
-/// A material with every parameter SCENES.md names, factors already combined
+/// A material with every parameter docs/scenes.md names, factors already combined
 /// (for example `emissive` is `emissiveFactor × emissiveStrength`).
 #[derive(Clone, Debug)]
 pub struct Material {
