@@ -8,7 +8,7 @@ glTF itself, through Blender's importer (benches/cycles_share.py).
 benches/embree_share.c (built here with cc) is preloaded into each renderer. It counts
 the rays handed to Embree's trace calls (active lanes of Mitsuba's packets) and the
 time spent inside them. A renderer whose shading, sampling and weighting cost nothing
-would spend all of its CPU time in Embree; issue 7 asks for 70%. For Mitsuba the
+would spend all of its CPU time in Embree. For Mitsuba the
 window is one render after a warm-up render (its JIT compilation); for halfway it is
 the whole process, whose scene load and BVH build are a few hundredths of a second at
 these sample counts.

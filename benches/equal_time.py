@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Equal-time comparison of integrators against a reference (issue 6's figures).
+"""Equal-time comparison of integrators against a reference (BENCHMARKS.md's equal-time figures).
 
 For each configuration and time budget, renders the scene with `--time` (whole passes
 until the budget is spent) `--repeats` times with different seeds, and reports the mean

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Variants of the shipped living room for issue 7's measurements (not shipped: they
+"""Variants of the shipped living room for BENCHMARKS.md's measurements (not shipped: they
 are generated where they are measured).
 
   python3 benches/scene_variants.py million OUT.gltf

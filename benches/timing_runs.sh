@@ -1,5 +1,5 @@
 #!/bin/sh
-# Issue 7's figures (BENCHMARKS.md, "Timing runs"), in the order they were measured.
+# The timing runs of BENCHMARKS.md (the paper's Table 1, error against time), in order.
 # Needs an Embree build (cargo build --release --features embree) for --raw-embree;
 # takes about 25 minutes on 2 cores. Results go under $OUT (default bench-runs/).
 set -eu

@@ -309,8 +309,8 @@ fn estimators_agree_with_rough_glass() {
 /// A diffuse plate and a diffuse cube inside a smooth, absorbing glass block on the
 /// Cornell box's floor: every path to them refracts at least twice, so pt reaches
 /// them through the light's refracted image and bdpt largely through light walks.
-/// Stop 11 saw pt and bdpt differ here once (7.7σ at 32², K = 12, then 1.7–3.2 on
-/// other seeds); at 64² and K = 16 the worst |t| was 3.8 over three seeds with the
+/// pt and bdpt once differed here (7.7σ at 32², K = 12, then 1.7–3.2 on other
+/// seeds); at 64² and K = 16 the worst |t| was 3.8 over three seeds with the
 /// plate alone and 3.7 over two with the cube (limit 7.2): a heavy tail, not a bias.
 /// Joins with both ends inside the block are rare (a light walk must refract in
 /// first), so this checks the walks through the glass more than those joins.
