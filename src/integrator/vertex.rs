@@ -147,7 +147,7 @@ impl Vertex {
     }
 
     /// The unit direction from walk vertex `k` to its predecessor between the two
-    /// points, as every density of the path record is computed ([`direction`];
+    /// points, as every density of the path record is computed (`direction`;
     /// `wo` where the points give none); a ray's own direction differs from it by the
     /// offset of the ray's origin. A join evaluates its ends' BSDFs along it, so their
     /// densities go into the path record unchanged.
