@@ -80,8 +80,8 @@ enum Command {
         /// Time budget in seconds: render whole passes until it is spent.
         #[arg(long, value_parser = parse_seconds)]
         time: Option<f64>,
-        /// Exposure in stops for PNG output.
-        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_finite)]
+        /// Exposure in stops for PNG output (-64 to 64).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_exposure)]
         exposure: f32,
         /// No progress bar or summary line.
         #[arg(long, short)]
@@ -161,8 +161,8 @@ enum Command {
         /// half the shorter side).
         #[arg(long, value_parser = parse_crop)]
         crop: Option<Crop>,
-        /// Exposure in stops for crops.png.
-        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_finite)]
+        /// Exposure in stops for crops.png (-64 to 64).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_exposure)]
         exposure: f32,
         /// Also record each configuration's ray queries and time raw Embree
         /// (rtcIntersect1/rtcOccluded1 in a loop) on them right after each run: the
@@ -176,14 +176,15 @@ enum Command {
     },
     /// Measure ray throughput of the backends on generated meshes.
     BenchRays {
-        /// Triangle counts of the generated meshes.
-        #[arg(long, value_delimiter = ',', default_values_t = [100_000u32, 1_000_000], value_parser = clap::value_parser!(u32).range(1..))]
+        /// Triangle counts of the generated meshes (at most 20 million, which take
+        /// about 3 GiB with both backends).
+        #[arg(long, value_delimiter = ',', default_values_t = [100_000u32, 1_000_000], value_parser = clap::value_parser!(u32).range(1..=20_000_000))]
         triangles: Vec<u32>,
-        /// Rays per measurement.
-        #[arg(long, default_value_t = 2_000_000, value_parser = clap::value_parser!(u32).range(1..))]
+        /// Rays per measurement (at most 20 million; they are held in memory).
+        #[arg(long, default_value_t = 2_000_000, value_parser = clap::value_parser!(u32).range(1..=20_000_000))]
         rays: u32,
         /// Thread counts to measure (default: 1 and all cores).
-        #[arg(long, value_delimiter = ',', value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+        #[arg(long, value_delimiter = ',', value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=1024))]
         threads: Vec<usize>,
         /// Interleaved rounds per measurement; each figure is the median over them.
         #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..))]
@@ -198,6 +199,8 @@ fn parse_seconds(s: &str) -> std::result::Result<f64, String> {
     if !(v > 0.0 && v.is_finite()) {
         return Err("the time budget must be a positive number of seconds".into());
     }
+    // A budget the clock can hold (about 584 billion years).
+    Duration::try_from_secs_f64(v).map_err(|_| format!("{s} seconds is too long a time budget"))?;
     Ok(v)
 }
 
@@ -218,12 +221,12 @@ fn parse_crop(s: &str) -> std::result::Result<Crop, String> {
     }
 }
 
-/// A number that means something: not NaN, not infinite.
-fn parse_finite(s: &str) -> std::result::Result<f32, String> {
+/// An exposure in stops: a finite number whose power of two a float holds.
+fn parse_exposure(s: &str) -> std::result::Result<f32, String> {
     match s.parse::<f32>() {
-        Ok(v) if v.is_finite() => Ok(v),
-        Ok(_) => Err(format!("'{s}' is not a finite number")),
-        Err(_) => Err(format!("'{s}' is not a number")),
+        Ok(v) if (-64.0..=64.0).contains(&v) => Ok(v),
+        Ok(_) => Err(format!("'{s}' is not an exposure from -64 to 64 stops")),
+        Err(_) => Err(format!("'{s}' is not a number of stops")),
     }
 }
 

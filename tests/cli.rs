@@ -619,6 +619,37 @@ fn numeric_options_refuse_what_they_cannot_mean() {
         ),
         (vec!["bench-rays", "--triangles", "0"], 2, "--triangles"),
         (
+            vec!["bench-rays", "--triangles", "4000000000"],
+            2,
+            "--triangles",
+        ),
+        (vec!["bench-rays", "--rays", "4000000000"], 2, "--rays"),
+        (vec!["bench-rays", "--threads", "100000"], 2, "--threads"),
+        (
+            vec!["render", CORNELL, "-o", png, "--exposure", "1000"],
+            2,
+            "--exposure",
+        ),
+        (
+            vec!["render", CORNELL, "-o", png, "--time", "1e300"],
+            2,
+            "--time",
+        ),
+        (
+            vec![
+                "bench",
+                CORNELL,
+                "--reference",
+                "auto",
+                "--out",
+                b,
+                "--time",
+                "1e300",
+            ],
+            2,
+            "--time",
+        ),
+        (
             vec!["render", CORNELL, "-o", png, "--aperture", "nan"],
             1,
             "--aperture",

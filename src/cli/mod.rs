@@ -134,7 +134,7 @@ pub fn error_message(e: &anyhow::Error) -> String {
     let mut message = String::new();
     for cause in e.chain() {
         let text = cause.to_string();
-        if text.is_empty() || message.contains(&text) {
+        if text.is_empty() || message.ends_with(&text) {
             continue;
         }
         if !message.is_empty() {
