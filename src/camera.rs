@@ -1,6 +1,7 @@
 //! Cameras: the glTF perspective (pinhole) and orthographic projections, an optional
 //! thin lens for depth of field (glTF has none: `--aperture`, `--focus-distance`), and
-//! what light tracing needs of them: importance, its pdf and world point → raster.
+//! what light tracing needs of them: importance, its pdf and world point → raster;
+//! and which camera a render of a scene uses (`choose`).
 //!
 //! The thin lens: a ray leaves a point uniformly chosen on the lens disk (area
 //! A_lens, in the plane through `origin` facing `forward`) towards the point of the

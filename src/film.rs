@@ -1,6 +1,7 @@
 //! The film: per-pixel sums in double precision (no loss at high sample counts), and
 //! image files written atomically (a temporary file renamed over the target, so a
-//! failed write never leaves a truncated image or destroys the previous one).
+//! failed write never leaves a truncated image or destroys the previous one), checked
+//! before a render and rescued to another file after it if they fail.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

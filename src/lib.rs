@@ -1,9 +1,15 @@
 //! halfway: bidirectional path tracing of glTF 2.0 scenes, after Lafortune & Willems (1993).
 //!
-//! Where things are: `scene/` (model and glTF loader), `accel/` (ray queries: the
-//! built-in BVH), `camera.rs`, `bsdf/`, `lights.rs`, `integrator/` (walks, vertices,
-//! strategies), `render.rs` (the image loop), `film.rs` (accumulation and image files), `bench/`
-//! (the bench command: error against time, and its figures).
+//! The modules form layers, each using only those below it (ARCHITECTURE.md):
+//! - foundations: `error` (typed errors), `stats`, `sampling` (warps, alias tables),
+//!   `sampler` (sample streams), `bsdf/` (the BSDFs as values);
+//! - `scene/`: the scene as plain data, and the glTF loader;
+//! - `accel/`: ray queries (the built-in BVH, Embree) and the alpha hit filter;
+//! - `shading`: what a hit means (surface point, material, BSDF, emission, ray origins);
+//! - `lights`, `camera`: emitters and sensors;
+//! - `integrator/`: the walks, vertices, strategies and weights of docs/algorithm.md;
+//! - `film`, `render`: accumulation and image files, and the image loop;
+//! - `bench/`, `info`: the bench command's runs and figures, and the scene report.
 
 pub mod accel;
 pub mod bench;

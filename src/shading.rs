@@ -1,6 +1,6 @@
 //! From a ray hit to what shading needs: the surface point with its normals and
-//! texture coordinates, the material parameters with textures applied, emission, and
-//! ray origins that cannot re-hit the surface they leave.
+//! texture coordinates, the material parameters with textures applied, emission and
+//! alpha coverage, and ray origins that cannot re-hit the surface they leave.
 
 use glam::{Vec2, Vec3A, Vec4};
 

@@ -1,5 +1,6 @@
 //! Ray queries: one small interface, two backends (the built-in BVH in `bvh.rs`, and
-//! Embree when compiled in). The acceleration structures see triangles only.
+//! Embree when compiled in), and the hit filter both call for alpha (`alpha.rs`). The
+//! acceleration structures see triangles only.
 
 pub mod alpha;
 pub mod bench;

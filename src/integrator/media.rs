@@ -1,4 +1,4 @@
-//! Which volumes a walk is inside. A walk keeps the volumes it has entered as a stack
+//! Which volumes a walk is inside, and what crossing one absorbs (`transmittance`). A walk keeps the volumes it has entered as a stack
 //! ([`MediumStack`]): it pushes a volume when it is transmitted into it through the
 //! front of its surface and removes it when it leaves through the back, so a ray
 //! leaving a glass marble inside absorbing water is back in the water, and touching or
