@@ -21,3 +21,18 @@ find ../scenes ../tests/corpus -type f \( -name '*.bin' -o -name '*.png' -o -nam
   done
 echo "seeds: $(ls corpus/load_gltf | wc -l), scene-dir files: $(ls scene-dir | wc -l)"
 echo "run:   cargo +nightly fuzz run load_gltf -- -max_total_time=600 -rss_limit_mb=2048"
+
+# The environment reader's seeds: the shipped sky (run-length encoded RGBE) and a small
+# OpenEXR render, each behind the byte that picks its name (even: .hdr, odd: .exr), and
+# each under the other name too (the mislabelled cases).
+rm -rf corpus/read_environment
+mkdir -p corpus/read_environment
+exr=$(mktemp -d)/small.exr
+(cd .. && cargo run --release --quiet -- render scenes/cornell-box/cornell-box.gltf \
+    -o "$exr" --width 16 --spp 1 --quiet)
+for pick in 0 1; do
+  { printf "\\$(printf '%03o' $pick)"; cat ../scenes/sky/sky.hdr; } > corpus/read_environment/sky-$pick
+  { printf "\\$(printf '%03o' $pick)"; cat "$exr"; } > corpus/read_environment/exr-$pick
+done
+echo "seeds: $(ls corpus/read_environment | wc -l)"
+echo "run:   cargo +nightly fuzz run read_environment -- -max_total_time=600 -rss_limit_mb=2048"

@@ -6,7 +6,8 @@
 //! - `scene/`: the scene as plain data, and the glTF loader;
 //! - `accel/`: ray queries (the built-in BVH, Embree) and the alpha hit filter;
 //! - `shading`: what a hit means (surface point, material, BSDF, emission, ray origins);
-//! - `lights`, `camera`: emitters and sensors;
+//! - `lights`, `environment`, `camera`: emitters (the environment at infinity among
+//!   them) and sensors;
 //! - `integrator/`: the walks, vertices, strategies and weights of docs/algorithm.md;
 //! - `film`, `render`: accumulation and image files, and the image loop;
 //! - `bench/`, `info`: the bench command's runs and figures, and the scene report.
@@ -15,6 +16,7 @@ pub mod accel;
 pub mod bench;
 pub mod bsdf;
 pub mod camera;
+pub mod environment;
 pub mod error;
 pub mod film;
 pub mod info;

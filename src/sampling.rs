@@ -233,6 +233,95 @@ impl AliasTable {
     }
 }
 
+/// A piecewise-constant density over the unit square, constant on each of `nu × nv`
+/// cells (row `v`, column `u`, row 0 at v = 0): a marginal alias table over the rows
+/// and one conditional table per row, so a sample costs O(1). Its density at a point is
+/// that of the point's cell, the same number `sample` returns for it, so a sampled
+/// point and a looked-up one agree exactly.
+#[derive(Clone, Debug, Default)]
+pub struct Distribution2D {
+    nu: usize,
+    nv: usize,
+    rows: AliasTable,
+    columns: Vec<AliasTable>,
+}
+
+impl Distribution2D {
+    /// From cell weights in row order (`weights[v · nu + u]`), finite and non-negative;
+    /// None when they sum to zero.
+    pub fn new(weights: &[f32], nu: usize, nv: usize) -> Option<Distribution2D> {
+        assert_eq!(weights.len(), nu * nv, "one weight per cell");
+        let columns: Vec<AliasTable> = weights.chunks(nu.max(1)).map(AliasTable::new).collect();
+        let row_sums: Vec<f32> = columns.iter().map(|c| c.total() as f32).collect();
+        let rows = AliasTable::new(&row_sums);
+        (!rows.is_empty()).then_some(Distribution2D {
+            nu,
+            nv,
+            rows,
+            columns,
+        })
+    }
+
+    /// A point of the unit square and its density there.
+    #[inline]
+    pub fn sample(&self, u: Vec2) -> (Vec2, f32) {
+        // The row table is not empty (`new`), and a chosen row has weight.
+        let (v, pv, rv) = self.rows.sample_remap(u.y).unwrap_or((0, 0.0, 0.0));
+        let (c, pu, ru) = self.columns[v].sample_remap(u.x).unwrap_or((0, 0.0, 0.0));
+        let p = Vec2::new(in_cell(c, ru, self.nu), in_cell(v, rv, self.nv));
+        (p, pv * pu * (self.nu * self.nv) as f32)
+    }
+
+    /// The density at a point of the unit square (that of its cell).
+    #[inline]
+    pub fn pdf(&self, p: Vec2) -> f32 {
+        let (c, v) = self.cell(p);
+        self.rows.pmf(v) * self.columns[v].pmf(c) * (self.nu * self.nv) as f32
+    }
+
+    /// The cell (column, row) holding `p`; points outside the square clamp to its edge.
+    #[inline]
+    pub fn cell(&self, p: Vec2) -> (usize, usize) {
+        let idx = |x: f32, n: usize| ((x * n as f32) as isize).clamp(0, n as isize - 1) as usize;
+        (idx(p.x, self.nu), idx(p.y, self.nv))
+    }
+
+    /// The centre of cell (column, row).
+    #[inline]
+    pub fn cell_centre(&self, (c, v): (usize, usize)) -> Vec2 {
+        Vec2::new(
+            (c as f32 + 0.5) / self.nu as f32,
+            (v as f32 + 0.5) / self.nv as f32,
+        )
+    }
+
+    /// Memory the tables hold.
+    pub fn bytes(&self) -> usize {
+        // Each table keeps a probability, an alias and a pmf per entry.
+        (self.nu * self.nv + self.nv) * 12
+            + self.columns.capacity() * std::mem::size_of::<AliasTable>()
+    }
+}
+
+/// The coordinate `(i + r) / n` for `r` in [0, 1), moved by an ulp or two where rounding
+/// puts it in a neighbouring cell, so that looking it up finds cell `i` again.
+#[inline]
+fn in_cell(i: usize, r: f32, n: usize) -> f32 {
+    let mut x = (i as f32 + r) / n as f32;
+    for _ in 0..4 {
+        let k = (x * n as f32) as usize;
+        if k == i {
+            break;
+        }
+        x = f32::from_bits(if k > i {
+            x.to_bits() - 1
+        } else {
+            x.to_bits() + 1
+        });
+    }
+    x
+}
+
 /// A triangle cut into n² equal sub-triangles in barycentric coordinates (n per edge):
 /// slot 2·(i·n + j) + upper for the cell (i, j) of (b1·n, b2·n), its lower triangle
 /// (corners (i, j), (i+1, j), (i, j+1)) or, where i + j ≤ n − 2, its upper one
@@ -310,6 +399,54 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             ((s >> 40) as f32) / (1u64 << 24) as f32
         }
+    }
+
+    /// A map with a bright spot, a black half and a row of zeros: a chi-square test of
+    /// where samples land against the weights, the returned density against the
+    /// looked-up one at the same point, and nothing in a cell of weight zero.
+    #[test]
+    fn distribution_2d_matches_its_weights_chi_square() {
+        let (nu, nv) = (24usize, 12usize);
+        let mut w = vec![0f32; nu * nv];
+        for v in 0..nv {
+            for u in 0..nu {
+                w[v * nu + u] = if u >= nu / 2 || v == 3 {
+                    0.0
+                } else if (u, v) == (5, 7) {
+                    500.0
+                } else {
+                    1.0 + (u * v % 7) as f32
+                };
+            }
+        }
+        let d = Distribution2D::new(&w, nu, nv).unwrap();
+        let total: f64 = w.iter().map(|&x| x as f64).sum();
+        let n = 600_000;
+        let mut hist = vec![0f64; nu * nv];
+        let mut r = rng(7);
+        for _ in 0..n {
+            let (p, pdf) = d.sample(Vec2::new(r(), r()));
+            assert!(
+                (0.0..1.0).contains(&p.x) && (0.0..1.0).contains(&p.y),
+                "{p}"
+            );
+            assert_eq!(pdf, d.pdf(p), "at {p}");
+            let (cu, cv) = d.cell(p);
+            assert!(
+                w[cv * nu + cu] > 0.0,
+                "a sample in an empty cell ({cu}, {cv})"
+            );
+            let want = w[cv * nu + cu] as f64 / total * (nu * nv) as f64;
+            assert!(
+                (pdf as f64 - want).abs() < 1e-4 * want,
+                "{pdf} against {want}"
+            );
+            hist[cv * nu + cu] += 1.0;
+        }
+        let expected: Vec<f64> = w.iter().map(|&x| x as f64 / total * n as f64).collect();
+        let p = chi_square_test(&hist, &expected, 5.0);
+        assert!(p > 1e-3, "2D distribution chi-square p = {p}");
+        assert!(Distribution2D::new(&[0.0; 6], 3, 2).is_none());
     }
 
     #[test]

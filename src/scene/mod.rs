@@ -5,6 +5,7 @@
 //! for why flattening rather than a two-level structure).
 
 mod accessor;
+pub mod environment;
 mod gltf_loader;
 mod tangents;
 pub mod texture;
