@@ -184,7 +184,7 @@ impl StrategyFilm {
                         self.height,
                         &self.image(k, weighted, spp),
                         &info,
-                        0.0,
+                        Display::default(),
                     )?;
                 }
             }
@@ -281,16 +281,60 @@ pub fn encode_exr(
     Ok(buf.into_inner())
 }
 
-/// 8-bit sRGB values of linear pixels after exposure (in stops), clamped to [0, 1];
-/// non-finite values show black.
-pub fn srgb8(pixels: &[[f32; 3]], exposure: f32) -> Vec<u8> {
-    let scale = 2f32.powf(exposure);
+/// How linear radiance becomes a viewable PNG: an exposure in stops, then a tone map,
+/// then sRGB encoding.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Display {
+    pub exposure: f32,
+    pub tonemap: ToneMap,
+}
+
+/// The curve from exposed radiance to [0, 1] before sRGB encoding.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum ToneMap {
+    /// Values clamped to [0, 1]: what is brighter than white is white.
+    #[default]
+    Clamp,
+    /// The Khronos PBR Neutral tone mapper: colours up to 0.76 stay as they are (less a
+    /// small offset in the darks), brighter ones roll off towards white with their hue
+    /// kept, as product renders are shown.
+    Neutral,
+}
+
+impl ToneMap {
+    pub fn name(self) -> &'static str {
+        match self {
+            ToneMap::Clamp => "clamp",
+            ToneMap::Neutral => "neutral",
+        }
+    }
+}
+
+/// The Khronos PBR Neutral tone mapping of a linear colour (the specification's
+/// constants: compression from 0.76, desaturation 0.15).
+pub fn pbr_neutral(c: [f32; 3]) -> [f32; 3] {
+    const START_COMPRESSION: f32 = 0.8 - 0.04;
+    const DESATURATION: f32 = 0.15;
+    let x = c[0].min(c[1]).min(c[2]);
+    let offset = if x < 0.08 { x - 6.25 * x * x } else { 0.04 };
+    let c = c.map(|v| v - offset);
+    let peak = c[0].max(c[1]).max(c[2]);
+    if peak < START_COMPRESSION {
+        return c;
+    }
+    let d = 1.0 - START_COMPRESSION;
+    let new_peak = 1.0 - d * d / (peak + d - START_COMPRESSION);
+    let c = c.map(|v| v * new_peak / peak);
+    let g = 1.0 - 1.0 / (DESATURATION * (peak - new_peak) + 1.0);
+    c.map(|v| v + (new_peak - v) * g)
+}
+
+/// 8-bit sRGB values of linear pixels after exposure and tone mapping; non-finite
+/// channels (a bug upstream, counted there) are written black.
+pub fn srgb8_displayed(pixels: &[[f32; 3]], display: Display) -> Vec<u8> {
+    let scale = 2f32.powf(display.exposure);
     let encode = |x: f32| -> u8 {
-        let v = if x.is_finite() {
-            (x * scale).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
+        let v = x.clamp(0.0, 1.0);
         let s = if v <= 0.003_130_8 {
             12.92 * v
         } else {
@@ -298,17 +342,46 @@ pub fn srgb8(pixels: &[[f32; 3]], exposure: f32) -> Vec<u8> {
         };
         (s * 255.0 + 0.5) as u8
     };
-    pixels.iter().flat_map(|p| p.map(encode)).collect()
+    pixels
+        .iter()
+        .flat_map(|p| {
+            // Per channel, as the image holds them; an overflow is the largest value.
+            let p = p.map(|v| {
+                if v.is_finite() {
+                    (v * scale).clamp(-f32::MAX, f32::MAX)
+                } else {
+                    0.0
+                }
+            });
+            let mapped = match display.tonemap {
+                ToneMap::Clamp => p,
+                ToneMap::Neutral => pbr_neutral(p),
+            };
+            mapped.map(encode)
+        })
+        .collect()
 }
 
-/// sRGB encoding after exposure (in stops), clamped to [0, 1].
+/// 8-bit sRGB values of linear pixels after exposure (in stops), clamped to [0, 1];
+/// non-finite values (a bug upstream, counted there) are written black.
+pub fn srgb8(pixels: &[[f32; 3]], exposure: f32) -> Vec<u8> {
+    srgb8_displayed(
+        pixels,
+        Display {
+            exposure,
+            tonemap: ToneMap::Clamp,
+        },
+    )
+}
+
+/// A PNG of linear pixels as `display` shows them.
 pub fn encode_png(
     width: u32,
     height: u32,
     pixels: &[[f32; 3]],
-    exposure: f32,
+    display: Display,
 ) -> Result<Vec<u8>, String> {
-    let raw = srgb8(pixels, exposure);
+    let raw = srgb8_displayed(pixels, display);
     let img = image::RgbImage::from_raw(width, height, raw).ok_or("image size mismatch")?;
     let mut buf = std::io::Cursor::new(Vec::new());
     img.write_to(&mut buf, image::ImageFormat::Png)
@@ -344,11 +417,11 @@ pub fn write_image(
     height: u32,
     pixels: &[[f32; 3]],
     info: &ImageInfo,
-    exposure: f32,
+    display: Display,
 ) -> Result<(), OutputError> {
     let bytes = match output_format(path)? {
         OutputFormat::Exr => encode_exr(width, height, pixels, info),
-        OutputFormat::Png => encode_png(width, height, pixels, exposure),
+        OutputFormat::Png => encode_png(width, height, pixels, display),
     }
     .map_err(|message| OutputError::Encode {
         file: path.to_path_buf(),
@@ -383,7 +456,7 @@ pub fn write_rescue_image(
 ) -> Result<PathBuf, Vec<OutputError>> {
     let mut errors = Vec::new();
     for candidate in rescue_paths(path) {
-        match write_image(&candidate, width, height, pixels, info, 0.0) {
+        match write_image(&candidate, width, height, pixels, info, Display::default()) {
             Ok(()) => return Ok(candidate),
             Err(e) => errors.push(e),
         }
@@ -401,12 +474,12 @@ pub fn write_images_or_rescue(
     height: u32,
     pixels: &[[f32; 3]],
     info: &ImageInfo,
-    exposure: f32,
+    display: Display,
 ) -> Vec<String> {
     let mut errors = Vec::new();
     let mut rescued: Option<Result<PathBuf, String>> = None;
     for path in paths {
-        if let Err(e) = write_image(path, width, height, pixels, info, exposure) {
+        if let Err(e) = write_image(path, width, height, pixels, info, display) {
             let saved = rescued.get_or_insert_with(|| {
                 write_rescue_image(path, width, height, pixels, info).map_err(|errors| {
                     let all: Vec<String> = errors.iter().map(|e| e.to_string()).collect();
@@ -488,4 +561,59 @@ pub fn read_exr_attributes(path: &Path) -> Result<Vec<(String, String)>, String>
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Khronos PBR Neutral curve at points worked out by hand from its
+    /// definition: the darks lose the offset `x − 6.25x²`, mid tones 0.04, and from
+    /// 0.76 the peak rolls off towards 1, never reaching it, keeping the hue's order.
+    #[test]
+    fn pbr_neutral_follows_its_definition() {
+        let close = |a: [f32; 3], b: [f32; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6);
+        assert!(close(pbr_neutral([0.5; 3]), [0.46; 3]));
+        assert!(close(pbr_neutral([0.04; 3]), [0.01; 3]));
+        // Peak 1.96 after the offset: new peak 1 − 0.24² / 1.44 = 0.96, grey stays grey.
+        assert!(close(pbr_neutral([2.0; 3]), [0.96; 3]));
+        let mut last = 0.0;
+        for k in 0..200 {
+            let v = pbr_neutral([0.1 * k as f32; 3])[0];
+            assert!(v >= last && v < 1.0, "{k}: {v}");
+            last = v;
+        }
+        let c = pbr_neutral([100.0, 50.0, 10.0]);
+        assert!(c[0] > c[1] && c[1] > c[2] && c[0] < 1.0, "{c:?}");
+    }
+
+    /// Clamping keeps the PNG of before; the neutral map keeps highlights below white.
+    #[test]
+    fn tone_maps_in_the_png_bytes() {
+        let px = [
+            [0.2, 0.2, 0.2],
+            [5.0, 3.0, 1.0],
+            [f32::NAN, 0.5, f32::INFINITY],
+        ];
+        let clamp = srgb8_displayed(&px, Display::default());
+        assert_eq!(clamp, srgb8(&px, 0.0));
+        assert_eq!(&clamp[3..6], &[255, 255, 255]);
+        assert_eq!(clamp[6], 0);
+        let neutral = srgb8_displayed(
+            &px,
+            Display {
+                exposure: 0.0,
+                tonemap: ToneMap::Neutral,
+            },
+        );
+        assert!(neutral[3] < 255 && neutral[3] > neutral[4] && neutral[4] > neutral[5]);
+        let brighter = srgb8_displayed(
+            &px,
+            Display {
+                exposure: 1.0,
+                tonemap: ToneMap::Neutral,
+            },
+        );
+        assert!(brighter[0] > neutral[0]);
+    }
 }

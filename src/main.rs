@@ -13,6 +13,7 @@ use clap::{Parser, Subcommand};
 use cli::SceneArgs;
 use halfway::bench::plot::Crop;
 use halfway::bench::{Budget, Config, Plan};
+use halfway::film::{Display, ToneMap};
 use halfway::integrator::{IntegratorKind, Weights};
 use halfway::render::RenderSettings;
 use halfway::sampler::SamplerKind;
@@ -83,6 +84,9 @@ enum Command {
         /// Exposure in stops for PNG output (-64 to 64).
         #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_exposure)]
         exposure: f32,
+        /// Tone mapping for PNG output: clamp to white, or Khronos PBR Neutral.
+        #[arg(long, value_enum, default_value_t = ToneMap::Clamp)]
+        tonemap: ToneMap,
         /// No progress bar or summary line.
         #[arg(long, short)]
         quiet: bool,
@@ -251,6 +255,7 @@ fn main() -> ExitCode {
             focus_distance,
             time,
             exposure,
+            tonemap,
             quiet,
             write_strategies,
             strategy_depth,
@@ -270,7 +275,7 @@ fn main() -> ExitCode {
             let outputs = cli::render::Outputs {
                 images: output,
                 strategies: write_strategies,
-                exposure,
+                display: Display { exposure, tonemap },
                 time_rays,
             };
             let view = cli::render::View {

@@ -671,3 +671,39 @@ fn numeric_options_refuse_what_they_cannot_mean() {
         assert!(!Path::new(png).exists(), "{args:?} wrote an image");
     }
 }
+
+/// `--tonemap neutral` rolls highlights off below white where the default (`clamp`)
+/// writes white (two stops up, the lit walls are above 1); the EXR is the same linear
+/// image either way.
+#[test]
+fn tonemap_neutral_keeps_highlights_below_white() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut white = Vec::new();
+    let mut linear = Vec::new();
+    for tonemap in ["clamp", "neutral"] {
+        let png = dir.path().join(format!("{tonemap}.png"));
+        let exr = dir.path().join(format!("{tonemap}.exr"));
+        let o = halfway(&[
+            "render",
+            CORNELL,
+            "-o",
+            png.to_str().unwrap(),
+            "-o",
+            exr.to_str().unwrap(),
+            "--spp",
+            "1",
+            "--width",
+            "24",
+            "--exposure",
+            "2",
+            "--tonemap",
+            tonemap,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let img = image::open(&png).unwrap().to_rgb8();
+        white.push(img.pixels().filter(|p| p.0.contains(&255)).count());
+        linear.push(common::read_exr(&exr).2);
+    }
+    assert!(white[0] > 50 && white[1] < white[0] / 4, "{white:?}");
+    assert_eq!(linear[0], linear[1]);
+}

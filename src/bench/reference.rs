@@ -150,7 +150,7 @@ impl AutoReference<'_> {
             result.height,
             &result.pixels,
             &info,
-            0.0,
+            film::Display::default(),
         )?;
         note(&format!(
             "reference rendered in {:.1} s; its noise adds relMSE {noise:.2e}",

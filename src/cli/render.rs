@@ -19,7 +19,8 @@ pub struct Outputs {
     pub images: Vec<PathBuf>,
     /// The folder for --write-strategies.
     pub strategies: Option<PathBuf>,
-    pub exposure: f32,
+    /// How the PNGs show the radiance (--exposure, --tonemap).
+    pub display: film::Display,
     /// Report where the time goes (--time-rays).
     pub time_rays: bool,
 }
@@ -112,7 +113,7 @@ pub fn run(
         result.height,
         &result.pixels,
         &info,
-        outputs.exposure,
+        outputs.display,
     );
     if let (Some(dir), Some(sf)) = (&outputs.strategies, &result.strategies) {
         sf.write_images(dir, result.spp, &info)?;
