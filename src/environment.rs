@@ -206,17 +206,7 @@ impl Environment {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stats::chi_square_test;
-
-    fn rng(seed: u64) -> impl FnMut() -> f32 {
-        let mut s = seed;
-        move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 40) as f32) / (1u64 << 24) as f32
-        }
-    }
+    use crate::stats::{chi_square_test, test_rng as rng};
 
     /// A 32 × 16 map: black in the half facing −X (u < 1/4 or u > 3/4), a dim sky
     /// elsewhere, bright texels in the top and bottom rows (the poles) and a hot sun of

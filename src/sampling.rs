@@ -389,17 +389,7 @@ impl TriangleGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stats::chi_square_test;
-
-    fn rng(seed: u64) -> impl FnMut() -> f32 {
-        let mut s = seed;
-        move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 40) as f32) / (1u64 << 24) as f32
-        }
-    }
+    use crate::stats::{chi_square_test, test_rng as rng};
 
     /// A map with a bright spot, a black half and a row of zeros: a chi-square test of
     /// where samples land against the weights, the returned density against the

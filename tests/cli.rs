@@ -592,78 +592,29 @@ fn numeric_options_refuse_what_they_cannot_mean() {
     let png = png.to_str().unwrap();
     let b = dir.path().join("b");
     let b = b.to_str().unwrap();
+    let render = |extra: &[&'static str]| [&["render", CORNELL, "-o", png][..], extra].concat();
+    let bench = |extra: &[&'static str]| {
+        [
+            &["bench", CORNELL, "--reference", "auto", "--out", b][..],
+            extra,
+        ]
+        .concat()
+    };
+    let rays = |extra: &[&'static str]| [&["bench-rays"][..], extra].concat();
     for (args, code, needle) in [
-        (
-            vec!["render", CORNELL, "-o", png, "--exposure", "nan"],
-            2,
-            "--exposure",
-        ),
-        (
-            vec!["render", CORNELL, "-o", png, "--exposure", "inf"],
-            2,
-            "--exposure",
-        ),
-        (
-            vec![
-                "bench",
-                CORNELL,
-                "--reference",
-                "auto",
-                "--out",
-                b,
-                "--exposure",
-                "NaN",
-            ],
-            2,
-            "--exposure",
-        ),
-        (vec!["bench-rays", "--triangles", "0"], 2, "--triangles"),
-        (
-            vec!["bench-rays", "--triangles", "4000000000"],
-            2,
-            "--triangles",
-        ),
-        (vec!["bench-rays", "--rays", "4000000000"], 2, "--rays"),
-        (vec!["bench-rays", "--threads", "100000"], 2, "--threads"),
-        (
-            vec!["render", CORNELL, "-o", png, "--exposure", "1000"],
-            2,
-            "--exposure",
-        ),
-        (
-            vec!["render", CORNELL, "-o", png, "--time", "1e300"],
-            2,
-            "--time",
-        ),
-        (
-            vec![
-                "bench",
-                CORNELL,
-                "--reference",
-                "auto",
-                "--out",
-                b,
-                "--time",
-                "1e300",
-            ],
-            2,
-            "--time",
-        ),
-        (
-            vec!["render", CORNELL, "-o", png, "--aperture", "nan"],
-            1,
-            "--aperture",
-        ),
-        (
-            vec!["render", CORNELL, "-o", png, "--focus-distance", "nan"],
-            1,
-            "--focus-distance",
-        ),
-        (
-            vec!["render", CORNELL, "-o", png, "--focus-distance", "-2"],
-            1,
-            "--focus-distance",
-        ),
+        (render(&["--exposure", "nan"]), 2, "--exposure"),
+        (render(&["--exposure", "inf"]), 2, "--exposure"),
+        (render(&["--exposure", "1000"]), 2, "--exposure"),
+        (bench(&["--exposure", "NaN"]), 2, "--exposure"),
+        (rays(&["--triangles", "0"]), 2, "--triangles"),
+        (rays(&["--triangles", "4000000000"]), 2, "--triangles"),
+        (rays(&["--rays", "4000000000"]), 2, "--rays"),
+        (rays(&["--threads", "100000"]), 2, "--threads"),
+        (render(&["--time", "1e300"]), 2, "--time"),
+        (bench(&["--time", "1e300"]), 2, "--time"),
+        (render(&["--aperture", "nan"]), 1, "--aperture"),
+        (render(&["--focus-distance", "nan"]), 1, "--focus-distance"),
+        (render(&["--focus-distance", "-2"]), 1, "--focus-distance"),
     ] {
         let o = halfway(&args);
         assert_eq!(o.status.code(), Some(code), "{args:?}: {}", stderr(&o));
