@@ -199,6 +199,19 @@ pub fn rmse(image: &[[f32; 3]], reference: &[[f32; 3]]) -> f64 {
     (sum / (3 * image.len().max(1)) as f64).sqrt()
 }
 
+/// A small deterministic stream of uniform numbers in [0, 1) for the sampling
+/// routines' tests (a 64-bit LCG, its top 24 bits).
+#[cfg(test)]
+pub(crate) fn test_rng(seed: u64) -> impl FnMut() -> f32 {
+    let mut s = seed;
+    move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 40) as f32) / (1u64 << 24) as f32
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -235,18 +248,5 @@ mod tests {
         let b = [[0.0, 0.0, 0.0]];
         assert!((rel_mse(&a, &b) - 100.0).abs() < 1e-9);
         assert_eq!(rel_mse(&a, &a), 0.0);
-    }
-}
-
-/// A small deterministic stream of uniform numbers in [0, 1) for the sampling
-/// routines' tests (a 64-bit LCG, its top 24 bits).
-#[cfg(test)]
-pub(crate) fn test_rng(seed: u64) -> impl FnMut() -> f32 {
-    let mut s = seed;
-    move || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((s >> 40) as f32) / (1u64 << 24) as f32
     }
 }
