@@ -6,6 +6,7 @@
 //! panorama, in glTF's frame (+Y up): the image's top row is the zenith (+Y), its
 //! middle column faces +X, and the columns sweep towards +Z: a direction `d` reads the
 //! image at `u = 1/2 + atan2(d.z, d.x) / 2π` and `v = acos(d.y) / π` (from the top).
+//! `benches/env_orientation.py` checks it against a render by Blender's Cycles.
 //! A rotation by `φ` turns the whole environment right-handedly about +Y: the
 //! image's +X then faces `(cos φ, 0, −sin φ)`.
 //!
