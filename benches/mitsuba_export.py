@@ -2,12 +2,14 @@
 """Writes a glTF scene as a Mitsuba 3 scene, to time Mitsuba on the same scene side by side.
 
   python3 benches/mitsuba_export.py SCENE.gltf OUT_DIR [--spp N] [--res N]
+      [--env FILE.hdr [--env-rotate DEG] [--env-strength K] | --env-color R,G,B]
 
 OUT_DIR/mitsuba.xml and OUT_DIR/meshes/*.ply. Only materials whose meaning is the same in
 both renderers are accepted (the unambiguous subset of ../shared/scenes/README.md):
 Lambertian (KHR_materials_specular 0), perfect mirror (metallic 1, roughness 0, white),
 smooth glass (transmission 1, roughness 0, KHR_materials_volume, KHR_materials_ior) and
-emitters (KHR_materials_emissive_strength; one-sided unless doubleSided). Anything else,
+emitters (KHR_materials_emissive_strength; one-sided unless doubleSided), and halfway's
+environment options as Mitsuba's `envmap` (or `constant`) emitter. Anything else,
 a glossy floor say, is refused with the material's name: the two renderers' glossy
 models differ, so their images would. Not a dependency of the renderer (numpy only)."""
 import argparse, base64, json, math, os, struct, sys
@@ -97,6 +99,25 @@ def bsdf_xml(path, m, mid):
     return inner, emitter
 
 
+def environment_xml(args):
+    """halfway's environment as a Mitsuba emitter. Mitsuba's envmap reads direction d
+    at u = atan2(d.x, -d.z) / 2pi, halfway at u = 1/2 + atan2(d.z, d.x) / 2pi (both
+    +Y up, v = acos(d.y) / pi): the same texel once Mitsuba's map is turned 90 degrees
+    about +Y, and both turn right-handedly by --env-rotate on top of that."""
+    if args.env and args.env_color:
+        sys.exit("mitsuba_export: --env and --env-color exclude each other")
+    if args.env_color:
+        rgb = ", ".join(f"{float(c) * args.env_strength:.6g}" for c in args.env_color.split(","))
+        return [f'<emitter type="constant"><rgb name="radiance" value="{rgb}"/></emitter>']
+    if not args.env:
+        return []
+    path = os.path.abspath(args.env)
+    return [f'<emitter type="envmap"><string name="filename" value="{path}"/>'
+            f'<float name="scale" value="{args.env_strength:.9g}"/>'
+            f'<transform name="to_world"><rotate y="1" angle="{90.0 + args.env_rotate:.9g}"/></transform>'
+            f'</emitter>']
+
+
 def write_ply(path, p, n, tris):
     with open(path, "wb") as f:
         head = ["ply", "format binary_little_endian 1.0", f"element vertex {len(p)}",
@@ -117,6 +138,10 @@ def main():
     ap.add_argument("out")
     ap.add_argument("--spp", type=int, default=64)
     ap.add_argument("--res", type=int, default=256)
+    ap.add_argument("--env", help="an equirectangular .hdr or .exr, as halfway's --env")
+    ap.add_argument("--env-rotate", type=float, default=0.0)
+    ap.add_argument("--env-strength", type=float, default=1.0)
+    ap.add_argument("--env-color", help="R,G,B: a uniform environment, as halfway's --env-color")
     args = ap.parse_args()
     with open(args.scene) as f:
         doc = json.load(f)
@@ -179,7 +204,7 @@ def main():
            '<scene version="3.0.0">', f'<default name="spp" value="{args.spp}"/>',
            f'<default name="res" value="{args.res}"/>', '<default name="max_depth" value="64"/>',
            '<integrator type="path"><integer name="max_depth" value="$max_depth"/></integrator>', sensor]
-    xml += [m[0] for m in mats] + shapes + ["</scene>"]
+    xml += [m[0] for m in mats] + shapes + environment_xml(args) + ["</scene>"]
     with open(os.path.join(args.out, "mitsuba.xml"), "w") as f:
         f.write("\n".join(xml) + "\n")
     print(f"{args.out}/mitsuba.xml: {len(shapes)} shapes, {len(mats)} materials")

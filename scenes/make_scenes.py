@@ -258,7 +258,64 @@ def spot():
     b.write(os.path.join(HERE, "spot", "spot.gltf"), "halfway scenes/make_scenes.py (spot)")
 
 
+def env_furnace():
+    """No light of its own, for a uniform environment: a white Lambertian sphere, a
+    rough white dielectric sphere and a white Lambertian floor. Under radiance 1 from
+    every direction every pixel is 1 (the white furnace)."""
+    b = Builder()
+    white = lambert(b, "white", (1, 1, 1))
+    rough_glass = b.material("rough white glass", base=(1, 1, 1), roughness=0.3, transmission=1.0, ior=1.5)
+    b.quad("floor", [-1.5, 0, -1.5], [0, 0, 3], [3, 0, 0], white)
+    b.sphere("white sphere", (-0.45, 0.4, 0), 0.4, white, 32, 64)
+    b.sphere("rough glass sphere", (0.45, 0.4, 0), 0.4, rough_glass, 32, 64)
+    b.camera((0, 1.0, 2.2), (0, 0.35, 0), 0.8)
+    b.write(os.path.join(HERE, "env-furnace", "env-furnace.gltf"), "halfway scenes/make_scenes.py (env-furnace)")
+
+
+def env_object():
+    """An object shot for an environment (no light of its own): a grey ground, a
+    diffuse orange sphere, a mirror sphere and a glass sphere."""
+    b = Builder()
+    ground = lambert(b, "ground", (0.5, 0.5, 0.5))
+    b.quad("ground", [-3, 0, -3], [0, 0, 6], [6, 0, 0], ground)
+    b.sphere("diffuse sphere", (-0.9, 0.4, 0), 0.4, lambert(b, "orange", (0.8, 0.35, 0.1)), 32, 64)
+    mirror = b.material("mirror", base=(1, 1, 1), metallic=1.0, roughness=0.0)
+    b.sphere("mirror sphere", (0, 0.4, -0.3), 0.4, mirror, 32, 64)
+    glass = b.material("glass", base=(1, 1, 1), roughness=0.0, transmission=1.0, ior=1.5)
+    b.sphere("glass sphere", (0.9, 0.4, 0.1), 0.4, glass, 32, 64)
+    b.camera((0, 1.1, 3.0), (0, 0.35, 0), 0.7)
+    b.write(os.path.join(HERE, "env-object", "env-object.gltf"), "halfway scenes/make_scenes.py (env-object)")
+
+
+def env_interior():
+    """A closed room lit only through a window in its +X wall: under scenes/sky/sky.hdr
+    the sun (up 35°, between +X and +Z) falls through it onto the floor."""
+    b = Builder()
+    white = lambert(b, "white plaster", (0.72, 0.72, 0.7))
+    floor = lambert(b, "wooden floor", (0.5, 0.38, 0.25))
+    (x0, y0, z0), (x1, y1, z1) = (-2, 0, -2), (2, 2.6, 2)
+    dx, dy, dz = x1 - x0, y1 - y0, z1 - z0
+    b.quad("floor", [x0, y0, z0], [0, 0, dz], [dx, 0, 0], floor)
+    b.quad("ceiling", [x0, y1, z0], [dx, 0, 0], [0, 0, dz], white)
+    b.quad("back wall", [x0, y0, z0], [dx, 0, 0], [0, dy, 0], lambert(b, "blue wall", (0.25, 0.35, 0.6)))
+    b.quad("front wall", [x0, y0, z1], [0, dy, 0], [dx, 0, 0], white)
+    b.quad("left wall", [x0, y0, z0], [0, dy, 0], [0, 0, dz], lambert(b, "terracotta wall", (0.65, 0.3, 0.2)))
+    # The +X wall around a window z in [-0.2, 1.2], y in [1.0, 2.0].
+    wz0, wz1, wy0, wy1 = -0.2, 1.2, 1.0, 2.0
+    b.quad("right wall", [x1, y0, z0], [0, 0, wz0 - z0], [0, dy, 0], white)
+    b.quad("right wall", [x1, y0, wz1], [0, 0, z1 - wz1], [0, dy, 0], white)
+    b.quad("right wall", [x1, y0, wz0], [0, 0, wz1 - wz0], [0, wy0 - y0, 0], white)
+    b.quad("right wall", [x1, wy1, wz0], [0, 0, wz1 - wz0], [0, y1 - wy1, 0], white)
+    b.box("table", (-0.6, 0.35, -0.7), (1.0, 0.7, 0.7), 0.3, lambert(b, "table", (0.6, 0.6, 0.55)))
+    b.box("cabinet", (-1.4, 0.5, 0.6), (0.6, 1.0, 1.2), 0.0, lambert(b, "cabinet", (0.3, 0.45, 0.3)))
+    b.camera((-1.2, 1.4, 1.8), (0.8, 0.8, -0.8), 1.0, 1.0)
+    b.write(os.path.join(HERE, "env-interior", "env-interior.gltf"), "halfway scenes/make_scenes.py (env-interior)")
+
+
 if __name__ == "__main__":
+    env_furnace()
+    env_object()
+    env_interior()
     spot()
     caustic()
     glossy()

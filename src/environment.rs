@@ -26,6 +26,12 @@ use crate::scene::environment::EnvironmentImage;
 #[derive(Clone, Debug)]
 pub struct Environment {
     kind: Kind,
+    /// What it was made from, for reports: a file, a colour, the built-in studio.
+    pub source: String,
+    /// The time its sampling tables took to build.
+    pub build_time: std::time::Duration,
+    /// Mean luminance over the sphere (by solid angle).
+    mean_luminance: f32,
     /// cos φ and sin φ of the rotation about +Y.
     rotation: (f32, f32),
 }
@@ -53,6 +59,9 @@ impl Environment {
     pub fn uniform(radiance: Vec3A) -> Environment {
         Environment {
             kind: Kind::Uniform(radiance),
+            source: format!("uniform {}, {}, {}", radiance.x, radiance.y, radiance.z),
+            build_time: std::time::Duration::ZERO,
+            mean_luminance: luminance(radiance),
             rotation: (1.0, 0.0),
         }
     }
@@ -64,6 +73,7 @@ impl Environment {
         strength: f32,
         rotate_degrees: f32,
     ) -> Option<Environment> {
+        let start = std::time::Instant::now();
         let (w, h) = (image.width as usize, image.height as usize);
         let texels: Vec<Vec3A> = image
             .texels
@@ -82,8 +92,15 @@ impl Environment {
             })
             .collect();
         let distribution = Distribution2D::new(&weights, w, h)?;
+        // Σ luminance · sin θ · Δθ · Δφ over 4π.
+        let total: f64 = weights.iter().map(|&x| x as f64).sum();
+        let texel = (PI as f64 / h as f64) * (2.0 * PI as f64 / w as f64);
+        let mean_luminance = (total * texel / (4.0 * PI as f64)) as f32;
         let phi = rotate_degrees.to_radians();
         Some(Environment {
+            source: String::new(),
+            build_time: start.elapsed(),
+            mean_luminance,
             kind: Kind::Map {
                 width: image.width,
                 height: image.height,
@@ -191,6 +208,62 @@ impl Environment {
         (pdf > 0.0).then(|| (d, self.radiance(d), pdf))
     }
 
+    /// The irradiance a plane would receive from a uniform environment of this one's
+    /// mean luminance: π × that mean. Weighs the environment against directional
+    /// lights when a light is chosen.
+    pub fn irradiance_scale(&self) -> f32 {
+        PI * self.mean_luminance
+    }
+
+    /// Whether the environment is one colour.
+    pub fn is_uniform(&self) -> bool {
+        matches!(self.kind, Kind::Uniform(_))
+    }
+
+    /// The size of the map in texels (zero for a uniform environment).
+    pub fn size(&self) -> (u32, u32) {
+        match &self.kind {
+            Kind::Uniform(_) => (0, 0),
+            Kind::Map { width, height, .. } => (*width, *height),
+        }
+    }
+
+    /// The built-in neutral studio: a soft overhead light, a key, a fill and a rim
+    /// softbox, a dim grey surround and a grey floor bounce below the horizon (the
+    /// neutral rooms web viewers light glTF models with). Procedural, 256 × 128.
+    pub fn studio() -> Environment {
+        Environment::studio_turned(1.0, 0.0)
+    }
+
+    /// The studio scaled by `strength` and turned `rotate_degrees` about +Y.
+    pub fn studio_turned(strength: f32, rotate_degrees: f32) -> Environment {
+        let mut env = Environment::from_image(&studio_image(256, 128), strength, rotate_degrees)
+            .expect("the studio emits");
+        env.source = "built-in studio".into();
+        env
+    }
+
+    /// One line for `info` and the render summary: its source, size, memory and the
+    /// time its sampling tables took.
+    pub fn describe(&self) -> String {
+        let rotation = self.rotation.1.atan2(self.rotation.0).to_degrees();
+        let turned = if rotation.abs() > 1e-3 {
+            format!(", turned {rotation:.1}° about +Y")
+        } else {
+            String::new()
+        };
+        match &self.kind {
+            Kind::Uniform(_) => format!("{} (uniform)", self.source),
+            Kind::Map { width, height, .. } => format!(
+                "{}: {width}×{height} texels, mean luminance {:.4}{turned}; {:.1} MiB (texels and sampling tables), tables built in {:.1} ms",
+                self.source,
+                self.mean_luminance,
+                self.bytes() as f64 / (1 << 20) as f64,
+                self.build_time.as_secs_f64() * 1e3
+            ),
+        }
+    }
+
     /// The memory its texels and sampling tables hold.
     pub fn bytes(&self) -> usize {
         match &self.kind {
@@ -201,6 +274,82 @@ impl Environment {
                 ..
             } => texels.len() * std::mem::size_of::<Vec3A>() + distribution.bytes(),
         }
+    }
+}
+
+/// A softbox of the studio: a rectangle in (azimuth, elevation) degrees with soft
+/// edges, and its radiance.
+struct Softbox {
+    azimuth: f32,
+    elevation: f32,
+    half_width: f32,
+    half_height: f32,
+    radiance: f32,
+}
+
+/// The studio's texels (`Environment::studio`). Azimuth 0 faces +X and 90° +Z
+/// (the mapping of this module); the key light sits front-left of a camera looking
+/// down −Z from +Z, the fill opposite it, the rim behind the subject.
+fn studio_image(w: u32, h: u32) -> EnvironmentImage {
+    const BOXES: [Softbox; 3] = [
+        // Key: front-left of the camera, above.
+        Softbox {
+            azimuth: 135.0,
+            elevation: 35.0,
+            half_width: 18.0,
+            half_height: 14.0,
+            radiance: 12.0,
+        },
+        // Fill: front-right, lower and dimmer.
+        Softbox {
+            azimuth: 30.0,
+            elevation: 15.0,
+            half_width: 22.0,
+            half_height: 12.0,
+            radiance: 4.0,
+        },
+        // Rim: behind the subject.
+        Softbox {
+            azimuth: -100.0,
+            elevation: 40.0,
+            half_width: 10.0,
+            half_height: 16.0,
+            radiance: 8.0,
+        },
+    ];
+    // A smooth step over `soft` degrees outside a half-extent.
+    let edge = |x: f32, half: f32| {
+        let soft = 4.0;
+        (1.0 - ((x.abs() - half) / soft).clamp(0.0, 1.0)).powi(2)
+    };
+    let mut texels = Vec::with_capacity((w * h) as usize);
+    for y in 0..h {
+        let elevation = 90.0 - 180.0 * (y as f32 + 0.5) / h as f32;
+        for x in 0..w {
+            let azimuth = 360.0 * (x as f32 + 0.5) / w as f32 - 180.0;
+            let l = if elevation < 0.0 {
+                // The floor: grey, lit by the room, darker towards the nadir.
+                0.18 + 0.12 * (1.0 + elevation / 90.0)
+            } else {
+                // The surround, brighter towards an overhead soft light.
+                let overhead = 2.5 * (((elevation - 55.0) / 35.0).clamp(0.0, 1.0)).powi(2);
+                let mut l = 0.35 + overhead;
+                for b in &BOXES {
+                    let mut da = azimuth - b.azimuth;
+                    da -= 360.0 * (da / 360.0).round();
+                    l += b.radiance
+                        * edge(da * elevation.to_radians().cos(), b.half_width)
+                        * edge(elevation - b.elevation, b.half_height);
+                }
+                l
+            };
+            texels.push([l, l, l]);
+        }
+    }
+    EnvironmentImage {
+        width: w,
+        height: h,
+        texels,
     }
 }
 

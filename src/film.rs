@@ -301,15 +301,6 @@ pub enum ToneMap {
     Neutral,
 }
 
-impl ToneMap {
-    pub fn name(self) -> &'static str {
-        match self {
-            ToneMap::Clamp => "clamp",
-            ToneMap::Neutral => "neutral",
-        }
-    }
-}
-
 /// The Khronos PBR Neutral tone mapping of a linear colour (the specification's
 /// constants: compression from 0.76, desaturation 0.15).
 pub fn pbr_neutral(c: [f32; 3]) -> [f32; 3] {

@@ -123,6 +123,14 @@ pub fn report(
         "lights       {area} emissive triangles, {point} point, {spot} spot, {dir} directional; emitted power {:.4} W (luminance)",
         lights.total_power
     );
+    let _ = writeln!(
+        s,
+        "environment  {}",
+        lights
+            .environment
+            .as_ref()
+            .map_or_else(|| "none".to_string(), |e| e.describe())
+    );
     if scene.cameras.is_empty() {
         let _ = writeln!(
             s,

@@ -1,11 +1,19 @@
 //! Emitters: every emissive triangle (sampled by power through an alias table, then
 //! uniformly by area) and KHR_lights_punctual point and spot lights (delta positions;
-//! spots with the specification's smooth cone falloff) and directional lights (a delta
-//! direction; light walks start on a disk covering the scene).
+//! spots with the specification's smooth cone falloff), and the emitters at infinity:
+//! directional lights (a delta direction) and the environment. Light walks from an
+//! emitter at infinity start on a disk covering the scene's bounding sphere.
+//!
+//! Selection: the emitters in the scene (triangles, points, spots) and those at
+//! infinity (directional lights, the environment) each get half of the choices when
+//! both kinds exist, and within a kind an emitter is chosen by power. A power-only
+//! choice would weigh an emitter at infinity by the flux through the bounding sphere's
+//! disk, which grows with the scene and would starve a lamp in a large room.
 
 use glam::{Vec2, Vec3A};
 use std::f32::consts::PI;
 
+use crate::environment::Environment;
 use crate::sampling::{uniform_triangle, AliasTable, Frame, TriangleGrid};
 use crate::scene::{PunctualKind, Scene};
 use crate::shading::{sampled_emission, surface_point, triangle_area};
@@ -43,6 +51,68 @@ pub enum Emitter {
         centre: Vec3A,
         radius: f32,
     },
+    /// `Lights::environment`: radiance from every direction at infinity. Light walks
+    /// start on the same disk as a directional light's, perpendicular to the sampled
+    /// direction.
+    Environment,
+}
+
+/// The share of emitter choices that go to the emitters at infinity when the scene
+/// also has emitters of its own (module documentation).
+pub const INFINITE_SHARE: f32 = 0.5;
+
+/// A disk covering the scene's bounding sphere: the start of light walks from
+/// emitters at infinity.
+#[derive(Clone, Copy, Debug)]
+pub struct SceneDisk {
+    pub centre: Vec3A,
+    pub radius: f32,
+}
+
+impl SceneDisk {
+    pub fn of(scene: &Scene) -> SceneDisk {
+        let b = scene.geometry.bounds();
+        // Just outside the bounding sphere, so the disk lies outside every surface;
+        // any disk will do for a scene without extent.
+        let r = 0.5 * (b.max - b.min).length() * 1.01;
+        if b.min.cmple(b.max).all() && r > 0.0 && r.is_finite() {
+            SceneDisk {
+                centre: Vec3A::from(0.5 * (b.min + b.max)),
+                radius: r,
+            }
+        } else {
+            SceneDisk {
+                centre: Vec3A::ZERO,
+                radius: 1.0,
+            }
+        }
+    }
+
+    /// The density of a point on the disk.
+    pub fn pdf(&self) -> f32 {
+        disk_pdf(self.radius)
+    }
+
+    /// The start of a ray travelling along `travel` (unit) that crosses the scene: a
+    /// point of the disk perpendicular to it, on the side it comes from.
+    pub fn origin(&self, travel: Vec3A, u: Vec2) -> Vec3A {
+        let frame = Frame::from_normal(travel);
+        let d = crate::sampling::concentric_disk(u) * self.radius;
+        self.centre - travel * self.radius + frame.s * d.x + frame.t * d.y
+    }
+
+    /// A point in direction `d` (unit) from `p` inside the scene, beyond every surface:
+    /// where a shadow ray towards an emitter at infinity ends.
+    pub fn far_point(&self, p: Vec3A, d: Vec3A) -> Vec3A {
+        p + d * (4.0 * self.radius)
+    }
+}
+
+impl Emitter {
+    /// Directional lights and the environment.
+    pub fn is_infinite(&self) -> bool {
+        matches!(self, Emitter::Directional { .. } | Emitter::Environment)
+    }
 }
 
 /// KHR_lights_punctual's spot falloff: 0 outside the outer cone, 1 inside the inner
@@ -139,9 +209,14 @@ pub struct LightSample {
     /// the selection probability alone (a delta position).
     pub pdf_pos: f32,
     pub delta_pos: bool,
-    /// Radiant intensity of a point light (W/sr); zero for area lights.
+    /// Radiant intensity of a point light (W/sr), the radiance of the environment in
+    /// direction `n`; zero for area lights.
     pub intensity: Vec3A,
     pub emitter: u32,
+    /// An emitter at infinity: `n` is the unit direction from the scene towards it,
+    /// and for the environment `pdf_pos` the solid-angle density of that direction
+    /// (selection included).
+    pub infinite: bool,
 }
 
 /// Textured emitters are sampled in proportion to their radiance, piecewise constant
@@ -164,7 +239,12 @@ pub struct Lights {
     table: AliasTable,
     /// Triangle id → emitter index (u32::MAX: not an emitter).
     emitter_of_prim: Vec<u32>,
+    /// The power of the scene's own emitters and directional lights (W, luminance).
     pub total_power: f64,
+    pub environment: Option<Environment>,
+    /// The emitter index of the environment.
+    environment_emitter: Option<u32>,
+    pub disk: SceneDisk,
 }
 
 #[inline]
@@ -187,8 +267,15 @@ fn texture_mean(scene: &Scene, tex: u32) -> Vec3A {
 }
 
 impl Lights {
+    /// The scene's emitters, without an environment.
     pub fn build(scene: &Scene) -> Lights {
+        Lights::with_environment(scene, None)
+    }
+
+    /// The scene's emitters and `environment`.
+    pub fn with_environment(scene: &Scene, environment: Option<Environment>) -> Lights {
         let g = &scene.geometry;
+        let disk = SceneDisk::of(scene);
         let mut emitters = Vec::new();
         let mut power = Vec::new();
         let mut emitter_of_prim = vec![u32::MAX; g.triangle_count()];
@@ -258,15 +345,7 @@ impl Lights {
                     }
                 }
                 PunctualKind::Directional => {
-                    let b = g.bounds();
-                    // Just outside the bounding sphere, so the disk lies outside every
-                    // surface; any disk will do for a scene without extent.
-                    let r = 0.5 * (b.max - b.min).length() * 1.01;
-                    let (centre, radius) = if b.min.cmple(b.max).all() && r > 0.0 && r.is_finite() {
-                        (Vec3A::from(0.5 * (b.min + b.max)), r)
-                    } else {
-                        (Vec3A::ZERO, 1.0)
-                    };
+                    let SceneDisk { centre, radius } = disk;
                     let phi = PI * radius * radius * luminance(l.intensity.into());
                     if phi > 0.0 && phi.is_finite() && l.direction.is_finite() {
                         emitters.push(Emitter::Directional {
@@ -280,13 +359,73 @@ impl Lights {
                 }
             }
         }
+        // The scene's own emitters' power (an environment's depends on the disk).
         let total_power = power.iter().map(|&p| p as f64).sum();
+        let mut environment_emitter = None;
+        if let Some(env) = &environment {
+            // The flux an environment sends through the disk, as a directional light's.
+            let phi = PI * disk.radius * disk.radius * env.irradiance_scale();
+            if phi > 0.0 && phi.is_finite() {
+                environment_emitter = Some(emitters.len() as u32);
+                emitters.push(Emitter::Environment);
+                power.push(phi);
+            }
+        }
+        // Half the choices to each kind when both exist, by power within a kind.
+        let infinite: Vec<bool> = emitters.iter().map(Emitter::is_infinite).collect();
+        let kind_power = |inf: bool| -> f64 {
+            power
+                .iter()
+                .zip(&infinite)
+                .filter(|(_, &i)| i == inf)
+                .map(|(&p, _)| p as f64)
+                .sum()
+        };
+        let (finite_total, infinite_total) = (kind_power(false), kind_power(true));
+        if finite_total > 0.0 && infinite_total > 0.0 {
+            for (p, &inf) in power.iter_mut().zip(&infinite) {
+                *p = if inf {
+                    (*p as f64 * INFINITE_SHARE as f64 / infinite_total) as f32
+                } else {
+                    (*p as f64 * (1.0 - INFINITE_SHARE as f64) / finite_total) as f32
+                };
+            }
+        }
         Lights {
             grids,
             table: AliasTable::new(&power),
             emitters,
             emitter_of_prim,
             total_power,
+            environment: environment_emitter.and(environment),
+            environment_emitter,
+            disk,
+        }
+    }
+
+    /// The probability that `sample` chooses emitter `k`.
+    pub fn pmf(&self, k: u32) -> f32 {
+        self.table.pmf(k as usize)
+    }
+
+    /// The environment's emitter index, if the scene has one that emits.
+    pub fn environment_emitter(&self) -> Option<u32> {
+        self.environment_emitter
+    }
+
+    /// Radiance from the environment in direction `d` (zero without one).
+    pub fn environment_radiance(&self, d: Vec3A) -> Vec3A {
+        self.environment
+            .as_ref()
+            .map_or(Vec3A::ZERO, |e| e.radiance(d))
+    }
+
+    /// The solid-angle density with which `sample` picks direction `d` of the
+    /// environment, its selection included.
+    pub fn pdf_environment(&self, d: Vec3A) -> f32 {
+        match (&self.environment, self.environment_emitter) {
+            (Some(e), Some(k)) => self.pmf(k) * e.pdf(d),
+            _ => 0.0,
         }
     }
 
@@ -328,6 +467,7 @@ impl Lights {
                     delta_pos: false,
                     intensity: Vec3A::ZERO,
                     emitter: k as u32,
+                    infinite: false,
                 }
             }
             Emitter::Point {
@@ -347,6 +487,7 @@ impl Lights {
                 delta_pos: true,
                 intensity,
                 emitter: k as u32,
+                infinite: false,
             },
             Emitter::Directional {
                 irradiance,
@@ -355,35 +496,37 @@ impl Lights {
                 radius,
             } => {
                 // A point of the start disk; next-event estimation moves it behind
-                // the point it lights (`directional_origin`).
-                let d = crate::sampling::concentric_disk(u) * radius;
+                // the point it lights (`SceneDisk::far_point`).
+                let disk = SceneDisk { centre, radius };
                 LightSample {
-                    p: centre - frame.n * radius + frame.s * d.x + frame.t * d.y,
-                    n: Vec3A::ZERO,
+                    p: disk.origin(frame.n, u),
+                    n: -frame.n,
                     prim: u32::MAX,
                     b: Vec2::ZERO,
                     pdf_pos: pmf,
                     delta_pos: true,
                     intensity: irradiance,
                     emitter: k as u32,
+                    infinite: true,
+                }
+            }
+            Emitter::Environment => {
+                // A direction; the light walk chooses its start on the disk, and
+                // next-event estimation a point beyond the scene in it.
+                let (d, radiance, pdf) = self.environment.as_ref()?.sample(u)?;
+                LightSample {
+                    p: self.disk.far_point(self.disk.centre, d),
+                    n: d,
+                    prim: u32::MAX,
+                    b: Vec2::ZERO,
+                    pdf_pos: pmf * pdf,
+                    delta_pos: false,
+                    intensity: radiance,
+                    emitter: k as u32,
+                    infinite: true,
                 }
             }
         })
-    }
-
-    /// For a directional emitter `k`: the travel direction and where a light point for
-    /// `p` sits, beyond the scene against that direction. None for other emitters.
-    pub fn directional_origin(&self, k: u32, p: Vec3A) -> Option<(Vec3A, Vec3A)> {
-        match &self.emitters[k as usize] {
-            Emitter::Directional { frame, radius, .. } => {
-                Some((frame.n, p - frame.n * (4.0 * radius)))
-            }
-            _ => None,
-        }
-    }
-
-    pub fn is_directional(&self, k: u32) -> bool {
-        matches!(self.emitters[k as usize], Emitter::Directional { .. })
     }
 
     /// Radiant intensity (W/sr) of punctual emitter `k` in the unit direction `w`
@@ -400,7 +543,7 @@ impl Lights {
             } => *intensity * spot_falloff(frame.n.dot(w), *cos_inner, *cos_outer),
             // A delta direction: every direction the walks use is its own.
             Emitter::Directional { irradiance, .. } => *irradiance,
-            Emitter::Triangle { .. } => Vec3A::ZERO,
+            Emitter::Triangle { .. } | Emitter::Environment => Vec3A::ZERO,
         }
     }
 
@@ -462,13 +605,16 @@ impl Lights {
                 let pmf_slot = self.grids[gi as usize].pmf(GRID.slot_of(b));
                 self.table.pmf(k as usize) * pmf_slot * grid_cells() / area
             }
-            Emitter::Point { .. } | Emitter::Spot { .. } | Emitter::Directional { .. } => 0.0,
+            Emitter::Point { .. }
+            | Emitter::Spot { .. }
+            | Emitter::Directional { .. }
+            | Emitter::Environment => 0.0,
         }
     }
 
     /// Radiance leaving a sampled light point towards `w`.
     pub fn radiance(&self, scene: &Scene, s: &LightSample, w: Vec3A) -> Vec3A {
-        if s.delta_pos {
+        if s.delta_pos || s.infinite {
             return Vec3A::ZERO;
         }
         let m = scene.material_of(s.prim);

@@ -14,7 +14,7 @@ use cli::SceneArgs;
 use halfway::bench::plot::Crop;
 use halfway::bench::{Budget, Config, Plan};
 use halfway::film::{Display, ToneMap};
-use halfway::integrator::{IntegratorKind, Weights};
+use halfway::integrator::{Background, IntegratorKind, Weights};
 use halfway::render::RenderSettings;
 use halfway::sampler::SamplerKind;
 
@@ -87,6 +87,9 @@ enum Command {
         /// Tone mapping for PNG output: clamp to white, or Khronos PBR Neutral.
         #[arg(long, value_enum, default_value_t = ToneMap::Clamp)]
         tonemap: ToneMap,
+        /// What camera rays that leave the scene show: env, transparent or R,G,B.
+        #[arg(long, value_name = "env|transparent|R,G,B", default_value = "env", value_parser = parse_background)]
+        background: Background,
         /// No progress bar or summary line.
         #[arg(long, short)]
         quiet: bool,
@@ -234,6 +237,16 @@ fn parse_exposure(s: &str) -> std::result::Result<f32, String> {
     }
 }
 
+fn parse_background(s: &str) -> Result<Background, String> {
+    match s {
+        "env" => Ok(Background::Environment),
+        "transparent" => Ok(Background::Transparent),
+        _ => cli::parse_rgb(s)
+            .map(|c| Background::Color(glam::Vec3A::from_array(c)))
+            .map_err(|_| format!("'{s}' is not env, transparent or a colour R,G,B")),
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -256,6 +269,7 @@ fn main() -> ExitCode {
             time,
             exposure,
             tonemap,
+            background,
             quiet,
             write_strategies,
             strategy_depth,
@@ -284,6 +298,7 @@ fn main() -> ExitCode {
                 height,
                 aperture,
                 focus_distance,
+                background,
             };
             cli::render::run(&scene, &outputs, &view, &settings, quiet)
         }

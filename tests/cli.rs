@@ -615,6 +615,19 @@ fn numeric_options_refuse_what_they_cannot_mean() {
         (render(&["--aperture", "nan"]), 1, "--aperture"),
         (render(&["--focus-distance", "nan"]), 1, "--focus-distance"),
         (render(&["--focus-distance", "-2"]), 1, "--focus-distance"),
+        (render(&["--env-color", "1,2"]), 2, "--env-color"),
+        (render(&["--env-color", "1,nan,1"]), 2, "--env-color"),
+        (render(&["--env-color", "1,-1,1"]), 2, "--env-color"),
+        (render(&["--env-strength", "0"]), 2, "--env-strength"),
+        (render(&["--env-strength", "inf"]), 2, "--env-strength"),
+        (render(&["--env-rotate", "nan"]), 2, "--env-rotate"),
+        (render(&["--background", "grey"]), 2, "--background"),
+        (
+            render(&["--env", "scenes/sky/sky.hdr", "--env-color", "1,1,1"]),
+            2,
+            "--env",
+        ),
+        (bench(&["--env-color", "x"]), 2, "--env-color"),
     ] {
         let o = halfway(&args);
         assert_eq!(o.status.code(), Some(code), "{args:?}: {}", stderr(&o));
@@ -657,4 +670,147 @@ fn tonemap_neutral_keeps_highlights_below_white() {
     }
     assert!(white[0] > 50 && white[1] < white[0] / 4, "{white:?}");
     assert_eq!(linear[0], linear[1]);
+}
+
+const ENV_OBJECT: &str = "scenes/env-object/env-object.gltf";
+
+/// A scene without lights gets the built-in studio, with one note saying so, and
+/// `info` describes it; `--env none` renders it black, without the note; a scene
+/// with lights of its own gets no environment and no note.
+#[test]
+fn a_scene_without_lights_gets_the_studio() {
+    let dir = tempfile::tempdir().unwrap();
+    let exr = dir.path().join("x.exr");
+    let exr_s = exr.to_str().unwrap();
+    let args = [
+        "render", ENV_OBJECT, "-o", exr_s, "--spp", "2", "--width", "32",
+    ];
+    let o = halfway(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let note = "lighting it with the built-in studio environment";
+    assert_eq!(stderr(&o).matches(note).count(), 1, "{}", stderr(&o));
+    assert!(stderr(&o).contains("environment: built-in studio: 256×128 texels"));
+    let (_, _, lit) = common::read_exr(&exr);
+    let mean = |p: &[[f32; 3]]| p.iter().map(|c| c[1] as f64).sum::<f64>() / p.len() as f64;
+    assert!(mean(&lit) > 0.05, "{}", mean(&lit));
+
+    let o = halfway(&[&args[..], &["--env", "none"]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains(note), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("no emitters: it renders black"),
+        "{}",
+        stderr(&o)
+    );
+    let (_, _, black) = common::read_exr(&exr);
+    assert_eq!(mean(&black), 0.0);
+
+    let o = halfway(&["info", ENV_OBJECT]);
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        text.contains("environment  built-in studio: 256×128 texels"),
+        "{text}"
+    );
+    assert!(
+        text.contains("MiB (texels and sampling tables), tables built in"),
+        "{text}"
+    );
+
+    let o = halfway(&[
+        "render", CORNELL, "-o", exr_s, "--spp", "1", "--width", "16",
+    ]);
+    assert!(o.status.success());
+    assert!(!stderr(&o).contains("environment"), "{}", stderr(&o));
+    let o = halfway(&["info", CORNELL]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("environment  none"));
+}
+
+/// `--env` with a map, a uniform colour, a rotation and a strength: `info` reports
+/// what was asked for, and strength scales the image linearly (the same seed, twice
+/// the radiance: twice every pixel).
+#[test]
+fn environment_options_take_effect() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.exr");
+    let b = dir.path().join("b.exr");
+    let o = halfway(&[
+        "info",
+        ENV_OBJECT,
+        "--env",
+        "scenes/sky/sky.hdr",
+        "--env-rotate",
+        "90",
+    ]);
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        text.contains("environment  scenes/sky/sky.hdr: 512×256 texels")
+            && text.contains("turned 90.0°"),
+        "{text}"
+    );
+    let o = halfway(&["info", ENV_OBJECT, "--env-color", "0.5,0.6,0.7"]);
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("environment  uniform 0.5, 0.6, 0.7 (uniform)")
+    );
+    let render = |out: &Path, strength: &str| {
+        let o = halfway(&[
+            "render",
+            ENV_OBJECT,
+            "-o",
+            out.to_str().unwrap(),
+            "--spp",
+            "2",
+            "--width",
+            "24",
+            "--env",
+            "scenes/sky/sky.hdr",
+            "--env-strength",
+            strength,
+            "--integrator",
+            "bdpt",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        common::read_exr(out).2
+    };
+    let (one, two) = (render(&a, "1"), render(&b, "2"));
+    for (x, y) in one.iter().zip(&two) {
+        for c in 0..3 {
+            assert!(
+                (2.0 * x[c] - y[c]).abs() <= 1e-4 * y[c].abs() + 1e-6,
+                "{x:?} {y:?}"
+            );
+        }
+    }
+}
+
+/// A bad environment file exits 1 naming it, writes nothing, never panics.
+#[test]
+fn a_bad_environment_exits_1_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("x.png");
+    let truncated = dir.path().join("truncated.hdr");
+    let sky = std::fs::read(common::root().join("scenes/sky/sky.hdr")).unwrap();
+    std::fs::write(&truncated, &sky[..sky.len() / 2]).unwrap();
+    let mislabelled = dir.path().join("sky.exr");
+    std::fs::write(&mislabelled, &sky).unwrap();
+    let black = dir.path().join("black.hdr");
+    std::fs::write(
+        &black,
+        b"#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 1 +X 2\n\0\0\0\0\0\0\0\0",
+    )
+    .unwrap();
+    for file in [
+        dir.path().join("missing.hdr"),
+        truncated,
+        mislabelled,
+        black,
+        common::root().join(ENV_OBJECT),
+    ] {
+        let f = file.to_str().unwrap();
+        let o = halfway(&["render", CORNELL, "-o", png.to_str().unwrap(), "--env", f]);
+        assert_eq!(o.status.code(), Some(1), "{f}: {}", stderr(&o));
+        assert!(stderr(&o).contains(f), "{f}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"), "{f}: {}", stderr(&o));
+        assert!(!png.exists());
+    }
 }

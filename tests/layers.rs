@@ -18,7 +18,7 @@ const LAYERS: &[(&str, u32)] = &[
     ("shading", 5),
     ("lights", 6),
     ("camera", 6),
-    ("environment", 6),
+    ("environment", 5),
     ("integrator", 7),
     ("film", 8),
     ("render", 9),

@@ -208,6 +208,87 @@ fn estimators_agree_under_a_textured_emitter() {
     );
 }
 
+/// An object under the shipped sky (a sun of 0.75° radius and 5000 times the sky's
+/// radiance): eye paths that escape, next-event estimation of the map, light walks
+/// from the scene's disk and their joins to the camera, with a mirror and a glass
+/// sphere in view (whose pixels light tracing cannot render, and is not judged on).
+/// Path tracing is left out here: the sun reflected by the mirror onto the diffuse
+/// sphere and the ground is a path it finds only by hitting the sun after the mirror,
+/// once in millions of samples, so its estimates are heavy-tailed and their means
+/// sit low in those blocks (3 to 5% at this budget, 7 to 10 standard errors that
+/// underestimate themselves); `estimators_agree_under_a_softer_sun` judges it.
+#[test]
+fn estimators_agree_under_an_hdr_sky() {
+    let scene = common::load("scenes/env-object/env-object.gltf");
+    let skip: Vec<(IntegratorKind, Weights)> =
+        WEIGHTS.iter().map(|&w| (IntegratorKind::Pt, w)).collect();
+    common::with_environment(common::sky(0.0), || {
+        check_configs("env-object, sky", &scene, &skip)
+    });
+}
+
+/// The same object, every estimator path tracing included, under a map whose sun
+/// path tracing can find through the mirror: 3° in radius, 400 times the sky.
+#[test]
+fn estimators_agree_under_a_softer_sun() {
+    let scene = common::load("scenes/env-object/env-object.gltf");
+    let (w, h) = (128u32, 64u32);
+    let sun = glam::Vec3::new(
+        35f32.to_radians().cos() * 45f32.to_radians().cos(),
+        35f32.to_radians().sin(),
+        35f32.to_radians().cos() * 45f32.to_radians().sin(),
+    );
+    let texels = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            let phi = (x as f32 + 0.5) / w as f32 * std::f32::consts::TAU - std::f32::consts::PI;
+            let theta = (y as f32 + 0.5) / h as f32 * std::f32::consts::PI;
+            let d = glam::Vec3::new(
+                theta.sin() * phi.cos(),
+                theta.cos(),
+                theta.sin() * phi.sin(),
+            );
+            if d.dot(sun) > 3f32.to_radians().cos() {
+                [200.0, 190.0, 170.0]
+            } else if d.y > 0.0 {
+                [0.3 + 0.2 * d.y, 0.45 + 0.2 * d.y, 0.8]
+            } else {
+                [0.2, 0.18, 0.15]
+            }
+        })
+        .collect();
+    let image = halfway::scene::environment::EnvironmentImage {
+        width: w,
+        height: h,
+        texels,
+    };
+    let env = halfway::environment::Environment::from_image(&image, 1.0, 0.0).unwrap();
+    common::with_environment(env, || check("env-object, softer sun", &scene));
+}
+
+/// The same object under a uniform environment.
+#[test]
+fn estimators_agree_under_a_uniform_environment() {
+    let scene = common::load("scenes/env-object/env-object.gltf");
+    let env = halfway::environment::Environment::uniform(glam::Vec3A::new(0.8, 0.9, 1.0));
+    common::with_environment(env, || check("env-object, uniform", &scene));
+}
+
+/// The Cornell box without its front wall, lit by its ceiling light and by the sky
+/// through the opening: the emitter choice divides between the scene's light and the
+/// environment, and every strategy must weigh both the same way.
+#[test]
+fn estimators_agree_with_the_sky_beside_a_scene_light() {
+    let mut scene = common::load("scenes/cornell-box/cornell-box.gltf");
+    scene.instances.retain(|i| i.node_name != "wall_front");
+    scene.geometry = halfway::scene::flatten(&scene.meshes, &scene.instances);
+    // Turned by −45° (azimuth 45° to 90°), so that the sun shines in through the
+    // opening (+Z).
+    common::with_environment(common::sky(-45.0), || {
+        check("cornell-box, open, sky", &scene)
+    });
+}
+
 /// Light tracing gives every path weight one whatever the weighting: the images are
 /// identical, sample for sample.
 #[test]

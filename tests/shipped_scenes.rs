@@ -22,6 +22,17 @@ fn every_shipped_scene_renders_clean_with_every_integrator() {
     assert!(scenes.len() >= 6, "{scenes:?}");
     for path in &scenes {
         let scene = halfway::scene::load(path, &Default::default()).unwrap();
+        // A scene without lights is lit by the studio, as `render` lights it.
+        let studio = halfway::lights::Lights::build(&scene).is_empty();
+        let render = |s: &RenderSettings| {
+            if studio {
+                common::with_environment(halfway::environment::Environment::studio(), || {
+                    common::render_scene(&scene, 24, 24, s, Backend::Bvh)
+                })
+            } else {
+                common::render_scene(&scene, 24, 24, s, Backend::Bvh)
+            }
+        };
         for integrator in [IntegratorKind::Pt, IntegratorKind::Lt, IntegratorKind::Bdpt] {
             for weights in [Weights::Power, Weights::Paper] {
                 let s = RenderSettings {
@@ -31,7 +42,7 @@ fn every_shipped_scene_renders_clean_with_every_integrator() {
                     ..Default::default()
                 };
                 // render_scene asserts no NaN/Inf pixel and no rejected sample.
-                let r = common::render_scene(&scene, 24, 24, &s, Backend::Bvh);
+                let r = render(&s);
                 let mean: f32 =
                     r.pixels.iter().flatten().sum::<f32>() / (3 * r.pixels.len()) as f32;
                 assert!(

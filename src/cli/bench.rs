@@ -10,10 +10,7 @@ use halfway::bench::plot::Crop;
 use halfway::bench::reference::{self, AutoReference};
 use halfway::bench::session::{self, Output};
 use halfway::bench::{Plan, Setup};
-use halfway::camera;
-use halfway::film::Film;
 use halfway::integrator::RenderContext;
-use halfway::lights::Lights;
 use halfway::render::Progress;
 
 use super::SceneArgs;
@@ -46,16 +43,8 @@ pub fn run(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
     super::print_warnings(&scene, verbose);
     // 256 pixels wide unless a size is given.
     let width = opts.width.or(opts.height.is_none().then_some(256));
-    let chosen = camera::choose(&scene, opts.camera, width, opts.height)?;
-    let camera = chosen.camera;
+    let camera = super::choose_camera(&scene, opts.camera, width, opts.height, verbose)?;
     let (w, h) = (camera.width, camera.height);
-    Film::check_size(w, h)?;
-    if chosen.framed {
-        super::note(
-            verbose,
-            "the scene has no camera; framing its bounding box from +Z",
-        );
-    }
     let crop = opts.crop.unwrap_or_else(|| Crop::centre(w, h));
     if !crop.fits(w, h) {
         bail!(
@@ -66,7 +55,7 @@ pub fn run(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
             crop.height
         );
     }
-    let lights = Lights::build(&scene);
+    let lights = args.lights(&scene, verbose)?;
     let accel = accel::build(&scene, backend)?;
     let ctx = RenderContext::new(&scene, accel.query.as_ref(), &lights, &camera);
     let cancel = super::interrupt_flag();

@@ -3,14 +3,13 @@
 use anyhow::Result;
 
 use halfway::accel;
-use halfway::lights::Lights;
 
 use super::SceneArgs;
 
 pub fn run(args: &SceneArgs) -> Result<()> {
     let backend = args.backend()?;
     let scene = args.load()?;
-    let lights = Lights::build(&scene);
+    let lights = args.lights(&scene, false)?;
     let accel = accel::build(&scene, backend)?;
     super::emit(&halfway::info::report(
         &scene,

@@ -17,6 +17,8 @@ use anyhow::Result;
 
 use halfway::accel::Backend;
 use halfway::bsdf::BrdfModel;
+use halfway::environment::Environment;
+use halfway::lights::Lights;
 use halfway::scene::{self, LoadOptions};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -41,6 +43,50 @@ pub struct SceneArgs {
     /// model mapped from the same parameters (docs/cli.md: "--brdf").
     #[arg(long, value_enum, default_value_t = BrdfModel::Gltf)]
     pub brdf: BrdfModel,
+    /// Environment light: an equirectangular .hdr or .exr, or `none`. Default: a
+    /// built-in studio for a scene without lights, none otherwise.
+    #[arg(long, value_name = "FILE|none", conflicts_with = "env_color")]
+    pub env: Option<PathBuf>,
+    /// A uniform environment of this linear radiance instead of a map.
+    #[arg(long, value_name = "R,G,B", value_parser = parse_rgb)]
+    pub env_color: Option<[f32; 3]>,
+    /// Turn the environment about +Y by this many degrees (right-handed).
+    #[arg(long, value_name = "DEGREES", default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_degrees)]
+    pub env_rotate: f32,
+    /// Scale the environment's radiance by this factor.
+    #[arg(long, value_name = "K", default_value_t = 1.0, value_parser = parse_strength)]
+    pub env_strength: f32,
+}
+
+/// Three finite, non-negative numbers separated by commas.
+pub fn parse_rgb(s: &str) -> std::result::Result<[f32; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let bad = || format!("'{s}' is not a colour R,G,B of three non-negative numbers");
+    if parts.len() != 3 {
+        return Err(bad());
+    }
+    let mut c = [0f32; 3];
+    for (c, p) in c.iter_mut().zip(&parts) {
+        *c = p.parse::<f32>().map_err(|_| bad())?;
+        if !(c.is_finite() && *c >= 0.0) {
+            return Err(bad());
+        }
+    }
+    Ok(c)
+}
+
+fn parse_degrees(s: &str) -> std::result::Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v.abs() <= 1e6 => Ok(v),
+        _ => Err(format!("'{s}' is not an angle in degrees")),
+    }
+}
+
+fn parse_strength(s: &str) -> std::result::Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 1e12 => Ok(v),
+        _ => Err(format!("'{s}' is not a positive strength")),
+    }
 }
 
 impl SceneArgs {
@@ -67,6 +113,45 @@ impl SceneArgs {
         scene.brdf = self.brdf;
         Ok(scene)
     }
+
+    /// The scene's emitters and the environment asked for: a map, a colour, none, or
+    /// by default the built-in studio where the scene has no light of its own (with a
+    /// note saying so).
+    pub fn lights(&self, scene: &scene::Scene, verbose: bool) -> Result<Lights> {
+        let strength = self.env_strength;
+        let environment = match (&self.env, self.env_color) {
+            (Some(p), _) if p.as_os_str() == "none" => None,
+            (Some(path), _) => {
+                let image = scene::environment::read(path)?;
+                let mut env = Environment::from_image(&image, strength, self.env_rotate)
+                    .ok_or_else(|| {
+                        anyhow::anyhow!("{}: the environment emits nothing", path.display())
+                    })?;
+                env.source = path.display().to_string();
+                Some(env)
+            }
+            (None, Some(c)) => {
+                let c = glam::Vec3A::from_array(c) * strength;
+                Some(Environment::uniform(c))
+            }
+            (None, None) => {
+                let own = Lights::build(scene);
+                if !own.is_empty() {
+                    return Ok(own);
+                }
+                note(
+                    verbose,
+                    "the scene has no lights; lighting it with the built-in studio environment (--env none: black)",
+                );
+                Some(Environment::studio_turned(strength, self.env_rotate))
+            }
+        };
+        let lights = Lights::with_environment(scene, environment);
+        if lights.is_empty() {
+            note(verbose, "the scene has no emitters: it renders black");
+        }
+        Ok(lights)
+    }
 }
 
 /// Each of the scene's load warnings, once, on standard error.
@@ -76,6 +161,26 @@ pub fn print_warnings(scene: &scene::Scene, verbose: bool) {
             eprintln!("halfway: warning: {}: {w}", scene.source.display());
         }
     }
+}
+
+/// The camera `camera::choose` picks, its film checked against the memory limit
+/// before anything is allocated, and a note when it frames a scene without one.
+pub fn choose_camera(
+    scene: &scene::Scene,
+    index: Option<usize>,
+    width: Option<u32>,
+    height: Option<u32>,
+    verbose: bool,
+) -> Result<halfway::camera::Camera> {
+    let chosen = halfway::camera::choose(scene, index, width, height)?;
+    halfway::film::Film::check_size(chosen.camera.width, chosen.camera.height)?;
+    if chosen.framed {
+        note(
+            verbose,
+            "the scene has no camera; framing its bounding box from +Z",
+        );
+    }
+    Ok(chosen.camera)
 }
 
 /// A note on standard error, unless quiet.

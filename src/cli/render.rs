@@ -8,8 +8,7 @@ use anyhow::{bail, Context, Result};
 use halfway::accel;
 use halfway::camera;
 use halfway::film::{self, Film, StrategyFilm};
-use halfway::integrator::RenderContext;
-use halfway::lights::Lights;
+use halfway::integrator::{Background, RenderContext};
 use halfway::render::{image_info, render, Progress, RenderResult, RenderSettings};
 
 use super::SceneArgs;
@@ -32,6 +31,8 @@ pub struct View {
     pub height: Option<u32>,
     pub aperture: Option<f32>,
     pub focus_distance: Option<f32>,
+    /// What camera rays that leave the scene show.
+    pub background: Background,
 }
 
 pub fn run(
@@ -55,28 +56,21 @@ pub fn run(
     let scene = args.load()?;
     let verbose = !quiet;
     super::print_warnings(&scene, verbose);
-    let chosen = camera::choose(&scene, view.camera, view.width, view.height)?;
-    let (w, h) = (chosen.camera.width, chosen.camera.height);
-    Film::check_size(w, h)?;
-    if chosen.framed {
-        super::note(
-            verbose,
-            "the scene has no camera; framing its bounding box from +Z",
-        );
-    }
+    let camera = super::choose_camera(&scene, view.camera, view.width, view.height, verbose)?;
+    let (w, h) = (camera.width, camera.height);
     if let Some(depth) = settings.record_strategies {
         StrategyFilm::check_size(w, h, depth)?;
     }
-    let lights = Lights::build(&scene);
+    let lights = args.lights(&scene, verbose)?;
     let accel = accel::build(&scene, backend)?;
-    let camera = with_lens(chosen.camera, view, accel.query.as_ref(), &scene, verbose)?;
+    let camera = with_lens(camera, view, accel.query.as_ref(), &scene, verbose)?;
     let timed = accel::timed::TimedQuery(accel.query.as_ref());
     let query: &dyn accel::RayQuery = if outputs.time_rays {
         &timed
     } else {
         accel.query.as_ref()
     };
-    let ctx = RenderContext::new(&scene, query, &lights, &camera);
+    let ctx = RenderContext::new(&scene, query, &lights, &camera).with_background(view.background);
 
     let cancel = super::interrupt_flag();
     let bar = super::progress_bar(verbose, settings.spp.unwrap_or(1) as u64);
@@ -120,6 +114,9 @@ pub fn run(
     }
     if verbose {
         print_summary(&result, outputs, backend_name, accel.memory_bytes);
+        if let Some(env) = &lights.environment {
+            eprintln!("halfway: environment: {}", env.describe());
+        }
     }
     if outputs.time_rays {
         print_ray_times(&result);

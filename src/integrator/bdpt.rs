@@ -9,7 +9,7 @@ use super::media::transmittance;
 use super::mis::{self, JoinDensities, PartialSums, PathEnds, PathVertex};
 use super::vertex::{Vertex, VertexKind};
 use super::walk::{light_walk, pdf_towards, random_walk, WalkStart};
-use super::{dims, IntegratorKind, RayStats, RenderContext, Weights};
+use super::{dims, Background, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::accel::Ray;
 use crate::bsdf::TransportMode;
 use crate::sampler::Sampler;
@@ -207,21 +207,28 @@ fn join_densities(
         // The eye walk hit an emitter at z_{t−1}: the light walk would have started
         // there by `pdf_pos` and emitted towards z_{t−2}.
         let end = &eye[t - 1];
-        let hit = end.hit.as_ref().expect("surface vertex");
-        join.eye_end = ctx.lights.pdf_pos(hit.prim, hit.b);
-        if t >= 2 && all {
-            let prev = &eye[t - 2];
-            let light_vertex =
-                Vertex::light(Some(*hit), end.p, end.ng, Vec3A::ZERO, 0.0, false, u32::MAX);
-            join.eye_prev = pdf_towards(ctx, None, &light_vertex, prev);
+        if end.at_infinity {
+            // The environment: the light walk would have chosen this direction, and
+            // started on the disk.
+            join.eye_end = ctx.lights.pdf_environment(end.ng);
+            if t >= 2 && all {
+                join.eye_prev = pdf_towards(ctx, None, end, &eye[t - 2]);
+            }
+        } else {
+            let hit = end.hit.as_ref().expect("surface vertex");
+            join.eye_end = ctx.lights.pdf_pos(hit.prim, hit.b);
+            if t >= 2 && all {
+                let prev = &eye[t - 2];
+                let light_vertex =
+                    Vertex::light(Some(*hit), end.p, end.ng, Vec3A::ZERO, 0.0, false, u32::MAX);
+                join.eye_prev = pdf_towards(ctx, None, &light_vertex, prev);
+            }
         }
     } else {
         let (le, ee) = (&light[s - 1], &eye[t - 1]);
         let le_prev = if s >= 2 { Some(&light[s - 2]) } else { None };
         let ee_prev = if t >= 2 { Some(&eye[t - 2]) } else { None };
-        let area = |from: &Vertex, pdf: f32, to: &Vertex| {
-            from.solid_angle_to_area(pdf, to.p, to.ng, to.is_on_surface())
-        };
+        let area = |from: &Vertex, pdf: f32, to: &Vertex| from.solid_angle_to_area(pdf, to);
         // Density of the light walk reaching the eye end, and of the eye walk
         // reaching the light end, through the join.
         join.light_end = match (t, pdfs.eye) {
@@ -260,7 +267,7 @@ fn join_densities(
 /// walk hit).
 fn path_ends(ctx: &RenderContext, origin: Option<&Vertex>) -> PathEnds {
     PathEnds {
-        delta_light: origin.is_some_and(|v| v.kind == VertexKind::Light && v.hit.is_none()),
+        delta_light: origin.is_some_and(|v| v.kind == VertexKind::Light && v.delta),
         pinhole: ctx.camera.is_perspective(),
     }
 }
@@ -301,6 +308,9 @@ struct Candidate {
     /// strategy returns by value: two optional vertices made it 0.9 KB to copy.
     fresh: Fresh,
     pdfs: JoinPdfs,
+    /// The estimate stands alone (weight 1): a camera ray's view of a background
+    /// other than the environment, which no other strategy renders.
+    alone: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -369,6 +379,23 @@ pub fn sample(
     } else {
         eye.push(Vertex::camera(cam.origin, cam.forward));
     }
+    // Light tracing renders the environment the camera sees through its joins to the
+    // camera; a background colour in its place needs the camera ray itself.
+    let mut l = Vec3A::ZERO;
+    if let (IntegratorKind::Lt, Background::Color(c)) = (integrator, ctx.background) {
+        if ctx.lights.environment_emitter().is_some() {
+            let ray = if cam.lens.is_some() {
+                sampler.set_dimension(dims::LENS);
+                cam.generate_lens_ray(raster, sampler.next_2d())
+            } else {
+                cam.generate_ray(raster)
+            };
+            stats.camera += 1;
+            if ctx.accel.intersect(&ray, f32::INFINITY).is_none() {
+                l += c * transmittance(ctx.scene, ctx.media.camera.top(), f32::MAX);
+            }
+        }
+    }
     // The light walk, unless no strategy it feeds can count (next-event estimation
     // samples its own light points).
     if strategies.light_walk && !ctx.lights.is_empty() {
@@ -396,7 +423,6 @@ pub fn sample(
             beta,
         );
     }
-    let mut l = Vec3A::ZERO;
     // The vertex a candidate sampled for itself (`Candidate::fresh`).
     let mut fresh = Vertex::camera(cam.origin, cam.forward);
     for t in 1..=eye.len() {
@@ -480,8 +506,8 @@ pub fn sample(
             // The heuristics never give a feasible strategy zero weight: trace first and
             // weigh only what arrives. The raw-weight schemes often give zero: weigh
             // first and trace only what counts.
-            let mut weight = None;
-            if !heuristic || record {
+            let mut weight = c.alone.then_some(1.0);
+            if weight.is_none() && (!heuristic || record) {
                 let w = weigh();
                 if w == 0.0 && !record {
                     continue;
@@ -525,8 +551,12 @@ pub fn sample(
 /// s = 0: the eye walk reached an emitter at z_{t−1}.
 fn emitter_hit(ctx: &RenderContext, eye: &[Vertex], t: usize) -> Option<Candidate> {
     let v = &eye[t - 1];
-    let hit = v.hit.as_ref()?;
-    let le = emission(ctx.scene, hit, v.wo);
+    let (le, alone) = match (v.at_infinity, t, ctx.background) {
+        (true, 2, Background::Transparent) => return None,
+        (true, 2, Background::Color(c)) => (c, true),
+        (true, ..) => (ctx.lights.environment_radiance(v.ng), false),
+        (false, ..) => (emission(ctx.scene, v.hit.as_ref()?, v.wo), false),
+    };
     if le == Vec3A::ZERO {
         return None;
     }
@@ -535,6 +565,7 @@ fn emitter_hit(ctx: &RenderContext, eye: &[Vertex], t: usize) -> Option<Candidat
         shadow: None,
         fresh: Fresh::None,
         pdfs: JoinPdfs::default(),
+        alone,
     })
 }
 
@@ -555,24 +586,21 @@ fn next_event(
     let u_sel = sampler.next_1d();
     let u_pos = sampler.next_2d();
     let mut ls = ctx.lights.sample(ctx.scene, u_sel, u_pos)?;
-    // A directional light arrives along its one direction, from a point beyond the
-    // scene; no 1/r² (its radiant quantity is irradiance).
-    let directional = ctx.lights.directional_origin(ls.emitter, v.p);
-    if let Some((_, origin)) = directional {
-        ls.p = origin;
+    // An emitter at infinity (a directional light, the environment) arrives along its
+    // direction, from a point beyond the scene; no 1/r² (its density is per solid
+    // angle, a directional light's radiant quantity irradiance).
+    if ls.infinite {
+        ls.p = ctx.lights.disk.far_point(v.p, ls.n);
     }
     let d = ls.p - v.p;
     let d2 = d.length_squared();
     if d2 == 0.0 || !d2.is_finite() {
         return None;
     }
-    let wi = match directional {
-        Some((travel, _)) => -travel,
-        None => d / d2.sqrt(),
-    };
+    let wi = if ls.infinite { ls.n } else { d / d2.sqrt() };
     // The cheap tests first: most light points of a room face away from most of its
     // surfaces, or lie below them. `ls.n` is the hit's `ng` (the same face normal).
-    let cos_l = if ls.delta_pos {
+    let cos_l = if ls.delta_pos || ls.infinite {
         1.0
     } else {
         let cos = ls.n.dot(-wi);
@@ -589,7 +617,9 @@ fn next_event(
     if f == Vec3A::ZERO {
         return None;
     }
-    let (le, hit) = if ls.delta_pos {
+    let (le, hit) = if ls.infinite && !ls.delta_pos {
+        (ls.intensity, None)
+    } else if ls.delta_pos {
         (ctx.lights.punctual_intensity(ls.emitter, -wi), None)
     } else {
         let hit = crate::shading::light_sample_point(ctx.scene, ls.prim, ls.b.x, ls.b.y);
@@ -599,7 +629,7 @@ fn next_event(
         return None;
     }
     *fresh = Vertex::at_light_sample(&ls, hit, le);
-    let g = wi.dot(v.ns).abs() * cos_l / if directional.is_some() { 1.0 } else { d2 };
+    let g = wi.dot(v.ns).abs() * cos_l / if ls.infinite { 1.0 } else { d2 };
     let tr = transmittance(ctx.scene, v.medium_towards(wi), d2.sqrt());
     Some(Candidate {
         value: v.beta * f * le * tr * (g / ls.pdf_pos),
@@ -609,6 +639,7 @@ fn next_event(
             eye: Some((towards, back)),
             light: None,
         },
+        alone: false,
     })
 }
 
@@ -656,6 +687,7 @@ fn join(
             eye: Some((e_towards, e_back)),
             light: Some((l_towards, l_back)),
         },
+        alone: false,
     })
 }
 
@@ -680,6 +712,9 @@ fn camera_join(
         cam.origin
     };
     let v = &light[s - 1];
+    if v.at_infinity {
+        return environment_seen(ctx, v, from, fresh);
+    }
     let to_cam = from - v.p;
     let d2 = to_cam.length_squared();
     if d2 == 0.0 || !d2.is_finite() {
@@ -726,6 +761,50 @@ fn camera_join(
                 Fresh::None
             },
             pdfs,
+            alone: false,
+        },
+        pixel,
+    ))
+}
+
+/// (1, 1) for the environment: the light walk's origin, a direction at infinity,
+/// seen by the camera from `from` (the pinhole or a lens point). In solid angle the
+/// estimate is Le · W_e · cos θ_camera / p(ω), the geometry term's 1/r² and the
+/// light's cosine gone with the area measure.
+fn environment_seen(
+    ctx: &RenderContext,
+    v: &Vertex,
+    from: Vec3A,
+    fresh: &mut Vertex,
+) -> Option<(Candidate, u32)> {
+    let cam = ctx.camera;
+    if v.delta || ctx.background != Background::Environment {
+        // A directional light is a delta direction no camera sees; another
+        // background replaces what camera rays see (`emitter_hit`).
+        return None;
+    }
+    let d = v.ng;
+    let far = ctx.lights.disk.far_point(from, d);
+    let raster = cam.raster_from(from, far)?;
+    let we = cam.importance(from, d);
+    let cos_cam = d.dot(cam.forward);
+    if we == 0.0 || cos_cam <= 0.0 {
+        return None;
+    }
+    let pixel = raster.y as u32 * cam.width + raster.x as u32;
+    let tr = transmittance(ctx.scene, ctx.media.camera.top(), f32::MAX);
+    Some((
+        Candidate {
+            value: v.beta * tr * (we * cos_cam),
+            shadow: Some(shadow_ray(RayEnd::exact(from), RayEnd::exact(far))),
+            fresh: if cam.lens.is_some() {
+                *fresh = Vertex::camera(from, cam.forward);
+                Fresh::Camera
+            } else {
+                Fresh::None
+            },
+            pdfs: JoinPdfs::default(),
+            alone: false,
         },
         pixel,
     ))
@@ -739,7 +818,6 @@ mod tests {
     //! of all strategies of each of these paths then sum to one.
     use super::*;
     use crate::camera::{image_size, Camera};
-    use crate::integrator::vertex::direction;
     use crate::lights::Lights;
     use crate::sampler::SamplerKind;
 
@@ -752,7 +830,7 @@ mod tests {
             return Some(pdfs);
         }
         let (ee, le) = (&eye[t - 1], &light[s - 1]);
-        let w = direction(le.p - ee.p)?;
+        let w = ee.dir_to(le)?;
         if t >= 2 {
             let wo = Vertex::towards_prev(eye, t - 1);
             let (f, towards, back) = ee.bsdf?.eval_pdfs(wo, w, TransportMode::Radiance);
@@ -790,6 +868,11 @@ mod tests {
                     // The light walk's start: its position density (an emitter hit by
                     // the eye walk: the density of choosing that point).
                     match (light_end.kind, light_end.hit) {
+                        // The environment, reached by either walk: the density of
+                        // choosing its direction.
+                        _ if light_end.at_infinity && !light_end.delta => {
+                            ctx.lights.pdf_environment(light_end.ng)
+                        }
                         (VertexKind::Light, _) => light_end.pdf_fwd,
                         (_, Some(h)) => ctx.lights.pdf_pos(h.prim, h.b),
                         _ => 0.0,
@@ -832,7 +915,12 @@ mod tests {
     /// Walks `samples` paths through the scene and checks every strategy's record.
     /// Returns how many full paths were checked, and how many of them as path
     /// tracing's strategies too.
-    fn check_scene(rel: &str, samples: u32, lens: Option<(f32, f32)>) -> (usize, usize) {
+    fn check_scene(
+        rel: &str,
+        samples: u32,
+        lens: Option<(f32, f32)>,
+        env: Option<crate::environment::Environment>,
+    ) -> (usize, usize) {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
         let scene = crate::scene::load(&path, &Default::default()).unwrap();
         let desc = scene.cameras.first();
@@ -841,7 +929,7 @@ mod tests {
         if let Some((aperture, focus)) = lens {
             camera = camera.with_lens(aperture, focus).unwrap();
         }
-        let lights = Lights::build(&scene);
+        let lights = Lights::with_environment(&scene, env);
         let accel = crate::accel::build(&scene, crate::accel::Backend::Bvh).unwrap();
         let ctx = RenderContext::new(&scene, accel.query.as_ref(), &lights, &camera);
         let strategies = Strategies {
@@ -890,7 +978,7 @@ mod tests {
                     let fresh;
                     let light_side: &[Vertex] = if s == 1 && t >= 2 {
                         let Some(ls) = ls else { continue };
-                        let hit = (!ls.delta_pos).then(|| {
+                        let hit = (!ls.delta_pos && !ls.infinite).then(|| {
                             crate::shading::light_sample_point(&scene, ls.prim, ls.b.x, ls.b.y)
                         });
                         fresh = [Vertex::at_light_sample(&ls, hit, Vec3A::ONE)];
@@ -902,7 +990,8 @@ mod tests {
                     // vertex, emitter hits only on emitters.
                     let ee = &eye[t - 1];
                     if s == 0 {
-                        let on_emitter = ee.hit.is_some_and(|h| lights.is_emitter(h.prim));
+                        let on_emitter =
+                            ee.at_infinity || ee.hit.is_some_and(|h| lights.is_emitter(h.prim));
                         if t < 2 || !on_emitter {
                             continue;
                         }
@@ -1038,20 +1127,39 @@ mod tests {
     #[test]
     fn path_records_are_the_same_for_every_strategy() {
         let mut total = 0;
-        for (scene, samples, lens) in [
-            ("scenes/cornell-box/cornell-box.gltf", 6000, None),
-            ("scenes/glossy/glossy.gltf", 6000, None),
-            ("scenes/caustic/caustic.gltf", 6000, None),
-            ("scenes/furnace/furnace.gltf", 2000, None),
-            ("scenes/spot/spot.gltf", 8000, None),
+        let sky = || {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/sky/sky.hdr");
+            let image = crate::scene::environment::read(&path).unwrap();
+            Some(crate::environment::Environment::from_image(&image, 1.0, 30.0).unwrap())
+        };
+        let uniform = || Some(crate::environment::Environment::uniform(Vec3A::ONE));
+        for (scene, samples, lens, env) in [
+            ("scenes/cornell-box/cornell-box.gltf", 6000, None, None),
+            ("scenes/glossy/glossy.gltf", 6000, None, None),
+            ("scenes/caustic/caustic.gltf", 6000, None, None),
+            ("scenes/furnace/furnace.gltf", 2000, None, None),
+            ("scenes/spot/spot.gltf", 8000, None, None),
             // Through a thin lens: the camera vertex lies on the lens.
             (
                 "scenes/cornell-box/cornell-box.gltf",
                 4000,
                 Some((0.3, 2.0)),
+                None,
+            ),
+            // The environment, alone and beside the scene's own emitters, its
+            // vertices at infinity reached by both walks.
+            ("scenes/env-object/env-object.gltf", 6000, None, sky()),
+            ("scenes/env-furnace/env-furnace.gltf", 4000, None, uniform()),
+            ("scenes/env-interior/env-interior.gltf", 6000, None, sky()),
+            ("scenes/glossy/glossy.gltf", 4000, None, sky()),
+            (
+                "scenes/env-object/env-object.gltf",
+                5000,
+                Some((0.1, 3.0)),
+                sky(),
             ),
         ] {
-            let (n, pt) = check_scene(scene, samples, lens);
+            let (n, pt) = check_scene(scene, samples, lens, env);
             eprintln!("{scene}: {n} paths, {pt} of them path tracing's");
             assert!(n > 10_000, "{scene}: only {n} paths");
             assert!(pt > 1_000, "{scene}: only {pt} of path tracing's paths");

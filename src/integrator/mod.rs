@@ -60,6 +60,18 @@ impl Weights {
     }
 }
 
+/// What camera rays that leave the scene see. The environment lights the scene
+/// whatever this is; only the rays straight from the camera are replaced.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Background {
+    /// The environment itself (black without one).
+    Environment,
+    /// Nothing: black, and the pixel's coverage (alpha) tells where the scene is.
+    Transparent,
+    /// One colour (linear radiance).
+    Color(glam::Vec3A),
+}
+
 /// Everything a sample needs, shared read-only by the worker threads.
 pub struct RenderContext<'a> {
     pub scene: &'a Scene,
@@ -70,6 +82,7 @@ pub struct RenderContext<'a> {
     pub media: media::StartMedia,
     /// Each material's BSDF where no texture varies it (`shading::uniform_bsdfs`).
     pub uniform_bsdfs: Vec<Option<crate::bsdf::Bsdf>>,
+    pub background: Background,
 }
 
 impl<'a> RenderContext<'a> {
@@ -88,7 +101,14 @@ impl<'a> RenderContext<'a> {
             camera,
             media,
             uniform_bsdfs: crate::shading::uniform_bsdfs(scene),
+            background: Background::Environment,
         }
+    }
+
+    /// The same context with camera rays that escape seeing `background`.
+    pub fn with_background(mut self, background: Background) -> Self {
+        self.background = background;
+        self
     }
 }
 

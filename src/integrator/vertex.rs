@@ -48,6 +48,12 @@ pub struct Vertex {
     /// Surface vertices: the volume on the other side of the surface (the one a
     /// transmission here runs into); `medium` where the surface bounds no volume.
     pub beyond: u32,
+    /// A vertex at infinity (the environment, a directional light): `ng` and `ns` are
+    /// the unit direction from the scene towards it, and densities of reaching it are
+    /// solid-angle densities of that direction (docs/algorithm.md §2). `p` is a point
+    /// in that direction beyond the scene (or, for the start of a light walk, the
+    /// ray's origin on the scene's disk), read only by shadow rays and ray origins.
+    pub at_infinity: bool,
 }
 
 impl Vertex {
@@ -80,6 +86,7 @@ impl Vertex {
             emitter: u32::MAX,
             medium: NO_MEDIUM,
             beyond: NO_MEDIUM,
+            at_infinity: false,
         }
     }
 
@@ -112,13 +119,14 @@ impl Vertex {
             emitter,
             medium: NO_MEDIUM,
             beyond: NO_MEDIUM,
+            at_infinity: false,
         }
     }
 
     /// The light vertex at a point chosen by `Lights::sample`, emitting `le` (radiance,
     /// or intensity for punctual lights); `hit` is the emitter's surface point.
     pub fn at_light_sample(ls: &LightSample, hit: Option<SurfaceHit>, le: Vec3A) -> Vertex {
-        Vertex::light(
+        let mut v = Vertex::light(
             hit,
             ls.p,
             ls.n,
@@ -126,7 +134,32 @@ impl Vertex {
             ls.pdf_pos,
             ls.delta_pos,
             ls.emitter,
-        )
+        );
+        v.at_infinity = ls.infinite;
+        v
+    }
+
+    /// The environment at infinity in unit direction `d` from the scene, as the eye
+    /// walk reaches it when a ray escapes: `p` is `far`, a point beyond the scene in
+    /// that direction.
+    pub fn at_environment(d: Vec3A, far: Vec3A, beta: Vec3A, emitter: u32) -> Vertex {
+        let mut v = Vertex::light(None, far, d, beta, 0.0, false, emitter);
+        v.wo = -d;
+        v.at_infinity = true;
+        v
+    }
+
+    /// The unit direction from this vertex to `other` as every density computes it:
+    /// for a vertex at infinity, the direction it lies in.
+    #[inline]
+    pub fn dir_to(&self, other: &Vertex) -> Option<Vec3A> {
+        if other.at_infinity {
+            Some(other.ng)
+        } else if self.at_infinity {
+            Some(-self.ng)
+        } else {
+            direction(other.p - self.p)
+        }
     }
 
     /// A direction on the side a connection from this vertex towards `towards` leaves
@@ -157,6 +190,9 @@ impl Vertex {
         if v.to_prev != Vec3A::ZERO {
             return v.to_prev;
         }
+        if v.at_infinity || walk[k - 1].at_infinity {
+            return v.dir_to(&walk[k - 1]).unwrap_or(v.wo);
+        }
         let d = walk[k - 1].p - v.p;
         match direction(d) {
             Some(w) if d.length_squared().is_finite() => w,
@@ -167,6 +203,9 @@ impl Vertex {
     /// This vertex as the end of a shadow ray towards `towards`.
     #[inline]
     pub fn ray_end(&self, towards: Vec3A) -> RayEnd {
+        if self.at_infinity {
+            return RayEnd::exact(self.p);
+        }
         RayEnd {
             p: self.p,
             ng: self.ng,
@@ -182,23 +221,20 @@ impl Vertex {
     }
 
     /// Converts a solid-angle pdf of leaving this vertex towards `next` into an area
-    /// pdf at `next`.
+    /// pdf at `next`; a vertex at infinity keeps the solid-angle density.
     #[inline]
-    pub fn solid_angle_to_area(
-        &self,
-        pdf: f32,
-        next_p: Vec3A,
-        next_ng: Vec3A,
-        next_on_surface: bool,
-    ) -> f32 {
-        let d = next_p - self.p;
+    pub fn solid_angle_to_area(&self, pdf: f32, next: &Vertex) -> f32 {
+        if next.at_infinity {
+            return pdf;
+        }
+        let d = next.p - self.p;
         let d2 = d.length_squared();
         if d2 == 0.0 {
             return 0.0;
         }
         let mut pdf = pdf / d2;
-        if next_on_surface {
-            pdf *= (next_ng.dot(d) / d2.sqrt()).abs();
+        if next.is_on_surface() {
+            pdf *= (next.ng.dot(d) / d2.sqrt()).abs();
         }
         pdf
     }

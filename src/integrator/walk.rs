@@ -67,7 +67,12 @@ pub fn random_walk(
         } else {
             stats.extension += 1;
         }
-        let Some(hit) = hit else { break };
+        let Some(hit) = hit else {
+            if mode == TransportMode::Radiance {
+                escape(ctx, &ray, beta, medium, pdf_dir, reverse_pdfs, path);
+            }
+            break;
+        };
         let sh = surface_hit(ctx.scene, &hit);
         beta *= transmittance(ctx.scene, medium, hit.t * ray.dir.length());
         let wo = -ray.dir.normalize();
@@ -97,6 +102,7 @@ pub fn random_walk(
             emitter: u32::MAX,
             medium,
             beyond,
+            at_infinity: false,
         });
         // Built in its slot (`place_bsdf_at`), never aside and moved in.
         place_bsdf_at(ctx.scene, &ctx.uniform_bsdfs, &sh, &mut path[n].bsdf);
@@ -175,6 +181,51 @@ pub fn random_walk(
     }
 }
 
+/// An eye walk's ray escaped: where the scene has an environment, the walk ends at a
+/// vertex on it (s = 0 strategies read its radiance), its forward density the
+/// solid-angle density of the direction.
+fn escape(
+    ctx: &RenderContext,
+    ray: &Ray,
+    beta: Vec3A,
+    medium: u32,
+    pdf_dir: f32,
+    reverse_pdfs: bool,
+    path: &mut Vec<Vertex>,
+) {
+    let Some(k) = ctx.lights.environment_emitter() else {
+        return;
+    };
+    let Some(d) = direction(ray.dir) else { return };
+    // Nothing crosses an absorbing volume to infinity.
+    let beta = beta * transmittance(ctx.scene, medium, f32::MAX);
+    if beta == Vec3A::ZERO {
+        return;
+    }
+    let n = path.len();
+    let prev = &path[n - 1];
+    let mut v = Vertex::at_environment(d, ctx.lights.disk.far_point(prev.p, d), beta, k);
+    v.medium = medium;
+    v.beyond = medium;
+    v.pdf_fwd = if pdf_dir <= 0.0 {
+        0.0
+    } else if n >= 2 && prev.kind == VertexKind::Surface {
+        if reverse_pdfs {
+            let (fwd, r) = surface_pdfs(&path[n - 2], prev, &v);
+            path[n - 2].pdf_rev = r;
+            fwd
+        } else {
+            pdf_towards(ctx, Some(&path[n - 2]), prev, &v)
+        }
+    } else {
+        pdf_towards(ctx, None, prev, &v)
+    };
+    if reverse_pdfs {
+        v.to_prev = -d;
+    }
+    path.push(v);
+}
+
 /// Starts a light subpath (docs/algorithm.md §1, paper Eq. 1): an emitter chosen by power, a
 /// point on it uniformly by area, a direction ∝ Le·cos (cosine-weighted; uniform for
 /// point lights). Pushes the light vertex and walks on in importance mode.
@@ -197,7 +248,13 @@ pub fn light_walk(
         return;
     };
     let mut back = false;
-    let (dir, pdf_dir, le, cos) = if ls.delta_pos {
+    let mut origin_p = ls.p;
+    let (dir, pdf_dir, le, cos) = if ls.infinite && !ls.delta_pos {
+        // The environment: parallel rays along the sampled direction, from the disk.
+        let travel = -ls.n;
+        origin_p = ctx.lights.disk.origin(travel, u_dir);
+        (travel, ctx.lights.disk.pdf(), ls.intensity, 1.0)
+    } else if ls.delta_pos {
         let (d, pdf) = ctx.lights.sample_punctual_dir(ls.emitter, u_dir);
         (d, pdf, ctx.lights.punctual_intensity(ls.emitter, d), 1.0)
     } else {
@@ -215,15 +272,17 @@ pub fn light_walk(
     if le == Vec3A::ZERO || pdf_dir <= 0.0 {
         return;
     }
-    let hit = (!ls.delta_pos).then(|| light_sample_point(ctx.scene, ls.prim, ls.b.x, ls.b.y));
+    let hit = (!ls.delta_pos && !ls.infinite)
+        .then(|| light_sample_point(ctx.scene, ls.prim, ls.b.x, ls.b.y));
     let media = ctx.media.emitter(ctx.scene, ctx.lights, ls.emitter, back);
     let mut origin = Vertex::at_light_sample(&ls, hit, le);
+    origin.p = origin_p;
     origin.medium = media.top();
     origin.beyond = origin.medium;
     path.push(origin);
     let start = WalkStart {
-        ray: if ls.delta_pos {
-            Ray::new(ls.p, dir)
+        ray: if ls.delta_pos || ls.infinite {
+            Ray::new(origin_p, dir)
         } else {
             spawn_ray(ls.p, ls.n, dir, origin.offset_scale())
         },
@@ -255,14 +314,14 @@ pub fn emission_pdf_dir(double_sided: bool, n: Vec3A, w: Vec3A) -> f32 {
 /// evaluation: of reaching `next` having come from `prev`, and of reaching `prev`
 /// having come from `next`. The same numbers as two calls of [`pdf_towards`].
 fn surface_pdfs(prev: &Vertex, cur: &Vertex, next: &Vertex) -> (f32, f32) {
-    let (Some(wp), Some(wn)) = (direction(prev.p - cur.p), direction(next.p - cur.p)) else {
+    let (Some(wp), Some(wn)) = (cur.dir_to(prev), cur.dir_to(next)) else {
         return (0.0, 0.0);
     };
     let bsdf = cur.bsdf.as_ref().expect("surface vertex");
     let (fwd, rev) = bsdf.pdf_pair(wp, wn);
     (
-        cur.solid_angle_to_area(fwd, next.p, next.ng, next.is_on_surface()),
-        cur.solid_angle_to_area(rev, prev.p, prev.ng, prev.is_on_surface()),
+        cur.solid_angle_to_area(fwd, next),
+        cur.solid_angle_to_area(rev, prev),
     )
 }
 
@@ -270,13 +329,12 @@ fn surface_pdfs(prev: &Vertex, cur: &Vertex, next: &Vertex) -> (f32, f32) {
 /// from `prev` (pbrt's Vertex::Pdf). Light vertices emit; the camera is handled by
 /// the caller.
 pub fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, next: &Vertex) -> f32 {
-    let Some(w) = direction(next.p - cur.p) else {
+    let Some(w) = cur.dir_to(next) else {
         return 0.0;
     };
-    if cur.kind == VertexKind::Light && cur.hit.is_none() && ctx.lights.is_directional(cur.emitter)
-    {
+    if cur.at_infinity {
         // Parallel rays from the start disk: its density projected onto `next`.
-        let pdf_disk = ctx.lights.punctual_pdf_dir(cur.emitter, w);
+        let pdf_disk = ctx.lights.disk.pdf();
         return if next.is_on_surface() {
             pdf_disk * next.ng.dot(w).abs()
         } else {
@@ -285,7 +343,7 @@ pub fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, nex
     }
     let pdf_dir = match cur.kind {
         VertexKind::Surface => {
-            let Some(wp) = prev.and_then(|prev| direction(prev.p - cur.p)) else {
+            let Some(wp) = prev.and_then(|prev| cur.dir_to(prev)) else {
                 return 0.0;
             };
             cur.bsdf.as_ref().expect("surface vertex").pdf(wp, w)
@@ -293,7 +351,7 @@ pub fn pdf_towards(ctx: &RenderContext, prev: Option<&Vertex>, cur: &Vertex, nex
         VertexKind::Light => light_pdf_dir(ctx, cur, w),
         VertexKind::Camera => ctx.camera.pdf_direction(cur.p, w),
     };
-    cur.solid_angle_to_area(pdf_dir, next.p, next.ng, next.is_on_surface())
+    cur.solid_angle_to_area(pdf_dir, next)
 }
 
 /// The emission direction pdf of a light vertex (area emitter or point light).

@@ -139,12 +139,15 @@ fn read_exr(bytes: &[u8]) -> Result<EnvironmentImage, String> {
     use exr::prelude::*;
     let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
         .map_err(|e| format!("not a readable OpenEXR file: {e}"))?;
-    let header = meta
-        .headers
-        .first()
-        .ok_or_else(|| "the OpenEXR file has no layer".to_string())?;
-    let size = header.layer_size;
-    check_size(size.width() as u64, size.height() as u64)?;
+    if meta.headers.is_empty() {
+        return Err("the OpenEXR file has no layer".into());
+    }
+    // The reader takes the first layer with RGB channels, so every layer's declared
+    // size is checked before any is decoded.
+    for header in meta.headers.iter() {
+        let size = header.layer_size;
+        check_size(size.width() as u64, size.height() as u64)?;
+    }
     let image = read()
         .no_deep_data()
         .largest_resolution_level()
@@ -164,7 +167,6 @@ fn read_exr(bytes: &[u8]) -> Result<EnvironmentImage, String> {
     let layer = image.layer_data;
     let (w, texels) = layer.channel_data.pixels;
     let h = texels.len() / w.max(1);
-    check_size(w as u64, h as u64)?;
     Ok(EnvironmentImage {
         width: w as u32,
         height: h as u32,

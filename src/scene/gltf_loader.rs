@@ -847,14 +847,6 @@ impl<'a> Loader<'a> {
         if geometry.triangle_count() == 0 {
             self.warn("the scene has no triangles");
         }
-        let has_emitter = geometry
-            .triangle_material
-            .iter()
-            .any(|&m| materials[m as usize].is_emissive())
-            || !lights.is_empty();
-        if !has_emitter {
-            self.warn("the scene has no emitters: it renders black");
-        }
         Ok(Scene {
             source: self.file.to_path_buf(),
             meshes,

@@ -50,6 +50,29 @@ pub fn with_lens<R>(aperture: f32, focus: f32, f: impl FnOnce() -> R) -> R {
     r
 }
 
+thread_local! {
+    /// The environment that `render_scene` lights every scene with on this thread,
+    /// if any: see `with_environment`.
+    static ENV: std::cell::RefCell<Option<halfway::environment::Environment>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+/// Runs `f` with `env` lighting every render of this file's helpers.
+#[allow(dead_code)]
+pub fn with_environment<R>(env: halfway::environment::Environment, f: impl FnOnce() -> R) -> R {
+    ENV.with(|e| *e.borrow_mut() = Some(env));
+    let r = f();
+    ENV.with(|e| *e.borrow_mut() = None);
+    r
+}
+
+/// The shipped sky (`scenes/sky/sky.hdr`), turned `degrees` about +Y.
+#[allow(dead_code)]
+pub fn sky(degrees: f32) -> halfway::environment::Environment {
+    let image = halfway::scene::environment::read(&root().join("scenes/sky/sky.hdr")).unwrap();
+    halfway::environment::Environment::from_image(&image, 1.0, degrees).unwrap()
+}
+
 /// The scene's first camera (or automatic framing) at the size `image_size` resolves.
 pub fn camera(scene: &Scene, width: u32, height: u32) -> Camera {
     let desc = scene.cameras.first();
@@ -95,7 +118,7 @@ pub fn render_scene(
     backend: Backend,
 ) -> RenderResult {
     let camera = camera(scene, width, height);
-    let lights = Lights::build(scene);
+    let lights = Lights::with_environment(scene, ENV.with(|e| e.borrow().clone()));
     let accel = accel::build(scene, backend).expect("backend");
     let ctx = RenderContext::new(scene, accel.query.as_ref(), &lights, &camera);
     let r = render(&ctx, settings, &AtomicBool::new(false), &|_| {}).expect("render");
