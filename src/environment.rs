@@ -215,17 +215,28 @@ impl Environment {
         PI * self.mean_luminance
     }
 
-    /// Whether the environment is one colour.
-    pub fn is_uniform(&self) -> bool {
-        matches!(self.kind, Kind::Uniform(_))
-    }
-
-    /// The size of the map in texels (zero for a uniform environment).
-    pub fn size(&self) -> (u32, u32) {
+    /// A hash of everything that decides its radiance (texels or colour, rotation),
+    /// for caches of images rendered under it.
+    pub fn fingerprint(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        let bits = |v: Vec3A| v.to_array().map(f32::to_bits);
         match &self.kind {
-            Kind::Uniform(_) => (0, 0),
-            Kind::Map { width, height, .. } => (*width, *height),
+            Kind::Uniform(l) => bits(*l).hash(&mut h),
+            Kind::Map {
+                width,
+                height,
+                texels,
+                ..
+            } => {
+                (width, height).hash(&mut h);
+                for t in texels {
+                    bits(*t).hash(&mut h);
+                }
+            }
         }
+        (self.rotation.0.to_bits(), self.rotation.1.to_bits()).hash(&mut h);
+        h.finish()
     }
 
     /// The built-in neutral studio: a soft overhead light, a key, a fill and a rim
@@ -511,5 +522,55 @@ mod tests {
         let r = turned.to_world(dir(20.0, -20.0));
         assert_eq!(turned.radiance(r).x, 10.0);
         assert!((turned.to_world(Vec3A::X) - Vec3A::NEG_Z).length() < 1e-6);
+    }
+
+    /// The fingerprint that keys cached bench references tells environments apart
+    /// by texels, strength, rotation and colour, and is the same for the same one.
+    #[test]
+    fn fingerprints_tell_environments_apart() {
+        let map = test_map();
+        let a = Environment::from_image(&map, 1.0, 0.0).unwrap();
+        assert_eq!(
+            a.fingerprint(),
+            Environment::from_image(&map, 1.0, 0.0)
+                .unwrap()
+                .fingerprint()
+        );
+        for other in [
+            Environment::from_image(&map, 2.0, 0.0).unwrap(),
+            Environment::from_image(&map, 1.0, 10.0).unwrap(),
+            Environment::uniform(Vec3A::ONE),
+            Environment::studio(),
+        ] {
+            assert_ne!(a.fingerprint(), other.fingerprint());
+        }
+        assert_ne!(
+            Environment::uniform(Vec3A::ONE).fingerprint(),
+            Environment::uniform(Vec3A::splat(0.5)).fingerprint()
+        );
+    }
+
+    /// The studio as described: brighter above than below (a grey floor), brightest
+    /// in the key softbox (front-left of a camera looking down −Z, above), the fill
+    /// front-right dimmer than the key, the rim behind, a soft light overhead.
+    #[test]
+    fn the_studio_is_lit_as_described() {
+        let env = Environment::studio();
+        let at = |azimuth: f32, elevation: f32| {
+            let (a, e) = (azimuth.to_radians(), elevation.to_radians());
+            luminance(env.radiance(Vec3A::new(e.cos() * a.cos(), e.sin(), e.cos() * a.sin())))
+        };
+        let (key, fill, rim) = (at(135.0, 35.0), at(30.0, 15.0), at(-100.0, 40.0));
+        let (surround, floor, overhead) = (at(-20.0, 10.0), at(0.0, -30.0), at(0.0, 89.0));
+        assert!(
+            key > fill && fill > surround && rim > surround,
+            "{key} {fill} {rim} {surround}"
+        );
+        assert!(
+            overhead > surround && surround > floor && floor > 0.0,
+            "{overhead} {floor}"
+        );
+        // The key lights from front-left: +Z (towards the camera) and −X.
+        assert!(at(135.0, 35.0) > 10.0 * at(-45.0, 35.0));
     }
 }

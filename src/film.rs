@@ -28,6 +28,8 @@ pub struct Film {
     pub sum_sq: Vec<[f64; 3]>,
     /// Contributions splatted from light paths (any pixel's samples may add here).
     pub splat: Vec<[f64; 3]>,
+    /// Sums of the samples' coverage: 1 where the camera ray hit the scene.
+    pub coverage: Vec<f64>,
 }
 
 impl Film {
@@ -38,12 +40,22 @@ impl Film {
             sum: vec![[0.0; 3]; (width * height) as usize],
             sum_sq: vec![[0.0; 3]; (width * height) as usize],
             splat: vec![[0.0; 3]; (width * height) as usize],
+            coverage: vec![0.0; (width * height) as usize],
         }
     }
 
-    /// Memory a `width`×`height` film needs (its three per-pixel sums).
+    /// Memory a `width`×`height` film needs (its four per-pixel sums).
     pub fn bytes_needed(width: u32, height: u32) -> u64 {
-        width as u64 * height as u64 * 3 * std::mem::size_of::<[f64; 3]>() as u64
+        width as u64
+            * height as u64
+            * (3 * std::mem::size_of::<[f64; 3]>() + std::mem::size_of::<f64>()) as u64
+    }
+
+    /// The fraction of each pixel's camera rays that hit the scene after `spp` samples:
+    /// the alpha of a render over a transparent background.
+    pub fn coverage(&self, spp: u32) -> Vec<f32> {
+        let inv = if spp == 0 { 0.0 } else { 1.0 / spp as f64 };
+        self.coverage.iter().map(|&c| (c * inv) as f32).collect()
     }
 
     /// Refuses a film that would not fit in [`FILM_MEMORY_LIMIT`], before it is allocated.
@@ -178,11 +190,10 @@ impl StrategyFilm {
                         "halfway/weighted".into(),
                         AttrValue::Text(weighted.to_string()),
                     ));
+                    let pixels = self.image(k, weighted, spp);
                     write_image(
                         &dir.join(name),
-                        self.width,
-                        self.height,
-                        &self.image(k, weighted, spp),
+                        Picture::opaque(self.width, self.height, &pixels),
                         &info,
                         Display::default(),
                     )?;
@@ -249,18 +260,51 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     result.map_err(io)
 }
 
+/// An OpenEXR image of `pixels` (linear RGB) with `info`'s attributes; with `alpha`,
+/// RGBA, the colour premultiplied by it as OpenEXR defines (a render over a
+/// transparent background already is).
 pub fn encode_exr(
     width: u32,
     height: u32,
     pixels: &[[f32; 3]],
+    alpha: Option<&[f32]>,
     info: &ImageInfo,
 ) -> Result<Vec<u8>, String> {
     use exr::prelude::*;
     let (w, h) = (width as usize, height as usize);
-    let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
-        let c = pixels[p.y() * w + p.x()];
-        (c[0], c[1], c[2])
-    });
+    let attrs = exr_attributes(info);
+    let mut buf = std::io::Cursor::new(Vec::new());
+    let written = match alpha {
+        None => {
+            let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
+                let c = pixels[p.y() * w + p.x()];
+                (c[0], c[1], c[2])
+            });
+            let layer = Layer::new((w, h), attrs, Encoding::FAST_LOSSLESS, channels);
+            Image::from_layer(layer)
+                .write()
+                .non_parallel()
+                .to_buffered(&mut buf)
+        }
+        Some(alpha) => {
+            let channels = SpecificChannels::rgba(|p: Vec2<usize>| {
+                let i = p.y() * w + p.x();
+                let c = pixels[i];
+                (c[0], c[1], c[2], alpha[i])
+            });
+            let layer = Layer::new((w, h), attrs, Encoding::FAST_LOSSLESS, channels);
+            Image::from_layer(layer)
+                .write()
+                .non_parallel()
+                .to_buffered(&mut buf)
+        }
+    };
+    written.map_err(|e| e.to_string())?;
+    Ok(buf.into_inner())
+}
+
+fn exr_attributes(info: &ImageInfo) -> exr::meta::header::LayerAttributes {
+    use exr::prelude::*;
     let mut attrs = LayerAttributes::default();
     for (k, v) in &info.attributes {
         let value = match v {
@@ -270,15 +314,7 @@ pub fn encode_exr(
         };
         attrs.other.insert(Text::from(k.as_str()), value);
     }
-    let layer = Layer::new((w, h), attrs, Encoding::FAST_LOSSLESS, channels);
-    let image = Image::from_layer(layer);
-    let mut buf = std::io::Cursor::new(Vec::new());
-    image
-        .write()
-        .non_parallel()
-        .to_buffered(&mut buf)
-        .map_err(|e| e.to_string())?;
-    Ok(buf.into_inner())
+    attrs
 }
 
 /// How linear radiance becomes a viewable PNG: an exposure in stops, then a tone map,
@@ -366,17 +402,40 @@ pub fn srgb8(pixels: &[[f32; 3]], exposure: f32) -> Vec<u8> {
 }
 
 /// A PNG of linear pixels as `display` shows them.
+/// A PNG of `pixels` as `display` shows them; with `alpha`, RGBA: PNG's alpha is not
+/// premultiplied, so the colour shown is the radiance divided by the coverage.
 pub fn encode_png(
     width: u32,
     height: u32,
     pixels: &[[f32; 3]],
+    alpha: Option<&[f32]>,
     display: Display,
 ) -> Result<Vec<u8>, String> {
-    let raw = srgb8_displayed(pixels, display);
-    let img = image::RgbImage::from_raw(width, height, raw).ok_or("image size mismatch")?;
     let mut buf = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut buf, image::ImageFormat::Png)
-        .map_err(|e| e.to_string())?;
+    match alpha {
+        None => {
+            let raw = srgb8_displayed(pixels, display);
+            let img = image::RgbImage::from_raw(width, height, raw).ok_or("image size mismatch")?;
+            img.write_to(&mut buf, image::ImageFormat::Png)
+        }
+        Some(alpha) => {
+            let straight: Vec<[f32; 3]> = pixels
+                .iter()
+                .zip(alpha)
+                .map(|(c, &a)| if a > 0.0 { c.map(|v| v / a) } else { [0.0; 3] })
+                .collect();
+            let rgb = srgb8_displayed(&straight, display);
+            let raw: Vec<u8> = rgb
+                .chunks_exact(3)
+                .zip(alpha)
+                .flat_map(|(c, &a)| [c[0], c[1], c[2], (a.clamp(0.0, 1.0) * 255.0).round() as u8])
+                .collect();
+            let img =
+                image::RgbaImage::from_raw(width, height, raw).ok_or("image size mismatch")?;
+            img.write_to(&mut buf, image::ImageFormat::Png)
+        }
+    }
+    .map_err(|e| e.to_string())?;
     Ok(buf.into_inner())
 }
 
@@ -402,17 +461,43 @@ pub fn output_format(path: &Path) -> Result<OutputFormat, OutputError> {
 }
 
 /// Writes the image in the format the extension names.
+/// A render's image: its size, linear radiance and, over a transparent background,
+/// its alpha (coverage).
+#[derive(Clone, Copy, Debug)]
+pub struct Picture<'a> {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: &'a [[f32; 3]],
+    pub alpha: Option<&'a [f32]>,
+}
+
+impl<'a> Picture<'a> {
+    /// Opaque: no alpha channel.
+    pub fn opaque(width: u32, height: u32, pixels: &'a [[f32; 3]]) -> Self {
+        Picture {
+            width,
+            height,
+            pixels,
+            alpha: None,
+        }
+    }
+}
+
 pub fn write_image(
     path: &Path,
-    width: u32,
-    height: u32,
-    pixels: &[[f32; 3]],
+    picture: Picture,
     info: &ImageInfo,
     display: Display,
 ) -> Result<(), OutputError> {
+    let Picture {
+        width,
+        height,
+        pixels,
+        alpha,
+    } = picture;
     let bytes = match output_format(path)? {
-        OutputFormat::Exr => encode_exr(width, height, pixels, info),
-        OutputFormat::Png => encode_png(width, height, pixels, display),
+        OutputFormat::Exr => encode_exr(width, height, pixels, alpha, info),
+        OutputFormat::Png => encode_png(width, height, pixels, alpha, display),
     }
     .map_err(|message| OutputError::Encode {
         file: path.to_path_buf(),
@@ -440,14 +525,12 @@ pub fn rescue_paths(path: &Path) -> Vec<PathBuf> {
 /// that path, or every attempt's error.
 pub fn write_rescue_image(
     path: &Path,
-    width: u32,
-    height: u32,
-    pixels: &[[f32; 3]],
+    picture: Picture,
     info: &ImageInfo,
 ) -> Result<PathBuf, Vec<OutputError>> {
     let mut errors = Vec::new();
     for candidate in rescue_paths(path) {
-        match write_image(&candidate, width, height, pixels, info, Display::default()) {
+        match write_image(&candidate, picture, info, Display::default()) {
             Ok(()) => return Ok(candidate),
             Err(e) => errors.push(e),
         }
@@ -461,18 +544,16 @@ pub fn write_rescue_image(
 /// one message per output that could not be written.
 pub fn write_images_or_rescue(
     paths: &[PathBuf],
-    width: u32,
-    height: u32,
-    pixels: &[[f32; 3]],
+    picture: Picture,
     info: &ImageInfo,
     display: Display,
 ) -> Vec<String> {
     let mut errors = Vec::new();
     let mut rescued: Option<Result<PathBuf, String>> = None;
     for path in paths {
-        if let Err(e) = write_image(path, width, height, pixels, info, display) {
+        if let Err(e) = write_image(path, picture, info, display) {
             let saved = rescued.get_or_insert_with(|| {
-                write_rescue_image(path, width, height, pixels, info).map_err(|errors| {
+                write_rescue_image(path, picture, info).map_err(|errors| {
                     let all: Vec<String> = errors.iter().map(|e| e.to_string()).collect();
                     all.join("; ")
                 })

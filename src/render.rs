@@ -57,6 +57,8 @@ pub struct RenderResult {
     pub pixels: Vec<[f32; 3]>,
     /// Estimated variance of each pixel's value.
     pub variance: Vec<[f32; 3]>,
+    /// The fraction of each pixel's camera rays that hit the scene (`Film::coverage`).
+    pub coverage: Vec<f32>,
     pub spp: u32,
     pub interrupted: bool,
     pub elapsed: Duration,
@@ -241,9 +243,10 @@ fn render_in_pool(
             .sum
             .par_chunks_mut(w as usize)
             .zip(film.sum_sq.par_chunks_mut(w as usize))
+            .zip(film.coverage.par_chunks_mut(w as usize))
             .zip(strategy_rows)
             .enumerate()
-            .map(|(y, ((row, row_sq), strategy_row))| {
+            .map(|(y, (((row, row_sq), row_coverage), strategy_row))| {
                 let row_start = Instant::now();
                 crate::accel::timed::take_thread_time();
                 let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
@@ -259,7 +262,12 @@ fn render_in_pool(
                     record_depth: settings.record_strategies,
                     light_walk,
                 };
-                for (x, (acc, acc_sq)) in row.iter_mut().zip(row_sq.iter_mut()).enumerate() {
+                for (x, ((acc, acc_sq), covered)) in row
+                    .iter_mut()
+                    .zip(row_sq.iter_mut())
+                    .zip(row_coverage.iter_mut())
+                    .enumerate()
+                {
                     let pixel = y as u32 * w + x as u32;
                     for i in s0..s1 {
                         sampler.start(pixel, i);
@@ -280,6 +288,7 @@ fn render_in_pool(
                                 acc_sq[c] += v as f64 * v as f64;
                             }
                         }
+                        *covered += scratch.covered as u8 as f64;
                         if !l.is_finite() || scratch.nonfinite {
                             rejected += 1;
                         }
@@ -345,6 +354,7 @@ fn render_in_pool(
         height: h,
         pixels: film.image(done),
         variance: film.variance_of_mean(done),
+        coverage: film.coverage(done),
         spp: done,
         interrupted,
         elapsed: start.elapsed(),

@@ -814,3 +814,78 @@ fn a_bad_environment_exits_1_naming_the_file() {
         assert!(!png.exists());
     }
 }
+
+/// `--background transparent`: the EXR gains an alpha channel (RGBA, the colour
+/// premultiplied as OpenEXR defines it) and the PNG too (RGBA, straight alpha):
+/// alpha 0 where every camera ray leaves the scene, 1 where every one hits it. The
+/// white furnace's objects keep the environment's light (about 1).
+#[test]
+fn a_transparent_background_writes_coverage_as_alpha() {
+    let dir = tempfile::tempdir().unwrap();
+    let exr = dir.path().join("x.exr");
+    let png = dir.path().join("x.png");
+    for integrator in ["pt", "bdpt", "lt"] {
+        let o = halfway(&[
+            "render",
+            "scenes/env-furnace/env-furnace.gltf",
+            "--env-color",
+            "1,1,1",
+            "--background",
+            "transparent",
+            "--integrator",
+            integrator,
+            "--spp",
+            "16",
+            "--width",
+            "32",
+            "-o",
+            exr.to_str().unwrap(),
+            "-o",
+            png.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let image = exr::prelude::read_all_flat_layers_from_file(&exr).unwrap();
+        let layer = &image.layer_data[0];
+        let channel = |name: &str| {
+            layer
+                .channel_data
+                .list
+                .iter()
+                .find(|c| c.name.to_string() == name)
+                .unwrap_or_else(|| panic!("{integrator}: no {name} channel"))
+        };
+        let (a, g) = (channel("A"), channel("G"));
+        let rgba = image::open(&png).unwrap();
+        assert_eq!(rgba.color(), image::ColorType::Rgba8, "{integrator}");
+        let rgba = rgba.to_rgba8();
+        let (mut clear, mut solid, mut clear_green) = (0, 0, 0.0f64);
+        for i in 0..32 * 32 {
+            let alpha = a.sample_data.value_by_flat_index(i).to_f32();
+            let green = g.sample_data.value_by_flat_index(i).to_f32();
+            let px = rgba.get_pixel(i as u32 % 32, i as u32 / 32);
+            assert!((0.0..=1.0).contains(&alpha), "{integrator}: alpha {alpha}");
+            assert_eq!(
+                px[3],
+                (alpha * 255.0).round() as u8,
+                "{integrator} pixel {i}"
+            );
+            if alpha == 0.0 {
+                // Light tracing's joins may still reach a pixel whose samples all
+                // missed an edge of the object: little light, never the background.
+                clear += 1;
+                clear_green += green as f64;
+            } else if alpha == 1.0 {
+                solid += 1;
+            }
+        }
+        assert!(
+            clear > 100 && solid > 300,
+            "{integrator}: {clear} clear, {solid} solid"
+        );
+        let clear_green = clear_green / clear as f64;
+        assert!(
+            clear_green < 0.01,
+            "{integrator}: clear pixels at {clear_green}"
+        );
+    }
+}

@@ -63,8 +63,8 @@ pub struct AutoReference<'a> {
 }
 
 impl AutoReference<'_> {
-    /// The cached file for this scene file, geometry, image, model, sample count and
-    /// build.
+    /// The cached file for this scene file, geometry, image, model, sample count,
+    /// environment and build.
     fn path(&self, ctx: &RenderContext, plan: &Plan) -> Result<PathBuf, BenchError> {
         use std::hash::{Hash, Hasher};
         let scene = ctx.scene;
@@ -80,6 +80,11 @@ impl AutoReference<'_> {
         }
         (camera.width, camera.height, self.camera_index, self.spp).hash(&mut hasher);
         (scene.brdf.name(), plan.max_depth, env!("HALFWAY_COMMIT")).hash(&mut hasher);
+        ctx.lights
+            .environment
+            .as_ref()
+            .map(|e| e.fingerprint())
+            .hash(&mut hasher);
         Ok(self
             .folder
             .join(format!("reference-auto-{:016x}.exr", hasher.finish())))
@@ -146,9 +151,7 @@ impl AutoReference<'_> {
         ));
         film::write_image(
             &path,
-            result.width,
-            result.height,
-            &result.pixels,
+            film::Picture::opaque(result.width, result.height, &result.pixels),
             &info,
             film::Display::default(),
         )?;

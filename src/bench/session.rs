@@ -126,8 +126,13 @@ pub fn run(
             AttrValue::Float(run.seconds as f32),
         ));
         let path = out.folder.join("images").join(run_file_name(run));
-        film::write_image(&path, w, h, &result.pixels, &info, film::Display::default())
-            .map_err(|e| e.to_string())?;
+        film::write_image(
+            &path,
+            film::Picture::opaque(w, h, &result.pixels),
+            &info,
+            film::Display::default(),
+        )
+        .map_err(|e| e.to_string())?;
         if run.budget_index == last_budget && run.repeat == 0 {
             crops.push((
                 format!(

@@ -101,14 +101,15 @@ pub fn run(
 
     let backend_name = accel.query.backend_name();
     let info = image_info(settings, &result, &camera, scene.brdf, backend_name);
-    let write_errors = film::write_images_or_rescue(
-        &outputs.images,
-        result.width,
-        result.height,
-        &result.pixels,
-        &info,
-        outputs.display,
-    );
+    // Over a transparent background the images carry the coverage as alpha.
+    let picture = film::Picture {
+        width: result.width,
+        height: result.height,
+        pixels: &result.pixels,
+        alpha: (view.background == Background::Transparent).then_some(&result.coverage[..]),
+    };
+    let write_errors =
+        film::write_images_or_rescue(&outputs.images, picture, &info, outputs.display);
     if let (Some(dir), Some(sf)) = (&outputs.strategies, &result.strategies) {
         sf.write_images(dir, result.spp, &info)?;
     }

@@ -38,6 +38,10 @@ pub struct BdptScratch {
     pub records: Vec<StrategyRecord>,
     /// The last sample produced a NaN or infinite estimate, which was dropped.
     pub nonfinite: bool,
+    /// The last sample's camera ray hit the scene (its pixel's coverage). Light
+    /// tracing traces that ray only where a background other than the environment
+    /// needs it, and counts every sample as covered otherwise.
+    pub covered: bool,
 }
 
 impl BdptScratch {
@@ -308,9 +312,6 @@ struct Candidate {
     /// strategy returns by value: two optional vertices made it 0.9 KB to copy.
     fresh: Fresh,
     pdfs: JoinPdfs,
-    /// The estimate stands alone (weight 1): a camera ray's view of a background
-    /// other than the environment, which no other strategy renders.
-    alone: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
@@ -349,6 +350,7 @@ pub fn sample(
         sums,
         records,
         nonfinite,
+        covered,
     } = scratch;
     eye.clear();
     light.clear();
@@ -379,22 +381,27 @@ pub fn sample(
     } else {
         eye.push(Vertex::camera(cam.origin, cam.forward));
     }
-    // Light tracing renders the environment the camera sees through its joins to the
-    // camera; a background colour in its place needs the camera ray itself.
+    // Where the camera ray left the scene. The environment seen there is a strategy
+    // like any other (s = 0, or (1, 1) for light tracing); any other background
+    // replaces it outside the weights. Light tracing, which has no eye walk, traces
+    // the camera ray for that alone.
+    *covered = if integrator != IntegratorKind::Lt {
+        eye.get(1).is_some_and(|v| v.kind == VertexKind::Surface)
+    } else if ctx.background != Background::Environment {
+        let ray = if cam.lens.is_some() {
+            sampler.set_dimension(dims::LENS);
+            cam.generate_lens_ray(raster, sampler.next_2d())
+        } else {
+            cam.generate_ray(raster)
+        };
+        stats.camera += 1;
+        ctx.accel.intersect(&ray, f32::INFINITY).is_some()
+    } else {
+        true
+    };
     let mut l = Vec3A::ZERO;
-    if let (IntegratorKind::Lt, Background::Color(c)) = (integrator, ctx.background) {
-        if ctx.lights.environment_emitter().is_some() {
-            let ray = if cam.lens.is_some() {
-                sampler.set_dimension(dims::LENS);
-                cam.generate_lens_ray(raster, sampler.next_2d())
-            } else {
-                cam.generate_ray(raster)
-            };
-            stats.camera += 1;
-            if ctx.accel.intersect(&ray, f32::INFINITY).is_none() {
-                l += c * transmittance(ctx.scene, ctx.media.camera.top(), f32::MAX);
-            }
-        }
+    if let (false, Background::Color(c)) = (*covered, ctx.background) {
+        l += c * transmittance(ctx.scene, ctx.media.camera.top(), f32::MAX);
     }
     // The light walk, unless no strategy it feeds can count (next-event estimation
     // samples its own light points).
@@ -506,8 +513,8 @@ pub fn sample(
             // The heuristics never give a feasible strategy zero weight: trace first and
             // weigh only what arrives. The raw-weight schemes often give zero: weigh
             // first and trace only what counts.
-            let mut weight = c.alone.then_some(1.0);
-            if weight.is_none() && (!heuristic || record) {
+            let mut weight = None;
+            if !heuristic || record {
                 let w = weigh();
                 if w == 0.0 && !record {
                     continue;
@@ -551,11 +558,13 @@ pub fn sample(
 /// s = 0: the eye walk reached an emitter at z_{t−1}.
 fn emitter_hit(ctx: &RenderContext, eye: &[Vertex], t: usize) -> Option<Candidate> {
     let v = &eye[t - 1];
-    let (le, alone) = match (v.at_infinity, t, ctx.background) {
-        (true, 2, Background::Transparent) => return None,
-        (true, 2, Background::Color(c)) => (c, true),
-        (true, ..) => (ctx.lights.environment_radiance(v.ng), false),
-        (false, ..) => (emission(ctx.scene, v.hit.as_ref()?, v.wo), false),
+    let le = if !v.at_infinity {
+        emission(ctx.scene, v.hit.as_ref()?, v.wo)
+    } else if t == 2 && ctx.background != Background::Environment {
+        // The camera ray itself: the background replaces it (`sample`).
+        return None;
+    } else {
+        ctx.lights.environment_radiance(v.ng)
     };
     if le == Vec3A::ZERO {
         return None;
@@ -565,7 +574,6 @@ fn emitter_hit(ctx: &RenderContext, eye: &[Vertex], t: usize) -> Option<Candidat
         shadow: None,
         fresh: Fresh::None,
         pdfs: JoinPdfs::default(),
-        alone,
     })
 }
 
@@ -639,7 +647,6 @@ fn next_event(
             eye: Some((towards, back)),
             light: None,
         },
-        alone: false,
     })
 }
 
@@ -687,7 +694,6 @@ fn join(
             eye: Some((e_towards, e_back)),
             light: Some((l_towards, l_back)),
         },
-        alone: false,
     })
 }
 
@@ -761,7 +767,6 @@ fn camera_join(
                 Fresh::None
             },
             pdfs,
-            alone: false,
         },
         pixel,
     ))
@@ -804,7 +809,6 @@ fn environment_seen(
                 Fresh::None
             },
             pdfs: JoinPdfs::default(),
-            alone: false,
         },
         pixel,
     ))
