@@ -61,6 +61,18 @@ pub enum Emitter {
 /// also has emitters of its own (module documentation).
 pub const INFINITE_SHARE: f32 = 0.5;
 
+/// How `Lights::sample` chooses an emitter (`--light-choice`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum LightChoice {
+    /// By power within each kind, [`INFINITE_SHARE`] to the emitters at infinity when
+    /// the scene has emitters of its own.
+    #[default]
+    Half,
+    /// By power alone, an emitter at infinity weighed by the flux through the scene's
+    /// disk.
+    Power,
+}
+
 /// A disk covering the scene's bounding sphere: the start of light walks from
 /// emitters at infinity.
 #[derive(Clone, Copy, Debug)]
@@ -274,6 +286,15 @@ impl Lights {
 
     /// The scene's emitters and `environment`.
     pub fn with_environment(scene: &Scene, environment: Option<Environment>) -> Lights {
+        Lights::with_choice(scene, environment, LightChoice::Half)
+    }
+
+    /// The scene's emitters and `environment`, chosen as `choice` says.
+    pub fn with_choice(
+        scene: &Scene,
+        environment: Option<Environment>,
+        choice: LightChoice,
+    ) -> Lights {
         let g = &scene.geometry;
         let disk = SceneDisk::of(scene);
         let mut emitters = Vec::new();
@@ -382,7 +403,7 @@ impl Lights {
                 .sum()
         };
         let (finite_total, infinite_total) = (kind_power(false), kind_power(true));
-        if finite_total > 0.0 && infinite_total > 0.0 {
+        if choice == LightChoice::Half && finite_total > 0.0 && infinite_total > 0.0 {
             for (p, &inf) in power.iter_mut().zip(&infinite) {
                 *p = if inf {
                     (*p as f64 * INFINITE_SHARE as f64 / infinite_total) as f32

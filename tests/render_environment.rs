@@ -243,6 +243,20 @@ fn the_environment_gets_a_fixed_share_of_emitter_choices() {
         "{}",
         lights.pmf(k)
     );
+    // By power alone, the sky's share is its flux through the disk against the
+    // ceiling light's: more than half in the Cornell box, and growing with the scene.
+    let by_power = halfway::lights::Lights::with_choice(
+        &scene,
+        Some(Environment::uniform(Vec3A::ONE)),
+        halfway::lights::LightChoice::Power,
+    );
+    let env_power = {
+        let r = by_power.disk.radius as f64;
+        std::f64::consts::PI * r * r * std::f64::consts::PI
+    };
+    let want = env_power / (env_power + by_power.total_power);
+    let got = by_power.pmf(k) as f64;
+    assert!((got - want).abs() < 1e-4 && got > 0.5, "{got} vs {want}");
     let furnace = white_furnace();
     let lights = Lights::with_environment(&furnace, Some(Environment::uniform(Vec3A::ONE)));
     let k = lights.environment_emitter().unwrap();

@@ -18,7 +18,7 @@ use anyhow::Result;
 use halfway::accel::Backend;
 use halfway::bsdf::BrdfModel;
 use halfway::environment::Environment;
-use halfway::lights::Lights;
+use halfway::lights::{LightChoice, Lights};
 use halfway::scene::{self, LoadOptions};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -53,6 +53,10 @@ pub struct SceneArgs {
     /// Turn the environment about +Y by this many degrees (right-handed).
     #[arg(long, value_name = "DEGREES", default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_degrees)]
     pub env_rotate: f32,
+    /// How light samples choose an emitter: half to the emitters at infinity (the
+    /// environment, directional lights) beside the scene's own, or by power alone.
+    #[arg(long, value_enum, default_value_t = LightChoice::Half)]
+    pub light_choice: LightChoice,
     /// Scale the environment's radiance by this factor.
     #[arg(long, value_name = "K", default_value_t = 1.0, value_parser = parse_strength)]
     pub env_strength: f32,
@@ -135,7 +139,7 @@ impl SceneArgs {
                 Some(Environment::uniform(c))
             }
             (None, None) => {
-                let own = Lights::build(scene);
+                let own = Lights::with_choice(scene, None, self.light_choice);
                 if !own.is_empty() {
                     return Ok(own);
                 }
@@ -146,7 +150,7 @@ impl SceneArgs {
                 Some(Environment::studio_turned(strength, self.env_rotate))
             }
         };
-        let lights = Lights::with_environment(scene, environment);
+        let lights = Lights::with_choice(scene, environment, self.light_choice);
         if lights.is_empty() {
             note(verbose, "the scene has no emitters: it renders black");
         }
