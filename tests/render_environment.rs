@@ -129,6 +129,14 @@ fn escaped_camera_rays_see_the_environment() {
             ..Default::default()
         };
         let r = common::render_scene(&scene, size, size, &settings, Backend::Bvh);
+        let lt = RenderSettings {
+            spp: Some(4096),
+            integrator: IntegratorKind::Lt,
+            seed: 4,
+            ..Default::default()
+        };
+        let lt = common::render_scene(&scene, size, size, &lt, Backend::Bvh);
+        let mut ratios = Vec::new();
         let mut background = 0;
         for y in 0..size {
             for x in 0..size {
@@ -156,9 +164,19 @@ fn escaped_camera_rays_see_the_environment() {
                     (got - want).abs().max_element() <= 0.05 * want.max_element() + 1e-6,
                     "pixel ({x}, {y}): {got} vs {want}"
                 );
+                let i = (y * size + x) as usize;
+                ratios.push(lt.pixels[i][1] as f64 / want.y as f64);
             }
         }
         assert!(background > 100, "only {background} background pixels");
+        // Light tracing sees the sky only through its joins to the camera (1, 1): its
+        // background pixels' ratio to the map's radiance averages 1, within the
+        // spread of those ratios.
+        let n = ratios.len() as f64;
+        let mean = ratios.iter().sum::<f64>() / n;
+        let se = (ratios.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+        assert!((mean - 1.0).abs() < 4.0 * se, "lt: {mean} ± {se}");
+        assert!(se < 0.01, "lt: the test has no power ({se})");
     });
 }
 
