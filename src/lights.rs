@@ -41,15 +41,13 @@ pub enum Emitter {
         cos_outer: f32,
     },
     /// Irradiance `irradiance` (W/m²) from infinitely far away, travelling along
-    /// `frame.n`. Light walks start on a disk of radius `radius` perpendicular to it,
-    /// centred at `centre − radius·frame.n` and covering the scene's bounding sphere:
-    /// the "direction pdf" of such a start is the disk's density 1/(π·radius²), and
-    /// the first surface point's area density that times |cos θ| (parallel rays).
+    /// `frame.n`. Light walks start on the scene's disk (`Lights::disk`)
+    /// perpendicular to it: the "direction pdf" of such a start is the disk's density
+    /// 1/(π·radius²), and the first surface point's area density that times |cos θ|
+    /// (parallel rays).
     Directional {
         irradiance: Vec3A,
         frame: Frame,
-        centre: Vec3A,
-        radius: f32,
     },
     /// `Lights::environment`: radiance from every direction at infinity. Light walks
     /// start on the same disk as a directional light's, perpendicular to the sampled
@@ -102,7 +100,7 @@ impl SceneDisk {
 
     /// The density of a point on the disk.
     pub fn pdf(&self) -> f32 {
-        disk_pdf(self.radius)
+        1.0 / (PI * self.radius * self.radius)
     }
 
     /// The start of a ray travelling along `travel` (unit) that crosses the scene: a
@@ -202,11 +200,6 @@ fn radiance_grid(scene: &Scene, prim: u32) -> Option<(f32, AliasTable)> {
         }
     }
     Some((mean, AliasTable::new(&weights)))
-}
-
-/// Density of a point on a directional light's start disk.
-fn disk_pdf(radius: f32) -> f32 {
-    1.0 / (PI * radius * radius)
 }
 
 /// A point chosen on an emitter.
@@ -366,14 +359,11 @@ impl Lights {
                     }
                 }
                 PunctualKind::Directional => {
-                    let SceneDisk { centre, radius } = disk;
-                    let phi = PI * radius * radius * luminance(l.intensity.into());
+                    let phi = PI * disk.radius * disk.radius * luminance(l.intensity.into());
                     if phi > 0.0 && phi.is_finite() && l.direction.is_finite() {
                         emitters.push(Emitter::Directional {
                             irradiance: l.intensity.into(),
                             frame: Frame::from_normal(l.direction.normalize().into()),
-                            centre,
-                            radius,
                         });
                         power.push(phi);
                     }
@@ -510,17 +500,11 @@ impl Lights {
                 emitter: k as u32,
                 infinite: false,
             },
-            Emitter::Directional {
-                irradiance,
-                frame,
-                centre,
-                radius,
-            } => {
+            Emitter::Directional { irradiance, frame } => {
                 // A point of the start disk; next-event estimation moves it behind
                 // the point it lights (`SceneDisk::far_point`).
-                let disk = SceneDisk { centre, radius };
                 LightSample {
-                    p: disk.origin(frame.n, u),
+                    p: self.disk.origin(frame.n, u),
                     n: -frame.n,
                     prim: u32::MAX,
                     b: Vec2::ZERO,
@@ -582,7 +566,7 @@ impl Lights {
                     crate::sampling::uniform_cone_pdf(*cos_outer),
                 )
             }
-            Emitter::Directional { frame, radius, .. } => (frame.n, disk_pdf(*radius)),
+            Emitter::Directional { frame, .. } => (frame.n, self.disk.pdf()),
             _ => (
                 crate::sampling::uniform_sphere(u),
                 crate::sampling::UNIFORM_SPHERE_PDF,
@@ -602,7 +586,7 @@ impl Lights {
                     0.0
                 }
             }
-            Emitter::Directional { radius, .. } => disk_pdf(*radius),
+            Emitter::Directional { .. } => self.disk.pdf(),
             _ => crate::sampling::UNIFORM_SPHERE_PDF,
         }
     }

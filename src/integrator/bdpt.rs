@@ -5,7 +5,7 @@
 
 use glam::{Vec2, Vec3A};
 
-use super::media::transmittance;
+use super::media::{transmittance, transmittance_to_infinity};
 use super::mis::{self, JoinDensities, PartialSums, PathEnds, PathVertex};
 use super::vertex::{Vertex, VertexKind};
 use super::walk::{light_walk, pdf_towards, random_walk, WalkStart};
@@ -358,12 +358,7 @@ pub fn sample(
     *nonfinite = false;
     // The eye walk, unless only light tracing exists.
     if integrator != IntegratorKind::Lt {
-        let ray = if cam.lens.is_some() {
-            sampler.set_dimension(dims::LENS);
-            cam.generate_lens_ray(raster, sampler.next_2d())
-        } else {
-            cam.generate_ray(raster)
-        };
+        let ray = camera_ray(cam, sampler, raster);
         let mut camera = Vertex::camera(ray.origin, cam.forward);
         camera.medium = ctx.media.camera.top();
         camera.beyond = camera.medium;
@@ -388,12 +383,7 @@ pub fn sample(
     *covered = if integrator != IntegratorKind::Lt {
         eye.get(1).is_some_and(|v| v.kind == VertexKind::Surface)
     } else if ctx.background != Background::Environment {
-        let ray = if cam.lens.is_some() {
-            sampler.set_dimension(dims::LENS);
-            cam.generate_lens_ray(raster, sampler.next_2d())
-        } else {
-            cam.generate_ray(raster)
-        };
+        let ray = camera_ray(cam, sampler, raster);
         stats.camera += 1;
         ctx.accel.intersect(&ray, f32::INFINITY).is_some()
     } else {
@@ -401,7 +391,7 @@ pub fn sample(
     };
     let mut l = Vec3A::ZERO;
     if let (false, Background::Color(c)) = (*covered, ctx.background) {
-        l += c * transmittance(ctx.scene, ctx.media.camera.top(), f32::MAX);
+        l += c * transmittance_to_infinity(ctx.scene, ctx.media.camera.top());
     }
     // The light walk, unless no strategy it feeds can count (next-event estimation
     // samples its own light points).
@@ -553,6 +543,16 @@ pub fn sample(
         }
     }
     l
+}
+
+/// The camera ray through `raster`, from a lens point where the camera has a lens.
+fn camera_ray(cam: &crate::camera::Camera, sampler: &mut Sampler, raster: Vec2) -> Ray {
+    if cam.lens.is_some() {
+        sampler.set_dimension(dims::LENS);
+        cam.generate_lens_ray(raster, sampler.next_2d())
+    } else {
+        cam.generate_ray(raster)
+    }
 }
 
 /// s = 0: the eye walk reached an emitter at z_{t−1}.
@@ -797,7 +797,7 @@ fn environment_seen(
         return None;
     }
     let pixel = raster.y as u32 * cam.width + raster.x as u32;
-    let tr = transmittance(ctx.scene, ctx.media.camera.top(), f32::MAX);
+    let tr = transmittance_to_infinity(ctx.scene, ctx.media.camera.top());
     Some((
         Candidate {
             value: v.beta * tr * (we * cos_cam),

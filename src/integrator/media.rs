@@ -36,6 +36,15 @@ pub fn transmittance(scene: &Scene, medium: u32, distance: f32) -> Vec3A {
     absorbed(scene, medium, distance)
 }
 
+/// The fraction of light that crosses `medium` to infinity: none through an
+/// absorbing volume, all of it outside one.
+#[inline]
+pub fn transmittance_to_infinity(scene: &Scene, medium: u32) -> Vec3A {
+    // The largest finite distance: exp(−σ·d) is 0 where σ > 0 and 1 where σ = 0
+    // (an infinite one would make 0·∞ a NaN).
+    transmittance(scene, medium, f32::MAX)
+}
+
 #[inline(never)]
 fn absorbed(scene: &Scene, medium: u32, distance: f32) -> Vec3A {
     let sigma = Vec3A::from(scene.materials[medium as usize].absorption());

@@ -5,7 +5,7 @@
 use glam::Vec3A;
 
 use super::dims;
-use super::media::{is_volume, transmittance, MediumStack};
+use super::media::{is_volume, transmittance, transmittance_to_infinity, MediumStack};
 use super::vertex::{direction, Vertex, VertexKind};
 use super::{RayStats, RenderContext};
 use crate::accel::Ray;
@@ -109,23 +109,12 @@ pub fn random_walk(
         // Densities from the stored points, not the sampled direction (which left an
         // offset origin): every strategy then computes a path's densities from the
         // same numbers, so its weights sum to one to float precision.
-        let (prev, v) = (&path[n - 1], &path[n]);
-        let mut rev = None;
-        let pdf_fwd = if pdf_dir <= 0.0
+        let (pdf_fwd, rev) = if pdf_dir <= 0.0
             || (!reverse_pdfs && !ctx.scene.materials[sh.material as usize].is_emissive())
         {
-            0.0
-        } else if n >= 2 && prev.kind == VertexKind::Surface {
-            if reverse_pdfs {
-                let (fwd, r) = surface_pdfs(&path[n - 2], prev, v);
-                rev = Some(r);
-                fwd
-            } else {
-                // The same forward density, without evaluating the reverse one.
-                pdf_towards(ctx, Some(&path[n - 2]), prev, v)
-            }
+            (0.0, None)
         } else {
-            pdf_towards(ctx, None, prev, v)
+            arrival_densities(ctx, &path[..n], &path[n], reverse_pdfs)
         };
         path[n].pdf_fwd = pdf_fwd;
         if reverse_pdfs {
@@ -197,33 +186,53 @@ fn escape(
         return;
     };
     let Some(d) = direction(ray.dir) else { return };
-    // Nothing crosses an absorbing volume to infinity.
-    let beta = beta * transmittance(ctx.scene, medium, f32::MAX);
+    let beta = beta * transmittance_to_infinity(ctx.scene, medium);
     if beta == Vec3A::ZERO {
         return;
     }
     let n = path.len();
-    let prev = &path[n - 1];
-    let mut v = Vertex::at_environment(d, ctx.lights.disk.far_point(prev.p, d), beta, k);
+    let far = ctx.lights.disk.far_point(path[n - 1].p, d);
+    let mut v = Vertex::at_environment(d, far, beta, k);
     v.medium = medium;
     v.beyond = medium;
-    v.pdf_fwd = if pdf_dir <= 0.0 {
-        0.0
-    } else if n >= 2 && prev.kind == VertexKind::Surface {
-        if reverse_pdfs {
-            let (fwd, r) = surface_pdfs(&path[n - 2], prev, &v);
-            path[n - 2].pdf_rev = r;
-            fwd
-        } else {
-            pdf_towards(ctx, Some(&path[n - 2]), prev, &v)
-        }
+    let (pdf_fwd, rev) = if pdf_dir <= 0.0 {
+        (0.0, None)
     } else {
-        pdf_towards(ctx, None, prev, &v)
+        arrival_densities(ctx, path, &v, reverse_pdfs)
     };
+    v.pdf_fwd = pdf_fwd;
+    if let Some(r) = rev {
+        path[n - 2].pdf_rev = r;
+    }
     if reverse_pdfs {
         v.to_prev = -d;
     }
     path.push(v);
+}
+
+/// The densities a walk's new vertex `v` settles, arriving after `path` (which ends
+/// with the vertex it left): its own forward density, and with `reverse_pdfs`, when
+/// it left a surface, the reverse density of the vertex before that one
+/// (`path[len − 2]`), which needed `v` to exist. The caller stores them.
+fn arrival_densities(
+    ctx: &RenderContext,
+    path: &[Vertex],
+    v: &Vertex,
+    reverse_pdfs: bool,
+) -> (f32, Option<f32>) {
+    let n = path.len();
+    let prev = &path[n - 1];
+    if n >= 2 && prev.kind == VertexKind::Surface {
+        if reverse_pdfs {
+            let (fwd, rev) = surface_pdfs(&path[n - 2], prev, v);
+            (fwd, Some(rev))
+        } else {
+            // The same forward density, without evaluating the reverse one.
+            (pdf_towards(ctx, Some(&path[n - 2]), prev, v), None)
+        }
+    } else {
+        (pdf_towards(ctx, None, prev, v), None)
+    }
 }
 
 /// Starts a light subpath (docs/algorithm.md §1, paper Eq. 1): an emitter chosen by power, a
