@@ -2,7 +2,7 @@
 """Writes a glTF scene as a Mitsuba 3 scene, to time Mitsuba on the same scene side by side.
 
   python3 benches/mitsuba_export.py SCENE.gltf OUT_DIR [--spp N] [--res N]
-      [--env FILE.hdr [--env-rotate DEG] [--env-strength K] | --env-color R,G,B]
+      [--env FILE.hdr [--env-rotate DEG] [--env-strength K] [--env-replicate K] | --env-color R,G,B]
 
 OUT_DIR/mitsuba.xml and OUT_DIR/meshes/*.ply. Only materials whose meaning is the same in
 both renderers are accepted (the unambiguous subset of ../shared/scenes/README.md):
@@ -112,10 +112,26 @@ def environment_xml(args):
     if not args.env:
         return []
     path = os.path.abspath(args.env)
+    if args.env_replicate > 1:
+        path = replicated_map(path, args.env_replicate, args.out)
     return [f'<emitter type="envmap"><string name="filename" value="{path}"/>'
             f'<float name="scale" value="{args.env_strength:.9g}"/>'
             f'<transform name="to_world"><rotate y="1" angle="{90.0 + args.env_rotate:.9g}"/></transform>'
             f'</emitter>']
+
+
+def replicated_map(path, k, out):
+    """The map with each texel repeated k x k times, as OUT/env.exr: Mitsuba's envmap
+    filters bilinearly, halfway looks texels up nearest; on the repeated map the two
+    differ only within half a fine texel of each coarse texel's edge (reads the map
+    with Mitsuba itself)."""
+    import mitsuba as mi
+    mi.set_variant("scalar_rgb")
+    img = np.array(mi.Bitmap(path).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, False))
+    img = np.repeat(np.repeat(img, k, axis=0), k, axis=1)
+    dst = os.path.join(os.path.abspath(out), "env.exr")
+    mi.Bitmap(np.ascontiguousarray(img, dtype=np.float32)).write(dst)
+    return dst
 
 
 def write_ply(path, p, n, tris):
@@ -142,6 +158,9 @@ def main():
     ap.add_argument("--env-rotate", type=float, default=0.0)
     ap.add_argument("--env-strength", type=float, default=1.0)
     ap.add_argument("--env-color", help="R,G,B: a uniform environment, as halfway's --env-color")
+    ap.add_argument("--env-replicate", type=int, default=1, metavar="K",
+                    help="give Mitsuba the map with each texel repeated K x K times, so that its "
+                         "bilinear lookup matches halfway's nearest one (needs the mitsuba module)")
     args = ap.parse_args()
     with open(args.scene) as f:
         doc = json.load(f)

@@ -239,6 +239,34 @@ impl Environment {
         h.finish()
     }
 
+    /// Adds what determines this environment's radiance (every texel, the rotation) to
+    /// a split render's fingerprint: unlike `fingerprint`, the same on every build.
+    pub fn digest_into(&self, d: &mut sha2::Sha256) {
+        use sha2::Digest;
+        let mut add = |v: Vec3A| {
+            for c in v.to_array() {
+                d.update(c.to_bits().to_le_bytes());
+            }
+        };
+        match &self.kind {
+            Kind::Uniform(l) => add(*l),
+            Kind::Map {
+                width,
+                height,
+                texels,
+                ..
+            } => {
+                // A map's size is an integer no radiance has.
+                add(Vec3A::splat(f32::from_bits(u32::MAX)));
+                add(Vec3A::new(*width as f32, *height as f32, 0.0));
+                for t in texels {
+                    add(*t);
+                }
+            }
+        }
+        add(Vec3A::new(self.rotation.0, self.rotation.1, 0.0));
+    }
+
     /// The built-in neutral studio: a soft overhead light, a key, a fill and a rim
     /// softbox, a dim grey surround and a grey floor bounce below the horizon (the
     /// neutral rooms web viewers light glTF models with). Procedural, 256 × 128.

@@ -22,6 +22,7 @@ pub mod film;
 pub mod info;
 pub mod integrator;
 pub mod lights;
+pub mod parts;
 pub mod render;
 pub mod sampler;
 pub mod sampling;

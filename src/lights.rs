@@ -71,6 +71,15 @@ pub enum LightChoice {
     Power,
 }
 
+impl LightChoice {
+    pub fn name(self) -> &'static str {
+        match self {
+            LightChoice::Half => "half",
+            LightChoice::Power => "power",
+        }
+    }
+}
+
 /// A disk covering the scene's bounding sphere: the start of light walks from
 /// emitters at infinity.
 #[derive(Clone, Copy, Debug)]

@@ -104,6 +104,38 @@ enum Command {
         /// and in shadow (any-hit) queries (costs a clock read per query).
         #[arg(long)]
         time_rays: bool,
+        /// Render part K (from 1) of N even slices of --spp's samples, for `halfway
+        /// merge` (the output must be .exr).
+        #[arg(long, value_name = "K/N", value_parser = halfway::parts::parse_part, conflicts_with = "samples")]
+        part: Option<(u32, u32)>,
+        /// Render only samples FIRST..END (END exclusive) of a render of --spp, for
+        /// `halfway merge` (the output must be .exr); with --time, as many from FIRST
+        /// as the budget allows, up to END.
+        #[arg(long, value_name = "FIRST..END", value_parser = halfway::parts::parse_range)]
+        samples: Option<(u32, u32)>,
+    },
+    /// Merge the EXRs of a split render (`render --part` or `--samples`) into one
+    /// image: exactly the single render of the same samples, to float rounding.
+    Merge {
+        /// The parts (EXR files of renders, or of earlier merges).
+        #[arg(required = true)]
+        parts: Vec<PathBuf>,
+        /// Output image(s): .exr (itself a part, for further merges) or .png.
+        #[arg(short, long = "output", required = true)]
+        output: Vec<PathBuf>,
+        /// Merge even if some of the whole render's samples are in no part (and say
+        /// how many).
+        #[arg(long)]
+        allow_gaps: bool,
+        /// Exposure in stops for PNG output (-64 to 64).
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_exposure)]
+        exposure: f32,
+        /// Tone mapping for PNG output: clamp to white, or Khronos PBR Neutral.
+        #[arg(long, value_enum, default_value_t = ToneMap::Clamp)]
+        tonemap: ToneMap,
+        /// No summary line.
+        #[arg(long, short)]
+        quiet: bool,
     },
     /// Describe a scene: geometry, materials, lights, cameras, timings, warnings.
     Info {
@@ -274,9 +306,15 @@ fn main() -> ExitCode {
             write_strategies,
             strategy_depth,
             time_rays,
+            part,
+            samples,
         } => {
-            let settings = RenderSettings {
-                spp: spp.or(if time.is_some() { None } else { Some(16) }),
+            let split = cli::render::split_samples(part, samples, spp, &write_strategies);
+            let settings = split.map(|split| RenderSettings {
+                spp: split
+                    .count
+                    .or(spp)
+                    .or(if time.is_some() { None } else { Some(16) }),
                 time_budget: time.map(Duration::from_secs_f64),
                 integrator,
                 weights,
@@ -285,7 +323,9 @@ fn main() -> ExitCode {
                 seed,
                 threads: threads.unwrap_or(0) as usize,
                 record_strategies: write_strategies.as_ref().map(|_| strategy_depth),
-            };
+                first_sample: split.first,
+                sampler_spp: spp,
+            });
             let outputs = cli::render::Outputs {
                 images: output,
                 strategies: write_strategies,
@@ -300,8 +340,23 @@ fn main() -> ExitCode {
                 focus_distance,
                 background,
             };
-            cli::render::run(&scene, &outputs, &view, &settings, quiet)
+            settings
+                .and_then(|settings| cli::render::run(&scene, &outputs, &view, &settings, quiet))
         }
+        Command::Merge {
+            parts,
+            output,
+            allow_gaps,
+            exposure,
+            tonemap,
+            quiet,
+        } => cli::merge::run(
+            &parts,
+            &output,
+            allow_gaps,
+            Display { exposure, tonemap },
+            quiet,
+        ),
         Command::Compare { image, reference } => cli::compare::run(&image, &reference),
         Command::Bench {
             scene,

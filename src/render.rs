@@ -32,6 +32,12 @@ pub struct RenderSettings {
     pub threads: usize,
     /// Keep an image per strategy (s, t) of at most this many scattering events.
     pub record_strategies: Option<u32>,
+    /// The index of the first sample to take: a split render takes samples
+    /// `first_sample..first_sample + spp` of the whole one, the same numbers it would.
+    pub first_sample: u32,
+    /// The whole render's samples per pixel, which the stratified sampler divides its
+    /// strata by (None: `spp`, or 16 under a time budget alone).
+    pub sampler_spp: Option<u32>,
 }
 
 impl Default for RenderSettings {
@@ -46,6 +52,8 @@ impl Default for RenderSettings {
             seed: 0,
             threads: 0,
             record_strategies: None,
+            first_sample: 0,
+            sampler_spp: None,
         }
     }
 }
@@ -60,6 +68,8 @@ pub struct RenderResult {
     /// The fraction of each pixel's camera rays that hit the scene (`Film::coverage`).
     pub coverage: Vec<f32>,
     pub spp: u32,
+    /// The index of the first sample taken (`RenderSettings::first_sample`).
+    pub first_sample: u32,
     pub interrupted: bool,
     pub elapsed: Duration,
     pub rays: RayStats,
@@ -181,7 +191,8 @@ fn render_in_pool(
     };
     // About a quarter of a million samples a pass: short enough to stop promptly.
     let pass_spp = ((1u64 << 18) / pixels.max(1)).clamp(1, 64) as u32;
-    let spp_hint = target.unwrap_or(16);
+    let spp_hint = settings.sampler_spp.or(target).unwrap_or(16);
+    let first = settings.first_sample;
     let max_bounces = settings.max_depth.unwrap_or(UNLIMITED_BOUNCES);
     let mut film = Film::new(w, h);
     let mut strategy_film = settings
@@ -231,7 +242,12 @@ fn render_in_pool(
             };
             n = n.min(fits.max(1));
         }
-        let (s0, s1) = (done, done + n);
+        // Sample indices are 32-bit: a time budget stops at the last one.
+        n = n.min(u32::MAX - first - done);
+        if n == 0 {
+            break;
+        }
+        let (s0, s1) = (first + done, first + done + n);
         // Rows in parallel; each returns its splats, merged below in row order so the
         // sums do not depend on the schedule.
         let strategy_count = strategy_film.as_ref().map_or(0, |f| f.count);
@@ -339,7 +355,7 @@ fn render_in_pool(
         }
         rays.add(&pass_rays);
         rejected += pass_rejected;
-        done = s1;
+        done += n;
         let elapsed = start.elapsed();
         progress(&Progress {
             spp_done: done,
@@ -356,6 +372,7 @@ fn render_in_pool(
         variance: film.variance_of_mean(done),
         coverage: film.coverage(done),
         spp: done,
+        first_sample: first,
         interrupted,
         elapsed: start.elapsed(),
         rays,

@@ -172,7 +172,27 @@ pub fn comparison_report(image: &[[f32; 3]], reference: &[[f32; 3]]) -> String {
         ma[0], ma[1], ma[2], mb[0], mb[1], mb[2]
     );
     out += &format!("non-finite values {nonfinite}\n");
+    out += &format!(
+        "largest relative difference {:.3e}\n",
+        largest_relative_difference(image, reference)
+    );
     out
+}
+
+/// The largest |x − ref| / |ref| over pixels and channels (infinite where the
+/// reference is 0 and the image is not): how far apart two renders of the same
+/// samples are (a split render's merge against the single render, say).
+pub fn largest_relative_difference(image: &[[f32; 3]], reference: &[[f32; 3]]) -> f64 {
+    let mut worst = 0.0f64;
+    for (a, b) in image.iter().zip(reference) {
+        for c in 0..3 {
+            let (x, r) = (a[c] as f64, b[c] as f64);
+            if x != r {
+                worst = worst.max((x - r).abs() / r.abs());
+            }
+        }
+    }
+    worst
 }
 
 /// relMSE of the references: mean over pixels and channels of (x − ref)² / (ref² + 0.01).

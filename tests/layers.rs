@@ -24,6 +24,7 @@ const LAYERS: &[(&str, u32)] = &[
     ("render", 9),
     ("bench", 10),
     ("info", 10),
+    ("parts", 10),
 ];
 
 /// The files of `integrator/`, lowest first: each uses only those before it (and the

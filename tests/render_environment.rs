@@ -18,9 +18,10 @@ const WEIGHTS: [Weights; 4] = [
     Weights::Paper,
 ];
 
-/// `scenes/env-furnace` with every material white Lambertian (its rough glass
-/// sphere included): under radiance 1 from every direction, every pixel is 1.
-fn white_furnace() -> Scene {
+/// `scenes/env-furnace` with every material white Lambertian, or (`glass`) its
+/// sphere of rough white glass (roughness 0.3, ior 1.5) kept: under radiance 1 from
+/// every direction, every pixel is 1.
+fn white_furnace(glass: bool) -> Scene {
     let mut scene = common::load("scenes/env-furnace/env-furnace.gltf");
     let white = scene
         .materials
@@ -29,7 +30,9 @@ fn white_furnace() -> Scene {
         .expect("the white material");
     let white = scene.materials[white].clone();
     for m in &mut scene.materials {
-        *m = white.clone();
+        if !(glass && m.name == "rough white glass") {
+            *m = white.clone();
+        }
     }
     scene
 }
@@ -50,7 +53,18 @@ fn pixel_mean(pixels: &[[f32; 3]]) -> (f64, f64) {
 /// part of the image (the background seen directly, the floor, the sphere).
 #[test]
 fn white_furnace_renders_one_everywhere() {
-    let scene = white_furnace();
+    furnace_renders_one(&white_furnace(false), "lambertian", false);
+}
+
+/// The same with a rough white dielectric: its single scattering off the microfacets
+/// loses the light that bounces between them (without the lobe that returns it, the
+/// image's mean is 1 to 1.5% low), through every strategy that reaches the glass.
+#[test]
+fn white_rough_glass_furnace_renders_one_everywhere() {
+    furnace_renders_one(&white_furnace(true), "rough glass", true);
+}
+
+fn furnace_renders_one(scene: &Scene, name: &str, glass: bool) {
     let mut configs = Vec::new();
     for integrator in [IntegratorKind::Pt, IntegratorKind::Bdpt] {
         for w in WEIGHTS {
@@ -66,28 +80,43 @@ fn white_furnace_renders_one_everywhere() {
             let settings = RenderSettings {
                 // The paper's weights give the light walk's joins to the first eye
                 // vertex most of the light on diffuse surfaces: noisier, more samples.
-                spp: Some(match (integrator, weights) {
-                    (IntegratorKind::Lt, _) => 128,
-                    (_, Weights::Paper) => 64,
-                    _ => 8,
+                // Through the glass every strategy is noisier (next-event estimation
+                // alone meets its glossy lobe with uniform sky directions).
+                spp: Some(match (integrator, weights, glass) {
+                    (IntegratorKind::Lt, _, false) => 128,
+                    (IntegratorKind::Lt, _, true) => 1024,
+                    (_, Weights::Paper, false) => 64,
+                    (_, Weights::Paper, true) => 256,
+                    (_, Weights::Nee, true) => 256,
+                    (_, _, false) => 8,
+                    (_, _, true) => 32,
                 }),
                 integrator,
                 weights,
                 seed: 17 + ci as u32,
                 ..Default::default()
             };
-            let r = common::render_scene(&scene, size as u32, size as u32, &settings, Backend::Bvh);
-            let what = format!("{}/{}", integrator.name(), weights.name());
+            let r = common::render_scene(scene, size as u32, size as u32, &settings, Backend::Bvh);
+            let what = format!("{name}, {}/{}", integrator.name(), weights.name());
             let (mean, se) = pixel_mean(&r.pixels);
             eprintln!("{what}: {mean:.5} ± {se:.5}");
             assert!((mean - 1.0).abs() < z * se, "{what}: mean {mean} ± {se}");
             // The paper's weights put the light on joins whose 1/r² is heavy-tailed
-            // (more samples barely narrow it): a weaker bound for them.
-            let power = if weights == Weights::Paper {
+            // (more samples barely narrow it): a weaker bound for them. Through the
+            // rough glass they also join vertices on both sides of its surface, a
+            // hair apart, and ignore the light vertex's lobe (docs/algorithm.md §3):
+            // the variance is unbounded where the spheres touch the floor, most of
+            // the light there comes in rare joins, and only the whole image's mean is
+            // checked, within its standard error.
+            let power = if weights == Weights::Paper || (weights == Weights::Nee && glass) {
                 0.03
             } else {
                 0.02
             };
+            let unbounded = weights == Weights::Paper && glass;
+            if unbounded {
+                continue;
+            }
             assert!(
                 se < power,
                 "{what}: the test has no power (standard error {se})"
@@ -185,7 +214,7 @@ fn escaped_camera_rays_see_the_environment() {
 #[test]
 fn background_replaces_only_what_camera_rays_see() {
     use halfway::integrator::{Background, RenderContext};
-    let scene = white_furnace();
+    let scene = white_furnace(false);
     let size = 24u32;
     let camera = common::camera(&scene, size, size);
     let accel = halfway::accel::build(&scene, Backend::Bvh).unwrap();
@@ -275,7 +304,7 @@ fn the_environment_gets_a_fixed_share_of_emitter_choices() {
     let want = env_power / (env_power + by_power.total_power);
     let got = by_power.pmf(k) as f64;
     assert!((got - want).abs() < 1e-4 && got > 0.5, "{got} vs {want}");
-    let furnace = white_furnace();
+    let furnace = white_furnace(false);
     let lights = Lights::with_environment(&furnace, Some(Environment::uniform(Vec3A::ONE)));
     let k = lights.environment_emitter().unwrap();
     assert_eq!(lights.pmf(k), 1.0);

@@ -149,6 +149,8 @@ impl Plan {
             seed,
             threads: config.threads.unwrap_or(self.threads),
             record_strategies: None,
+            first_sample: 0,
+            sampler_spp: None,
         }
     }
 

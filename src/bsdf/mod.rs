@@ -15,7 +15,9 @@
 //!   R and T: GGX reflection and transmission through the microfacets (Walter et al.
 //!   2007), exact Fresnel at the microfacet, refraction tinted by baseColor. A thin
 //!   wall transmits the reflection lobe mirrored to the other side, whose smooth
-//!   limit is straight through.
+//!   limit is straight through. Plus the light single scattering loses between the
+//!   facets, returned by a diffuse-like lobe from tabulated albedos
+//!   (`glass_albedo.rs`): a white rough dielectric conserves energy.
 //!
 //! With `--brdf phong` (`phong.rs`), D and S are the paper's modified Phong terms
 //! instead, mapped from the same parameters, and R's opaque part reflects their ks.
@@ -25,6 +27,7 @@
 //! one. The cosine the integrators multiply by is `|wi · ns|`.
 
 pub mod fresnel;
+pub mod glass_albedo;
 pub mod layers;
 pub mod microfacet;
 pub mod phong;
@@ -33,6 +36,7 @@ use glam::{Vec2, Vec3A};
 use std::f32::consts::FRAC_1_PI;
 
 use crate::sampling::{cosine_hemisphere, Frame};
+use glass_albedo::{GlassAlbedo, GlassMs};
 use layers::{Coat, Layers, Sheen};
 use microfacet::Ggx;
 pub use phong::{BrdfModel, Phong};
@@ -122,6 +126,8 @@ pub struct Bsdf {
     volume: bool,
     /// The transmitting part is a rough dielectric (lobe G).
     rough_glass: bool,
+    /// Lobe G's multiple scattering (when `rough_glass`).
+    glass_ms: Option<GlassMs>,
     /// `--brdf phong`: lobes D and S (and R's opaque part) are the modified Phong
     /// model's diffuse and glossy terms.
     phong: Option<Phong>,
@@ -327,6 +333,7 @@ impl Bsdf {
             transmission: p.transmission,
             volume: p.volume,
             rough_glass: alpha >= DELTA_ALPHA && p.transmission > 0.0 && p.metallic < 1.0,
+            glass_ms: None,
             phong: p.phong.then(|| {
                 Phong::from_gltf(
                     p.base_color,
@@ -345,6 +352,9 @@ impl Bsdf {
             delta_only: false,
         };
         bsdf.delta_only = bsdf.all_lobes_delta();
+        if bsdf.rough_glass {
+            bsdf.glass_ms = Some(GlassAlbedo::of_ior(p.ior).lobe(bsdf.ggx.alpha.sqrt(), p.volume));
+        }
         bsdf
     }
 
@@ -845,39 +855,61 @@ impl Bsdf {
         })
     }
 
-    /// Lobe G's pdf (within the lobe) of `i` from `o` (o.z > 0): a visible normal, then
+    /// Lobe G's multiple scattering seen from `o` (o.z > 0; `eta` tells the side).
+    #[inline]
+    fn glass_ms_from(&self, o: Vec3A, eta: f32) -> Option<glass_albedo::MsView> {
+        let inside = self.volume && eta != self.ior;
+        self.glass_ms.map(|g| g.from(o.z, inside))
+    }
+
+    /// Lobe G's pdf (within the lobe) of `i` from `o` (o.z > 0): with the probability
+    /// of the loss the multiple-scattering lobe, otherwise a visible normal, then
     /// reflection with probability F at it, refraction otherwise.
     fn glass_pdf(&self, o: Vec3A, i: Vec3A, eta: f32) -> f32 {
+        let ms = self.glass_ms_from(o, eta);
+        let (loss, ms_pdf) = ms.map_or((0.0, 0.0), |v| (v.loss, v.pdf(i.z)));
         let Some(m) = self.glass_normal(o, i, eta) else {
-            return 0.0;
+            return ms_pdf;
         };
         let (h, oh, f) = (m.h, m.oh, m.fresnel);
         let visible = self.ggx.g1(o) * self.ggx.d(h) * oh / o.z;
-        if i.z > 0.0 {
+        let single = if i.z > 0.0 {
             visible / (4.0 * oh) * f
         } else if self.volume {
             visible * m.dh_di * (1.0 - f)
         } else {
             visible / (4.0 * oh) * (1.0 - f)
-        }
+        };
+        (1.0 - loss) * single + ms_pdf
     }
 
     /// Lobe G's value (o.z > 0), the adjoint factor excluded.
     fn glass_eval(&self, o: Vec3A, i: Vec3A, eta: f32, mode: TransportMode) -> Vec3A {
+        let weight = (1.0 - self.metallic) * self.transmission;
+        let ms = self
+            .glass_ms_from(o, eta)
+            .map_or(0.0, |v| weight * v.value(i.z));
         let Some(m) = self.glass_normal(o, i, eta) else {
-            return Vec3A::ZERO;
+            return if ms == 0.0 {
+                Vec3A::ZERO
+            } else if i.z > 0.0 {
+                Vec3A::splat(ms)
+            } else if self.volume && mode == TransportMode::Radiance {
+                self.base * (ms / (eta * eta))
+            } else {
+                self.base * ms
+            };
         };
         let (h, f) = (m.h, m.fresnel);
-        let weight = (1.0 - self.metallic) * self.transmission;
         let dg = self.ggx.d(h) * self.ggx.g2(o, i);
         let cos = o.z * i.z.abs();
         if i.z > 0.0 {
-            return Vec3A::splat(weight * f * dg / (4.0 * cos));
+            return Vec3A::splat(weight * f * dg / (4.0 * cos) + ms);
         }
         if !self.volume {
-            return self.base * (weight * (1.0 - f) * dg / (4.0 * cos));
+            return self.base * (weight * (1.0 - f) * dg / (4.0 * cos) + ms);
         }
-        let mut t = weight * (1.0 - f) * dg * m.oh * m.dh_di / cos;
+        let mut t = weight * (1.0 - f) * dg * m.oh * m.dh_di / cos + ms;
         if mode == TransportMode::Radiance {
             // Radiance is compressed into the smaller solid angle of the denser side.
             t /= eta * eta;
@@ -1349,10 +1381,20 @@ impl Bsdf {
             return non_delta(i);
         }
         if u_lobe < p.d + p.s + p.g {
+            let mut u_rt = ((u_lobe - p.d - p.s) / p.g).clamp(0.0, 1.0);
+            if let Some(ms) = self.glass_ms_from(o, eta) {
+                if u_rt < ms.loss {
+                    let i = ms.sample(u_rt / ms.loss, u);
+                    if i.z == 0.0 {
+                        return None;
+                    }
+                    return non_delta(i);
+                }
+                u_rt = ((u_rt - ms.loss) / (1.0 - ms.loss)).clamp(0.0, 1.0);
+            }
             // Lobe G: a visible facet, then reflection with its Fresnel probability.
             let h = self.ggx.sample_visible_normal(o, u);
             let oh = o.dot(h);
-            let u_rt = ((u_lobe - p.d - p.s) / p.g).clamp(0.0, 1.0);
             let reflected = 2.0 * oh * h - o;
             // A facet can send a direction to the wrong side of the macrosurface:
             // no sample (the pdf counts only directions on their lobe's side).

@@ -274,23 +274,40 @@ fn albedo(bsdf: &Bsdf, wo: Vec3A, mode: TransportMode, rng: &mut Lcg) -> (f64, f
     )
 }
 
-/// Rough glass keeps R + T ≤ 1 (importance transport, which carries no 1/η²), and
-/// loses little: single scattering misses only the light that would bounce between
-/// facets, a few percent at these roughnesses.
+/// White rough glass returns every bit of energy from every view, outside and
+/// inside, as a volume and a thin wall (importance transport, which carries no 1/η²):
+/// single scattering plus the lobe of what it misses, within 4 standard errors and the
+/// tables' accuracy (`glass_albedo`'s test); tinted or part-opaque, at most 1.
 #[test]
-fn rough_glass_albedo_is_at_most_one() {
+fn rough_glass_albedo_is_one_when_white() {
     let mut rng = Lcg(23);
-    for (name, p) in rough_glass_materials() {
+    let mut materials = rough_glass_materials();
+    let white = |roughness: f32, volume: bool, ior: f32| BsdfParams {
+        transmission: 1.0,
+        volume,
+        ior,
+        ..params(1.0, 0.0, roughness, 1.0)
+    };
+    materials.push(("white rough glass 1.0", white(1.0, true, 1.5)));
+    materials.push(("white rough glass 0.1", white(0.1, true, 1.5)));
+    materials.push(("white rough glass 0.7, ior 2.4", white(0.7, true, 2.4)));
+    materials.push(("white rough thin wall 0.9", white(0.9, false, 1.5)));
+    for (name, p) in materials {
         let bsdf = Bsdf::new(&p, Vec3A::Z, Vec3A::Z);
+        let white = p.base_color.x == 1.0 && p.transmission == 1.0;
         for cos_o in GLASS_COS {
             let (mean, se) = albedo(&bsdf, dir(cos_o, 0.3), TransportMode::Importance, &mut rng);
             eprintln!("{name} cos {cos_o}: albedo {mean:.4} ± {se:.4}");
+            let bound = 4.0 * se + 2e-3;
             assert!(
-                mean <= 1.0 + 4.0 * se + 1e-6,
+                mean <= 1.0 + bound,
                 "{name} cos {cos_o}: albedo {mean} ± {se}"
             );
-            if p.base_color.x == 1.0 && p.transmission == 1.0 && cos_o > 0.3 {
-                assert!(mean > 0.85, "{name} cos {cos_o}: albedo {mean} ± {se}");
+            if white {
+                assert!(
+                    mean >= 1.0 - bound,
+                    "{name} cos {cos_o}: albedo {mean} ± {se}"
+                );
             }
         }
     }

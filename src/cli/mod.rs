@@ -7,6 +7,7 @@ pub mod bench;
 pub mod bench_rays;
 pub mod compare;
 pub mod info;
+pub mod merge;
 pub mod render;
 
 use std::path::PathBuf;

@@ -9,6 +9,7 @@ use halfway::accel;
 use halfway::camera;
 use halfway::film::{self, Film, StrategyFilm};
 use halfway::integrator::{Background, RenderContext};
+use halfway::parts;
 use halfway::render::{image_info, render, Progress, RenderResult, RenderSettings};
 
 use super::SceneArgs;
@@ -35,6 +36,58 @@ pub struct View {
     pub background: Background,
 }
 
+/// Which of the whole render's samples this render takes (`--part`, `--samples`).
+#[derive(Clone, Copy, Debug)]
+pub struct Split {
+    pub first: u32,
+    /// How many (a maximum under --time); None: --spp's or the default.
+    pub count: Option<u32>,
+}
+
+/// The sample slice of `--part K/N` or `--samples FIRST..END` of a render of `spp`,
+/// or the whole render.
+pub fn split_samples(
+    part: Option<(u32, u32)>,
+    samples: Option<(u32, u32)>,
+    spp: Option<u32>,
+    write_strategies: &Option<PathBuf>,
+) -> Result<Split> {
+    let range = match (part, samples) {
+        (None, None) => {
+            return Ok(Split {
+                first: 0,
+                count: None,
+            })
+        }
+        (Some((k, n)), _) => {
+            let Some(spp) = spp else {
+                bail!("--part {k}/{n} needs --spp, the whole render's samples per pixel");
+            };
+            let (a, b) = halfway::parts::part_range(k, n, spp);
+            if a == b {
+                bail!("--part {k}/{n} of {spp} samples per pixel holds no sample (fewer samples than parts)");
+            }
+            (a, b)
+        }
+        (None, Some((a, b))) => {
+            let Some(spp) = spp else {
+                bail!("--samples {a}..{b} needs --spp, the whole render's samples per pixel");
+            };
+            if b > spp {
+                bail!("--samples {a}..{b} reaches beyond --spp {spp}");
+            }
+            (a, b)
+        }
+    };
+    if write_strategies.is_some() {
+        bail!("--write-strategies renders whole images only, not --part or --samples");
+    }
+    Ok(Split {
+        first: range.0,
+        count: Some(range.1 - range.0),
+    })
+}
+
 pub fn run(
     args: &SceneArgs,
     outputs: &Outputs,
@@ -43,8 +96,16 @@ pub fn run(
     quiet: bool,
 ) -> Result<()> {
     // Check outputs before the render, so a typo does not cost the render.
+    let split = settings.first_sample > 0
+        || matches!((settings.spp, settings.sampler_spp), (Some(n), Some(total)) if n < total);
     for o in &outputs.images {
-        film::output_format(o)?;
+        let format = film::output_format(o)?;
+        if split && format != film::OutputFormat::Exr {
+            bail!(
+                "{}: a part of a render (--part, --samples) is written as .exr, for `halfway merge`",
+                o.display()
+            );
+        }
         film::check_writable(o)?;
     }
     if let Some(dir) = &outputs.strategies {
@@ -100,7 +161,21 @@ pub fn run(
     }
 
     let backend_name = accel.query.backend_name();
-    let info = image_info(settings, &result, &camera, scene.brdf, backend_name);
+    let mut info = image_info(settings, &result, &camera, scene.brdf, backend_name);
+    // Every EXR says which samples it holds and what determined them: any render, or
+    // any part of one, can be merged with the others of the same render.
+    let sampler_spp = settings.sampler_spp.or(settings.spp).unwrap_or(16);
+    let fingerprint = parts::fingerprint(&parts::FingerprintInputs {
+        scene: &scene,
+        camera: &camera,
+        settings,
+        sampler_spp,
+        environment: lights.environment.as_ref(),
+        light_choice: args.light_choice.name(),
+        background: view.background,
+    });
+    let taken = parts::SampleRanges::new(result.first_sample, result.first_sample + result.spp);
+    parts::annotate(&mut info, &taken, &fingerprint, sampler_spp);
     // Over a transparent background the images carry the coverage as alpha.
     let picture = film::Picture {
         width: result.width,

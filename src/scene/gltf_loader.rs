@@ -67,6 +67,8 @@ struct Loader<'a> {
     texture_ids: HashMap<(usize, bool), u32>,
     images: HashMap<usize, Texture>,
     stats: LoadStats,
+    /// Every byte the scene was read from: the file, then each external file by URI.
+    digest: std::cell::RefCell<sha2::Sha256>,
 }
 
 fn parse_error(file: &Path, e: gltf::Error) -> LoadError {
@@ -210,7 +212,9 @@ impl<'a> Loader<'a> {
             texture_ids: HashMap::new(),
             images: HashMap::new(),
             stats: LoadStats::default(),
+            digest: std::cell::RefCell::new(<sha2::Sha256 as sha2::Digest>::new()),
         };
+        loader.digest_part(b"file", bytes);
         if dropped_animations {
             loader.warn("animations are ignored (the rest pose is rendered)");
         }
@@ -247,6 +251,16 @@ impl<'a> Loader<'a> {
 
     fn warn(&mut self, message: impl Into<String>) {
         self.warnings.insert(message.into());
+    }
+
+    /// Adds a named, length-prefixed part to the scene's content digest.
+    fn digest_part(&self, name: &[u8], bytes: &[u8]) {
+        use sha2::Digest;
+        let mut d = self.digest.borrow_mut();
+        for part in [name, bytes] {
+            d.update((part.len() as u64).to_le_bytes());
+            d.update(part);
+        }
     }
 
     /// Resolves a buffer or image URI: data URIs are decoded, relative paths are read
@@ -313,6 +327,7 @@ impl<'a> Loader<'a> {
                 format!("cannot read '{}': {e}", full.display()),
             )
         })?;
+        self.digest_part(uri.as_bytes(), &bytes);
         Ok((bytes, None))
     }
 
@@ -861,6 +876,10 @@ impl<'a> Loader<'a> {
             warnings: std::mem::take(&mut self.warnings).into_iter().collect(),
             stats: std::mem::take(&mut self.stats),
             brdf: crate::bsdf::BrdfModel::Gltf,
+            content_digest: {
+                use sha2::Digest;
+                self.digest.replace(sha2::Sha256::new()).finalize().into()
+            },
         })
     }
 

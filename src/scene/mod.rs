@@ -347,6 +347,9 @@ pub struct Scene {
     /// The reflection model the materials are rendered with (`--brdf`); glTF's own
     /// unless asked otherwise.
     pub brdf: crate::bsdf::BrdfModel,
+    /// SHA-256 over every byte the scene was read from (the file and each external
+    /// buffer and image); zero for a scene built by hand.
+    pub content_digest: [u8; 32],
 }
 
 impl Scene {
@@ -384,6 +387,7 @@ impl Scene {
             warnings: Vec::new(),
             stats: LoadStats::default(),
             brdf: crate::bsdf::BrdfModel::Gltf,
+            content_digest: [0; 32],
         }
     }
 
