@@ -36,7 +36,7 @@ use glam::{Vec2, Vec3A};
 use std::f32::consts::FRAC_1_PI;
 
 use crate::sampling::{cosine_hemisphere, Frame};
-use glass_albedo::{GlassAlbedo, GlassMs};
+use glass_albedo::GlassAlbedo;
 use layers::{Coat, Layers, Sheen};
 use microfacet::Ggx;
 pub use phong::{BrdfModel, Phong};
@@ -126,8 +126,9 @@ pub struct Bsdf {
     volume: bool,
     /// The transmitting part is a rough dielectric (lobe G).
     rough_glass: bool,
-    /// Lobe G's multiple scattering (when `rough_glass`).
-    glass_ms: Option<GlassMs>,
+    /// The albedo tables of lobe G's multiple scattering (when `rough_glass`); the
+    /// lobe itself is made where it is used, to keep the common BSDF small.
+    glass_albedo: Option<&'static GlassAlbedo>,
     /// `--brdf phong`: lobes D and S (and R's opaque part) are the modified Phong
     /// model's diffuse and glossy terms.
     phong: Option<Phong>,
@@ -333,7 +334,7 @@ impl Bsdf {
             transmission: p.transmission,
             volume: p.volume,
             rough_glass: alpha >= DELTA_ALPHA && p.transmission > 0.0 && p.metallic < 1.0,
-            glass_ms: None,
+            glass_albedo: None,
             phong: p.phong.then(|| {
                 Phong::from_gltf(
                     p.base_color,
@@ -353,7 +354,7 @@ impl Bsdf {
         };
         bsdf.delta_only = bsdf.all_lobes_delta();
         if bsdf.rough_glass {
-            bsdf.glass_ms = Some(GlassAlbedo::of_ior(p.ior).lobe(bsdf.ggx.alpha.sqrt(), p.volume));
+            bsdf.glass_albedo = Some(GlassAlbedo::of_ior(p.ior));
         }
         bsdf
     }
@@ -859,7 +860,8 @@ impl Bsdf {
     #[inline]
     fn glass_ms_from(&self, o: Vec3A, eta: f32) -> Option<glass_albedo::MsView> {
         let inside = self.volume && eta != self.ior;
-        self.glass_ms.map(|g| g.from(o.z, inside))
+        self.glass_albedo
+            .map(|t| t.lobe(self.ggx.alpha.sqrt(), self.volume).from(o.z, inside))
     }
 
     /// Lobe G's pdf (within the lobe) of `i` from `o` (o.z > 0): with the probability
