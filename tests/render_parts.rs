@@ -432,3 +432,56 @@ fn a_killed_part_leaves_nothing_merge_accepts() {
         );
     }
 }
+
+/// A damaged part is never a panic (merge reads files from other machines): cut short
+/// anywhere, it is refused naming the file; with a byte changed anywhere, refused or
+/// merged.
+#[test]
+fn damaged_parts_never_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let good = render_part(d, "good.exr", &["--part", "1/2"]);
+    let other = render_part(d, "other.exr", &["--part", "2/2"]);
+    let bytes = std::fs::read(&good).unwrap();
+    let bad = d.join("bad.exr");
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    let mut refused = 0;
+    for k in 0..400 {
+        let mut b = bytes.clone();
+        if k < 200 {
+            b.truncate((next() % bytes.len() as u64) as usize);
+        } else {
+            let at = (next() % bytes.len() as u64) as usize;
+            b[at] ^= 1 + (next() % 255) as u8;
+        }
+        std::fs::write(&bad, &b).unwrap();
+        let result = parts::read_part_header(&bad).and_then(|h| {
+            let o = parts::read_part_header(&other)?;
+            parts::merge(&[h, o], true)
+        });
+        match result {
+            Err(e) => {
+                refused += 1;
+                assert!(e.to_string().contains("bad.exr"), "{e}");
+            }
+            Ok(m) => {
+                assert!(
+                    k >= 200,
+                    "a part cut to {} of {} bytes merged",
+                    b.len(),
+                    bytes.len()
+                );
+                assert_eq!(m.pixels.len(), 16 * 16)
+            }
+        }
+    }
+    // Every cut is caught; a changed byte only where it breaks the header or the
+    // compressed stream (a changed pixel value cannot be).
+    assert!(refused > 200, "only {refused} of 400 refused");
+}
