@@ -114,11 +114,6 @@ impl SampleRanges {
         gaps.retain(|(a, b)| b > a);
         gaps
     }
-
-    /// The largest index held, plus one (0 when empty).
-    pub fn end(&self) -> u32 {
-        self.ranges.last().map_or(0, |r| r.1)
-    }
 }
 
 /// `FIRST..END` (END exclusive, FIRST < END).
@@ -253,6 +248,16 @@ pub struct PartHeader {
     pub model_version: i32,
     /// The rest of the header's halfway attributes (integrator, rays, time, ...).
     pub attributes: Vec<(String, AttrValue)>,
+}
+
+impl PartHeader {
+    /// One of the header's other halfway attributes.
+    pub fn attribute(&self, key: &str) -> Option<&AttrValue> {
+        self.attributes
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v)
+    }
 }
 
 /// Why a merge was refused; each names the file(s).
@@ -565,9 +570,7 @@ fn merged_info(
             ("halfway/spp", _) => AttrValue::Int(ranges.count().min(i32::MAX as u64) as i32),
             ("halfway/interrupted", _) => {
                 let any = parts.iter().any(|p| {
-                    p.attributes.iter().any(|(k, v)| {
-                        k == "halfway/interrupted" && matches!(v, AttrValue::Text(t) if t == "true")
-                    })
+                    matches!(p.attribute("halfway/interrupted"), Some(AttrValue::Text(t)) if t == "true")
                 });
                 AttrValue::Text(any.to_string())
             }
@@ -594,14 +597,11 @@ fn merged_info(
 }
 
 fn attr_f64(p: &PartHeader, key: &str) -> f64 {
-    p.attributes
-        .iter()
-        .find(|(k, _)| k == key)
-        .map_or(0.0, |(_, v)| match v {
-            AttrValue::Int(i) => *i as f64,
-            AttrValue::Float(f) => *f as f64,
-            AttrValue::Text(_) => 0.0,
-        })
+    p.attribute(key).map_or(0.0, |v| match v {
+        AttrValue::Int(i) => *i as f64,
+        AttrValue::Float(f) => *f as f64,
+        AttrValue::Text(_) => 0.0,
+    })
 }
 
 #[cfg(test)]

@@ -186,10 +186,15 @@ fn time_budgeted_parts_merge_by_their_samples() {
 }
 
 fn render_part(dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
+    render_scene_part(CORNELL, dir, name, extra)
+}
+
+/// `render` of 16², 6 spp of bdpt with the `extra` options, into `dir/name`.
+fn render_scene_part(scene: &str, dir: &Path, name: &str, extra: &[&str]) -> PathBuf {
     let out = dir.join(name);
     let mut args = vec![
         "render",
-        CORNELL,
+        scene,
         "--width",
         "16",
         "--height",
@@ -258,25 +263,7 @@ fn merge_refuses_what_does_not_belong_together() {
         "seed.exr: a different scene or different settings from",
     );
     // Another scene.
-    let spot = d.join("spot.exr");
-    let o = halfway(&[
-        "render",
-        "scenes/spot/spot.gltf",
-        "--width",
-        "16",
-        "--height",
-        "16",
-        "--spp",
-        "6",
-        "--integrator",
-        "bdpt",
-        "--part",
-        "3/3",
-        "-q",
-        "-o",
-        spot.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let spot = render_scene_part("scenes/spot/spot.gltf", d, "spot.exr", &["--part", "3/3"]);
     merge_refused(
         &[&p1, &p2, &spot],
         "spot.exr: a different scene or different settings",

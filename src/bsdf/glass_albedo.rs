@@ -46,15 +46,14 @@ enum Side {
     Thin,
 }
 
-/// The tables of one ior: E from outside (η = ior), the transmitted part of it, E
-/// from inside (η = 1/ior, total internal reflection included) and E of a thin wall
-/// (its transmission is the reflection mirrored), each `ROWS × COLS`; and per row the
-/// cosine-weighted means of each, computed from the interpolated rows so that the
-/// lobe restores exactly what a lookup says is missing.
+/// The tables of one ior: E from outside (η = ior), from inside (η = 1/ior, total
+/// internal reflection included) and of a thin wall (its transmission is the
+/// reflection mirrored), each `ROWS × COLS`; and per row the cosine-weighted means of
+/// each and of the outside's transmitted part, computed from the interpolated rows so
+/// that the lobe restores exactly what a lookup says is missing.
 pub struct GlassAlbedo {
     ior: f32,
     e_out: Vec<f32>,
-    t_out: Vec<f32>,
     e_in: Vec<f32>,
     e_thin: Vec<f32>,
     mean_e_out: Vec<f32>,
@@ -272,7 +271,6 @@ impl GlassAlbedo {
             mean_e_in: means(&e_in),
             mean_e_thin: means(&e_thin),
             e_out,
-            t_out,
             e_in,
             e_thin,
         }
@@ -326,29 +324,16 @@ impl GlassAlbedo {
         at(r) * (1.0 - fr) + at(r + 1) * fr
     }
 
-    /// Single scattering's albedo and transmitted part from outside, read from the
-    /// tables (for the tests).
-    pub fn lookup_outside(&self, cos: f32, roughness: f32) -> (f32, f32) {
-        let row = row_of(roughness);
-        let x = col_coord(cos);
-        let c = (x as usize).min(COLS - 2);
-        let fx = x - c as f32;
-        let at = |v: &[f32], ri: usize| v[ri * COLS + c] * (1.0 - fx) + v[ri * COLS + c + 1] * fx;
-        let (r, fr) = row;
-        let lerp = |v: &[f32]| at(v, r) * (1.0 - fr) + at(v, r + 1) * fr;
-        (lerp(&self.e_out), lerp(&self.t_out))
-    }
-
     /// The lobe at `roughness` for a volume (`volume`) or a thin wall.
     pub fn lobe(&'static self, roughness: f32, volume: bool) -> GlassMs {
         let row = row_of(roughness);
-        let (r, fr) = row;
-        let lerp = |v: &[f32]| v[r] * (1.0 - fr) + v[r + 1] * fr;
+        let lerp = |v: &[f32]| lerp_row(v, row);
         let n2 = self.ior * self.ior;
         let (mut a, mut c, mut k) = (0.0, 0.0, 0.0);
+        let (m_out, m_in);
         if volume {
             let (e_out, e_in) = (lerp(&self.mean_e_out), lerp(&self.mean_e_in));
-            let (m_out, m_in) = (1.0 - e_out, 1.0 - e_in);
+            (m_out, m_in) = (1.0 - e_out, 1.0 - e_in);
             let share = if e_out > 0.0 {
                 (lerp(&self.mean_t_out) / e_out).clamp(0.0, 1.0)
             } else {
@@ -367,6 +352,7 @@ impl GlassAlbedo {
         } else {
             let e = lerp(&self.mean_e_thin);
             let m = 1.0 - e;
+            (m_out, m_in) = (m, m);
             if m > NO_LOSS && e > 0.0 {
                 // The thin wall reflects what the outside's single scattering does.
                 let reflected =
@@ -382,13 +368,15 @@ impl GlassAlbedo {
             a,
             c,
             k,
+            m_out,
+            m_in,
         }
     }
 }
 
 /// The multiple-scattering lobe of one rough glass at one roughness (`GlassAlbedo::lobe`).
 /// For a thin wall `a` and `k` are the reflected and transmitted coefficients of one
-/// side (the two are alike).
+/// side (the two are alike), and `m_out`, `m_in` both its mean loss.
 #[derive(Clone, Copy, Debug)]
 pub struct GlassMs {
     table: &'static GlassAlbedo,
@@ -397,6 +385,9 @@ pub struct GlassMs {
     a: f32,
     c: f32,
     k: f32,
+    /// The mean losses m = 1 − Ē of the outside and the inside.
+    m_out: f32,
+    m_in: f32,
 }
 
 /// The lobe seen from one direction (`GlassMs::from`).
@@ -424,16 +415,22 @@ impl GlassMs {
         let t = self.table;
         let n2 = t.ior * t.ior;
         let (own, other, reflect, transmit, m_own, m_other) = if !self.volume {
-            let m = 1.0 - lerp_row(&t.mean_e_thin, self.row);
-            (Side::Thin, Side::Thin, self.a, self.k, m, m)
+            (
+                Side::Thin,
+                Side::Thin,
+                self.a,
+                self.k,
+                self.m_out,
+                self.m_out,
+            )
         } else if inside {
             (
                 Side::Inside,
                 Side::Outside,
                 self.c,
                 self.k,
-                1.0 - lerp_row(&t.mean_e_in, self.row),
-                1.0 - lerp_row(&t.mean_e_out, self.row),
+                self.m_in,
+                self.m_out,
             )
         } else {
             (
@@ -441,8 +438,8 @@ impl GlassMs {
                 Side::Inside,
                 self.a,
                 n2 * self.k,
-                1.0 - lerp_row(&t.mean_e_out, self.row),
-                1.0 - lerp_row(&t.mean_e_in, self.row),
+                self.m_out,
+                self.m_in,
             )
         };
         let loss = (1.0 - t.e(own, self.row, cos_o)).clamp(0.0, 1.0);
