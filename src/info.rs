@@ -34,6 +34,38 @@ pub fn report(
             scene.stats.degenerate_triangles
         );
     }
+    let st = &scene.stats;
+    if st.skinned_meshes + st.morphed_meshes + st.gpu_instanced_nodes > 0 {
+        let _ = writeln!(
+            s,
+            "             {} skinned, {} morphed; {} instances from EXT_mesh_gpu_instancing on {} nodes (copied into world space)",
+            st.skinned_meshes, st.morphed_meshes, st.gpu_instances, st.gpu_instanced_nodes
+        );
+    }
+    if scene.animations.is_empty() {
+        let _ = writeln!(s, "animations   none");
+    }
+    for (i, a) in scene.animations.iter().enumerate() {
+        let what = match &a.error {
+            Some(e) => format!("unusable: {e}"),
+            None => format!(
+                "{} channels, {:.3} s ({:.3} to {:.3} s)",
+                a.channels,
+                a.end - a.start,
+                a.start,
+                a.end
+            ),
+        };
+        let _ = writeln!(s, "animation {i:<3}'{}': {what}", a.name);
+    }
+    let _ = writeln!(
+        s,
+        "pose         {}",
+        scene
+            .pose
+            .as_deref()
+            .unwrap_or("as the file states it without animation (--frame-time, --animation)")
+    );
     let b = g.bounds();
     if b.is_empty() {
         let _ = writeln!(s, "bounds       empty");

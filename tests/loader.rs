@@ -502,6 +502,7 @@ fn uri_outside_the_scene_folder_loads_when_allowed() {
     assert!(e.contains("outside the scene's folder"), "{e}");
     let options = LoadOptions {
         allow_outside_uris: true,
+        ..LoadOptions::default()
     };
     let s = load(&p, &options).unwrap();
     assert_eq!(s.geometry.triangle_count(), 1);

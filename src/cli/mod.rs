@@ -61,6 +61,21 @@ pub struct SceneArgs {
     /// Scale the environment's radiance by this factor.
     #[arg(long, value_name = "K", default_value_t = 1.0, value_parser = parse_strength)]
     pub env_strength: f32,
+    /// Pose the scene as its animation has it at this time (seconds). Default: the
+    /// pose the file states without animation.
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true, value_parser = parse_seconds)]
+    pub frame_time: Option<f64>,
+    /// Which animation --frame-time samples: a name, an index, or `all` (every
+    /// animation at once). Default: the first; alone, it poses at time 0.
+    #[arg(long, value_name = "NAME|INDEX|all")]
+    pub animation: Option<String>,
+}
+
+fn parse_seconds(s: &str) -> std::result::Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v.abs() <= 1e9 => Ok(v),
+        _ => Err(format!("'{s}' is not a time in seconds")),
+    }
 }
 
 /// Three finite, non-negative numbers separated by commas.
@@ -111,8 +126,20 @@ impl SceneArgs {
 
     /// The scene, with the reflection model asked for.
     pub fn load(&self) -> Result<scene::Scene> {
+        let pose = match (&self.animation, self.frame_time) {
+            (None, None) => None,
+            (animation, time) => Some(scene::PoseChoice {
+                animation: match animation.as_deref() {
+                    None => scene::AnimationChoice::First,
+                    Some("all") => scene::AnimationChoice::All,
+                    Some(name) => scene::AnimationChoice::Named(name.to_string()),
+                },
+                time: time.unwrap_or(0.0),
+            }),
+        };
         let opts = LoadOptions {
             allow_outside_uris: self.allow_outside_uris,
+            pose,
         };
         let mut scene = scene::load(&self.scene, &opts)?;
         scene.brdf = self.brdf;

@@ -5,14 +5,16 @@ use std::collections::{BTreeSet, HashMap};
 use std::path::{Component, Path, PathBuf};
 use std::time::Instant;
 
-use glam::{DMat4, DVec3, Mat4, Vec2, Vec3, Vec4};
+use glam::{DMat4, DQuat, DVec3, Mat4, Vec2, Vec3, Vec4};
 use gltf::accessor::Dimensions;
 
 use super::accessor::Buffers;
+use super::animation::{self, NodePose};
+use super::skinning;
 use super::texture::{texture_transform, Texture, TextureRef, Wrap};
 use super::{
-    flatten, AlphaMode, Bounds, CameraDesc, Instance, LoadStats, Material, Mesh, Projection,
-    PunctualKind, PunctualLight, Scene,
+    flatten, AlphaMode, AnimationSummary, Bounds, CameraDesc, Instance, LoadStats, Material, Mesh,
+    Projection, PunctualKind, PunctualLight, Scene,
 };
 use crate::error::LoadError;
 
@@ -30,12 +32,34 @@ pub const IMPLEMENTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_variants",
     "KHR_materials_sheen",
     "KHR_materials_clearcoat",
+    "EXT_mesh_gpu_instancing",
 ];
 
 #[derive(Clone, Debug, Default)]
 pub struct LoadOptions {
     /// Allow buffer and image URIs that resolve outside the scene file's folder.
     pub allow_outside_uris: bool,
+    /// The animation frame to pose the scene in; `None`: the pose the file states
+    /// without animation.
+    pub pose: Option<PoseChoice>,
+}
+
+/// Which animation to sample, and when.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PoseChoice {
+    pub animation: AnimationChoice,
+    /// Seconds on the animation's clock.
+    pub time: f64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum AnimationChoice {
+    /// The file's first animation.
+    First,
+    /// Every animation at once (later ones win where two animate the same property).
+    All,
+    /// By name, or by index where no animation has that name.
+    Named(String),
 }
 
 /// Loads a `.gltf` (external or data-URI buffers) or `.glb` file.
@@ -69,6 +93,10 @@ struct Loader<'a> {
     stats: LoadStats,
     /// Every byte the scene was read from: the file, then each external file by URI.
     digest: std::cell::RefCell<sha2::Sha256>,
+    animations_json: Vec<serde_json::Value>,
+    animations: Vec<AnimationSummary>,
+    /// The frame posed, in words, where one was asked for.
+    pose: Option<String>,
 }
 
 fn parse_error(file: &Path, e: gltf::Error) -> LoadError {
@@ -88,11 +116,14 @@ fn parse_error(file: &Path, e: gltf::Error) -> LoadError {
     }
 }
 
+/// What `parse` gives: the document, the GLB binary chunk, and the animations' JSON.
+type Parsed = (gltf::Document, Option<Vec<u8>>, Vec<serde_json::Value>);
+
 /// Parses the JSON (from a `.gltf` or a GLB's JSON chunk) into a document. Animations
-/// are dropped before the typed parse: a static renderer ignores them, and files using
+/// are taken out before the typed parse and read by `animation::parse`: files using
 /// `KHR_animation_pointer` omit fields the `gltf` crate insists on. Scenes without a
 /// `nodes` array (legal: an empty scene) get an empty one for the same reason.
-fn parse(file: &Path, bytes: &[u8]) -> Result<(gltf::Document, Option<Vec<u8>>, bool), LoadError> {
+fn parse(file: &Path, bytes: &[u8]) -> Result<Parsed, LoadError> {
     let (json, blob) = if bytes.starts_with(b"glTF") {
         // gltf 1.4 subtracts the header size from the declared length unchecked (an
         // overflow panic found by fuzzing): check the declared length first.
@@ -123,9 +154,13 @@ fn parse(file: &Path, bytes: &[u8]) -> Result<(gltf::Document, Option<Vec<u8>>, 
         file: file.to_path_buf(),
         message: "the top level is not a JSON object".into(),
     })?;
-    let dropped = obj
-        .remove("animations")
-        .is_some_and(|a| a.as_array().is_some_and(|a| !a.is_empty()));
+    let animations = match obj.remove("animations") {
+        None => Vec::new(),
+        Some(serde_json::Value::Array(a)) => a,
+        Some(_) => {
+            return Err(LoadError::invalid(file, "animations", "is not an array"));
+        }
+    };
     if let Some(scenes) = obj.get_mut("scenes").and_then(|s| s.as_array_mut()) {
         for s in scenes.iter_mut().filter_map(|s| s.as_object_mut()) {
             s.entry("nodes")
@@ -136,7 +171,7 @@ fn parse(file: &Path, bytes: &[u8]) -> Result<(gltf::Document, Option<Vec<u8>>, 
     Ok((
         gltf::Document::from_json_without_validation(root),
         blob,
-        dropped,
+        animations,
     ))
 }
 
@@ -153,7 +188,7 @@ fn validation_message(e: &gltf::json::validation::Error) -> &'static str {
 
 impl<'a> Loader<'a> {
     fn new(file: &'a Path, options: &'a LoadOptions, bytes: &[u8]) -> Result<Self, LoadError> {
-        let (document, blob, dropped_animations) = parse(file, bytes)?;
+        let (document, blob, animations) = parse(file, bytes)?;
 
         for ext in document.extensions_required() {
             if !IMPLEMENTED_EXTENSIONS.contains(&ext) {
@@ -213,10 +248,16 @@ impl<'a> Loader<'a> {
             images: HashMap::new(),
             stats: LoadStats::default(),
             digest: std::cell::RefCell::new(<sha2::Sha256 as sha2::Digest>::new()),
+            animations_json: animations,
+            animations: Vec::new(),
+            pose: None,
         };
         loader.digest_part(b"file", bytes);
-        if dropped_animations {
-            loader.warn("animations are ignored (the rest pose is rendered)");
+        if options.pose.is_some() {
+            // The frame is part of what the scene is: split renders of different
+            // frames must not merge.
+            let pose = format!("{:?}", options.pose);
+            loader.digest_part(b"pose", pose.as_bytes());
         }
         let mut blob = blob;
         let mut data = Vec::new();
@@ -703,6 +744,7 @@ impl<'a> Loader<'a> {
         };
 
         let nodes: Vec<gltf::Node> = doc.nodes().collect();
+        let posed = self.pose_nodes(&nodes)?;
         let mut visited = vec![false; nodes.len()];
         // Transforms compose in double precision: a scene far from the origin is
         // moved next to it (see `recentre`) before anything is rounded to f32.
@@ -711,7 +753,8 @@ impl<'a> Loader<'a> {
         let mut instance_worlds = Vec::new();
         let mut camera_worlds = Vec::new();
         let mut light_worlds = Vec::new();
-        let mut mesh_ids: HashMap<usize, u32> = HashMap::new();
+        // A mesh is shared by the nodes that show it with the same morph weights.
+        let mut mesh_ids: HashMap<(usize, Vec<u32>), u32> = HashMap::new();
         let mut meshes = Vec::new();
         let mut instances = Vec::new();
         let mut cameras = Vec::new();
@@ -726,9 +769,7 @@ impl<'a> Loader<'a> {
             }
             visited[ni] = true;
             let node = &nodes[ni];
-            let local =
-                DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
-            let world = parent * local;
+            let world = parent * posed.locals[ni];
             if !world.is_finite() {
                 return Err(LoadError::invalid(
                     self.file,
@@ -740,31 +781,79 @@ impl<'a> Loader<'a> {
                 .name()
                 .map(str::to_string)
                 .unwrap_or_else(|| format!("node {ni}"));
-            if node.skin().is_some() {
-                self.warn("skins are ignored (meshes render in their bind pose)");
-            }
-            if node.extension_value("EXT_mesh_gpu_instancing").is_some() {
-                self.warn(
-                    "EXT_mesh_gpu_instancing is ignored: only the node's own instance renders",
-                );
-            }
             if let Some(mesh) = node.mesh() {
-                let id = match mesh_ids.get(&mesh.index()) {
-                    Some(id) => *id,
-                    None => {
-                        let m = self.mesh(&mesh, &materials, default_material)?;
-                        let id = meshes.len() as u32;
-                        meshes.push(m);
-                        mesh_ids.insert(mesh.index(), id);
-                        id
-                    }
+                let weights = posed.weights[ni]
+                    .clone()
+                    .or_else(|| mesh.weights().map(<[f32]>::to_vec))
+                    .unwrap_or_default();
+                let morph_key: Vec<u32> = if weights.iter().all(|&w| w == 0.0) {
+                    Vec::new()
+                } else {
+                    weights.iter().map(|w| w.to_bits()).collect()
                 };
-                instances.push(Instance {
-                    mesh: id,
-                    node_name: name.clone(),
-                    transform: Mat4::IDENTITY,
-                });
-                instance_worlds.push(world);
+                let skin = node.skin();
+                let (id, mesh_world) = if let Some(skin) = &skin {
+                    // The skinned node's own transform is ignored: the joints place it.
+                    let joints = self.joint_matrices(skin, &posed)?;
+                    let pose = MeshPose {
+                        weights: &weights,
+                        joints: Some(&joints),
+                    };
+                    let m = self.mesh(&mesh, &materials, default_material, &pose)?;
+                    self.stats.skinned_meshes += 1;
+                    if !morph_key.is_empty() {
+                        self.stats.morphed_meshes += 1;
+                    }
+                    meshes.push(m);
+                    ((meshes.len() - 1) as u32, DMat4::IDENTITY)
+                } else {
+                    let key = (mesh.index(), morph_key);
+                    let id = match mesh_ids.get(&key) {
+                        Some(id) => *id,
+                        None => {
+                            let pose = MeshPose {
+                                weights: &weights,
+                                joints: None,
+                            };
+                            let m = self.mesh(&mesh, &materials, default_material, &pose)?;
+                            if !key.1.is_empty() {
+                                self.stats.morphed_meshes += 1;
+                            }
+                            let id = meshes.len() as u32;
+                            meshes.push(m);
+                            mesh_ids.insert(key, id);
+                            id
+                        }
+                    };
+                    (id, world)
+                };
+                let gpu = node.extension_value("EXT_mesh_gpu_instancing");
+                match gpu {
+                    Some(ext) if skin.is_none() => {
+                        let transforms = self.gpu_instances(ni, ext)?;
+                        self.stats.gpu_instanced_nodes += 1;
+                        self.stats.gpu_instances += transforms.len();
+                        for (k, t) in transforms.into_iter().enumerate() {
+                            instances.push(Instance {
+                                mesh: id,
+                                node_name: format!("{name} #{k}"),
+                                transform: Mat4::IDENTITY,
+                            });
+                            instance_worlds.push(mesh_world * t);
+                        }
+                    }
+                    _ => {
+                        if gpu.is_some() {
+                            self.warn("EXT_mesh_gpu_instancing on a skinned node is ignored: one copy renders");
+                        }
+                        instances.push(Instance {
+                            mesh: id,
+                            node_name: name.clone(),
+                            transform: Mat4::IDENTITY,
+                        });
+                        instance_worlds.push(mesh_world);
+                    }
+                }
             }
             if let Some(cam) = node.camera() {
                 let projection = match cam.projection() {
@@ -843,6 +932,7 @@ impl<'a> Loader<'a> {
             }
         }
 
+        check_flattened_size(self.file, &meshes, &instances)?;
         let world_offset = recentre(&meshes, &instances, &instance_worlds);
         let shift = DMat4::from_translation(-world_offset);
         for (inst, w) in instances.iter_mut().zip(&instance_worlds) {
@@ -873,6 +963,8 @@ impl<'a> Loader<'a> {
             geometry,
             world_offset,
             extensions_used: doc.extensions_used().map(str::to_string).collect(),
+            animations: std::mem::take(&mut self.animations),
+            pose: self.pose.take(),
             warnings: std::mem::take(&mut self.warnings).into_iter().collect(),
             stats: std::mem::take(&mut self.stats),
             brdf: crate::bsdf::BrdfModel::Gltf,
@@ -883,11 +975,314 @@ impl<'a> Loader<'a> {
         })
     }
 
+    /// Reads accessor `index` (by its JSON path `what` in errors).
+    fn read_accessor(
+        &self,
+        what: &str,
+        index: usize,
+        dims: &[Dimensions],
+    ) -> Result<(Vec<f32>, usize), LoadError> {
+        let acc =
+            self.doc.accessors().nth(index).ok_or_else(|| {
+                LoadError::invalid(self.file, what, "accessor index out of range")
+            })?;
+        self.buffers.read_f32(what, &acc, dims)
+    }
+
+    /// Reads every animation, picks the ones the options ask for, and gives each
+    /// node's local transform and morph weights in that frame.
+    fn pose_nodes(&mut self, nodes: &[gltf::Node]) -> Result<Posed, LoadError> {
+        let json = std::mem::take(&mut self.animations_json);
+        let chosen: Vec<usize> = match &self.options.pose {
+            None => Vec::new(),
+            Some(p) => {
+                let none = || {
+                    LoadError::invalid(
+                        self.file,
+                        "animations",
+                        "the file has no animations to pose it by (--frame-time, --animation)",
+                    )
+                };
+                match &p.animation {
+                    AnimationChoice::First if json.is_empty() => return Err(none()),
+                    AnimationChoice::First => vec![0],
+                    AnimationChoice::All if json.is_empty() => return Err(none()),
+                    AnimationChoice::All => (0..json.len()).collect(),
+                    AnimationChoice::Named(name) => {
+                        let by_name = json
+                            .iter()
+                            .position(|a| a.get("name").and_then(|n| n.as_str()) == Some(name));
+                        let by_index = name.parse::<usize>().ok().filter(|&i| i < json.len());
+                        match by_name.or(by_index) {
+                            Some(i) => vec![i],
+                            None => {
+                                let names: Vec<String> = json
+                                    .iter()
+                                    .enumerate()
+                                    .map(|(i, a)| match a.get("name").and_then(|n| n.as_str()) {
+                                        Some(n) => format!("{i} '{n}'"),
+                                        None => i.to_string(),
+                                    })
+                                    .collect();
+                                return Err(LoadError::invalid(
+                                    self.file,
+                                    "animations",
+                                    if names.is_empty() {
+                                        format!("no animation '{name}': the file has none")
+                                    } else {
+                                        format!(
+                                            "no animation '{name}' (the file has {})",
+                                            names.join(", ")
+                                        )
+                                    },
+                                ));
+                            }
+                        }
+                    }
+                }
+            }
+        };
+        let targets = |n: usize| {
+            nodes[n]
+                .mesh()
+                .and_then(|m| m.primitives().map(|p| p.morph_targets().count()).max())
+                .unwrap_or(0)
+        };
+        let mut animations = Vec::new();
+        let mut warnings = Vec::new();
+        let mut skipped = 0;
+        for (i, a) in json.iter().enumerate() {
+            let mut read =
+                |what: &str, idx: usize, dims: &[Dimensions]| self.read_accessor(what, idx, dims);
+            match animation::parse(self.file, i, a, &mut read, nodes.len(), &targets) {
+                Ok((anim, s)) => {
+                    skipped += s;
+                    self.animations.push(AnimationSummary {
+                        name: anim.name.clone(),
+                        start: anim.start,
+                        end: anim.end,
+                        channels: anim.channels.len(),
+                        error: None,
+                    });
+                    animations.push(Some(anim));
+                }
+                Err(e) if chosen.contains(&i) => return Err(e),
+                Err(e) => {
+                    let why = match &e {
+                        LoadError::Invalid { what, message, .. } => format!("{what}: {message}"),
+                        other => other.to_string(),
+                    };
+                    warnings.push(format!("{why}; the animation is ignored"));
+                    self.animations.push(AnimationSummary {
+                        name: a
+                            .get("name")
+                            .and_then(|n| n.as_str())
+                            .map_or_else(|| format!("animation {i}"), str::to_string),
+                        start: 0.0,
+                        end: 0.0,
+                        channels: 0,
+                        error: Some(why),
+                    });
+                    animations.push(None);
+                }
+            }
+        }
+        for w in warnings {
+            self.warn(w);
+        }
+        if skipped > 0 {
+            self.warn(format!(
+                "{skipped} animation channel(s) target no node (KHR_animation_pointer) and are ignored"
+            ));
+        }
+
+        let mut poses: Vec<NodePose> = nodes
+            .iter()
+            .map(|n| {
+                let (t, r, s) = n.transform().decomposed();
+                NodePose {
+                    translation: Vec3::from_array(t).as_dvec3(),
+                    rotation: DQuat::from_array(r.map(f64::from)).normalize(),
+                    scale: Vec3::from_array(s).as_dvec3(),
+                    weights: n.weights().map(<[f32]>::to_vec),
+                }
+            })
+            .collect();
+        let mut moved = vec![false; nodes.len()];
+        if let Some(p) = &self.options.pose {
+            for &i in &chosen {
+                if let Some(a) = &animations[i] {
+                    for c in &a.channels {
+                        moved[c.node] |= c.property != animation::Property::Weights;
+                    }
+                    a.apply(p.time, &mut poses);
+                }
+            }
+            let what = match (&p.animation, chosen.as_slice()) {
+                (AnimationChoice::All, _) => "every animation".to_string(),
+                (_, [i]) => format!("animation {i} '{}'", self.animations[*i].name),
+                _ => unreachable!("one animation unless all"),
+            };
+            self.pose = Some(format!("{what} at {} s", p.time));
+        }
+        // A node nothing moves keeps its matrix exactly as the file states it.
+        let locals = nodes
+            .iter()
+            .zip(&poses)
+            .zip(&moved)
+            .map(|((n, pose), &moved)| {
+                if moved {
+                    pose.matrix()
+                } else {
+                    DMat4::from_cols_array_2d(&n.transform().matrix().map(|c| c.map(f64::from)))
+                }
+            })
+            .collect();
+        let mut parents = vec![None; nodes.len()];
+        for n in nodes {
+            for c in n.children() {
+                parents[c.index()].get_or_insert(n.index());
+            }
+        }
+        Ok(Posed {
+            locals,
+            weights: poses.into_iter().map(|p| p.weights).collect(),
+            parents,
+        })
+    }
+
+    /// The joints' matrices of a skin in the posed frame: each joint's world transform
+    /// times its inverse bind matrix.
+    fn joint_matrices(&self, skin: &gltf::Skin, posed: &Posed) -> Result<Vec<DMat4>, LoadError> {
+        let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+        let what = format!("skins[{}].inverseBindMatrices", skin.index());
+        let inverse_binds: Vec<DMat4> = match skin.inverse_bind_matrices() {
+            Some(acc) => {
+                let (v, _) = self.buffers.read_f32(&what, &acc, &[Dimensions::Mat4])?;
+                if v.len() / 16 < joints.len() {
+                    return Err(LoadError::invalid(
+                        self.file,
+                        what,
+                        format!("has {} matrices for {} joints", v.len() / 16, joints.len()),
+                    ));
+                }
+                v.chunks_exact(16)
+                    .map(|c| {
+                        DMat4::from_cols_slice(&c.iter().map(|&x| x as f64).collect::<Vec<_>>())
+                    })
+                    .collect()
+            }
+            None => vec![DMat4::IDENTITY; joints.len()],
+        };
+        let mut out = Vec::with_capacity(joints.len());
+        for (&j, ibm) in joints.iter().zip(&inverse_binds) {
+            let m = posed.world(j).ok_or_else(|| {
+                LoadError::invalid(
+                    self.file,
+                    format!("nodes[{j}]"),
+                    "the node hierarchy above this joint is a cycle",
+                )
+            })? * *ibm;
+            if !m.is_finite() {
+                return Err(LoadError::invalid(
+                    self.file,
+                    format!("skins[{}]", skin.index()),
+                    "a joint matrix is NaN or infinite",
+                ));
+            }
+            out.push(m);
+        }
+        Ok(out)
+    }
+
+    /// The transforms `EXT_mesh_gpu_instancing` gives a node's instances (TRS per
+    /// instance, relative to the node).
+    fn gpu_instances(&self, ni: usize, ext: &serde_json::Value) -> Result<Vec<DMat4>, LoadError> {
+        let what = format!("nodes[{ni}].extensions.EXT_mesh_gpu_instancing");
+        let attributes = ext
+            .get("attributes")
+            .and_then(|a| a.as_object())
+            .ok_or_else(|| {
+                LoadError::invalid(
+                    self.file,
+                    format!("{what}.attributes"),
+                    "missing or not an object",
+                )
+            })?;
+        let read = |name: &str, dims: &[Dimensions]| -> Result<Option<Vec<f32>>, LoadError> {
+            let path = format!("{what}.attributes.{name}");
+            match attributes.get(name) {
+                None => Ok(None),
+                Some(v) => {
+                    let index = v.as_u64().ok_or_else(|| {
+                        LoadError::invalid(self.file, &path, "not an accessor index")
+                    })?;
+                    let (v, _) = self.read_accessor(&path, index as usize, dims)?;
+                    if v.iter().any(|x| !x.is_finite()) {
+                        return Err(LoadError::invalid(
+                            self.file,
+                            &path,
+                            "a value is NaN or infinite",
+                        ));
+                    }
+                    Ok(Some(v))
+                }
+            }
+        };
+        let t = read("TRANSLATION", &[Dimensions::Vec3])?;
+        let r = read("ROTATION", &[Dimensions::Vec4])?;
+        let s = read("SCALE", &[Dimensions::Vec3])?;
+        let counts: Vec<usize> = [
+            t.as_ref().map(|v| v.len() / 3),
+            r.as_ref().map(|v| v.len() / 4),
+            s.as_ref().map(|v| v.len() / 3),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        let Some(&count) = counts.first() else {
+            return Err(LoadError::invalid(
+                self.file,
+                format!("{what}.attributes"),
+                "names none of TRANSLATION, ROTATION, SCALE",
+            ));
+        };
+        if counts.iter().any(|&c| c != count) {
+            return Err(LoadError::invalid(
+                self.file,
+                format!("{what}.attributes"),
+                format!("the attributes' counts differ ({counts:?})"),
+            ));
+        }
+        Ok((0..count)
+            .map(|i| {
+                let tr = t
+                    .as_ref()
+                    .map_or(DVec3::ZERO, |v| Vec3::from_slice(&v[3 * i..]).as_dvec3());
+                let sc = s
+                    .as_ref()
+                    .map_or(DVec3::ONE, |v| Vec3::from_slice(&v[3 * i..]).as_dvec3());
+                let ro = r.as_ref().map_or(DQuat::IDENTITY, |v| {
+                    let q = DQuat::from_array(
+                        [v[4 * i], v[4 * i + 1], v[4 * i + 2], v[4 * i + 3]].map(f64::from),
+                    );
+                    if q.length_squared() > 0.0 {
+                        q.normalize()
+                    } else {
+                        DQuat::IDENTITY
+                    }
+                });
+                DMat4::from_scale_rotation_translation(sc, ro, tr)
+            })
+            .collect())
+    }
+
     fn mesh(
         &mut self,
         mesh: &gltf::Mesh,
         materials: &[Material],
         default_material: u32,
+        pose: &MeshPose,
     ) -> Result<Mesh, LoadError> {
         let mut out = Mesh {
             name: mesh
@@ -899,7 +1294,7 @@ impl<'a> Loader<'a> {
         let mut parts = Vec::new();
         for prim in mesh.primitives() {
             let what = format!("meshes[{}].primitives[{}]", mesh.index(), prim.index());
-            if let Some(p) = self.primitive(&what, &prim, materials, default_material)? {
+            if let Some(p) = self.primitive(&what, &prim, materials, default_material, pose)? {
                 parts.push(p);
             }
         }
@@ -950,12 +1345,150 @@ impl<'a> Loader<'a> {
         Ok(out)
     }
 
+    /// The morph targets of a primitive with a nonzero weight, read.
+    fn morph_targets(
+        &self,
+        what: &str,
+        prim: &gltf::Primitive,
+        weights: &[f32],
+        n: usize,
+    ) -> Result<Vec<skinning::Target>, LoadError> {
+        let mut out = Vec::new();
+        for (ti, target) in prim.morph_targets().enumerate() {
+            let weight = weights.get(ti).copied().unwrap_or(0.0);
+            if weight == 0.0 {
+                continue;
+            }
+            let read =
+                |acc: Option<gltf::Accessor>, name: &str| -> Result<Option<Vec<Vec3>>, LoadError> {
+                    let Some(acc) = acc else { return Ok(None) };
+                    let w = format!("{what}.targets[{ti}].{name}");
+                    let (v, _) = self.buffers.read_f32(&w, &acc, &[Dimensions::Vec3])?;
+                    if v.len() / 3 != n {
+                        return Err(LoadError::invalid(
+                            self.file,
+                            w,
+                            format!("has {} elements but POSITION has {n}", v.len() / 3),
+                        ));
+                    }
+                    if v.iter().any(|x| !x.is_finite()) {
+                        return Err(LoadError::invalid(
+                            self.file,
+                            w,
+                            "a value is NaN or infinite",
+                        ));
+                    }
+                    Ok(Some(to_vec3(v)))
+                };
+            out.push(skinning::Target {
+                weight,
+                positions: read(target.positions(), "POSITION")?,
+                normals: read(target.normals(), "NORMAL")?,
+                tangents: read(target.tangents(), "TANGENT")?,
+            });
+        }
+        Ok(out)
+    }
+
+    /// Every JOINTS_n / WEIGHTS_n pair of a skinned primitive, checked against the
+    /// skin's joint count.
+    fn influences(
+        &self,
+        what: &str,
+        prim: &gltf::Primitive,
+        n: usize,
+        joint_count: usize,
+    ) -> Result<Vec<skinning::Influences>, LoadError> {
+        use gltf::accessor::DataType;
+        let mut sets = Vec::new();
+        for k in 0.. {
+            let (ja, wa) = (
+                prim.get(&gltf::Semantic::Joints(k)),
+                prim.get(&gltf::Semantic::Weights(k)),
+            );
+            let (jw, ww) = (
+                format!("{what}.attributes.JOINTS_{k}"),
+                format!("{what}.attributes.WEIGHTS_{k}"),
+            );
+            let (ja, wa) = match (ja, wa) {
+                (None, None) => break,
+                (Some(j), Some(w)) => (j, w),
+                (None, Some(_)) => {
+                    return Err(LoadError::invalid(self.file, jw, "missing beside WEIGHTS"))
+                }
+                (Some(_), None) => {
+                    return Err(LoadError::invalid(self.file, ww, "missing beside JOINTS"))
+                }
+            };
+            if !matches!(ja.data_type(), DataType::U8 | DataType::U16) || ja.normalized() {
+                return Err(LoadError::invalid(
+                    self.file,
+                    jw,
+                    "joint indices must be unsigned bytes or shorts",
+                ));
+            }
+            let (j, _) = self.buffers.read_f32(&jw, &ja, &[Dimensions::Vec4])?;
+            let (w, _) = self.buffers.read_f32(&ww, &wa, &[Dimensions::Vec4])?;
+            for (name, len) in [(&jw, j.len()), (&ww, w.len())] {
+                if len / 4 != n {
+                    return Err(LoadError::invalid(
+                        self.file,
+                        name.as_str(),
+                        format!("has {} elements but POSITION has {n}", len / 4),
+                    ));
+                }
+            }
+            let mut joints = Vec::with_capacity(n);
+            let mut weights = Vec::with_capacity(n);
+            for (i, (jc, wc)) in j.chunks_exact(4).zip(w.chunks_exact(4)).enumerate() {
+                let mut ji = [0u32; 4];
+                let mut wi = [0f32; 4];
+                for c in 0..4 {
+                    if !wc[c].is_finite() {
+                        return Err(LoadError::invalid(
+                            self.file,
+                            ww,
+                            format!("vertex {i}: a weight is NaN or infinite"),
+                        ));
+                    }
+                    // An unused slot (weight 0) may name any joint.
+                    if wc[c] != 0.0 {
+                        if jc[c] as usize >= joint_count {
+                            return Err(LoadError::invalid(
+                                self.file,
+                                jw,
+                                format!(
+                                    "vertex {i} names joint {} of a skin with {joint_count}",
+                                    jc[c]
+                                ),
+                            ));
+                        }
+                        ji[c] = jc[c] as u32;
+                        wi[c] = wc[c];
+                    }
+                }
+                joints.push(ji);
+                weights.push(wi);
+            }
+            sets.push(skinning::Influences { joints, weights });
+        }
+        if sets.is_empty() {
+            return Err(LoadError::invalid(
+                self.file,
+                format!("{what}.attributes.JOINTS_0"),
+                "missing on a skinned mesh",
+            ));
+        }
+        Ok(sets)
+    }
+
     fn primitive(
         &mut self,
         what: &str,
         prim: &gltf::Primitive,
         materials: &[Material],
         default_material: u32,
+        pose: &MeshPose,
     ) -> Result<Option<Primitive>, LoadError> {
         use gltf::mesh::Mode;
         let mode = prim.mode();
@@ -969,14 +1502,11 @@ impl<'a> Loader<'a> {
             self.stats.skipped_primitives += 1;
             return Ok(None);
         }
-        if prim.morph_targets().next().is_some() {
-            self.warn("morph targets are ignored (the base shape is rendered)");
-        }
         let pos_acc = prim.get(&gltf::Semantic::Positions).ok_or_else(|| {
             LoadError::invalid(self.file, format!("{what}.attributes.POSITION"), "missing")
         })?;
         let pwhat = format!("{what}.attributes.POSITION");
-        let positions = to_vec3(
+        let mut positions = to_vec3(
             self.buffers
                 .read_f32(&pwhat, &pos_acc, &[Dimensions::Vec3])?
                 .0,
@@ -1012,7 +1542,7 @@ impl<'a> Loader<'a> {
                 }
             }
         };
-        let normals =
+        let mut normals =
             attr(gltf::Semantic::Normals, "NORMAL", &[Dimensions::Vec3])?.map(|(v, _)| {
                 to_vec3(v)
                     .into_iter()
@@ -1025,8 +1555,34 @@ impl<'a> Loader<'a> {
                     })
                     .collect::<Vec<_>>()
             });
-        let tangents = attr(gltf::Semantic::Tangents, "TANGENT", &[Dimensions::Vec4])?
+        let mut tangents = attr(gltf::Semantic::Tangents, "TANGENT", &[Dimensions::Vec4])?
             .map(|(v, _)| to_vec4(v));
+        if pose.weights.iter().any(|&w| w != 0.0) {
+            let targets = self.morph_targets(what, prim, pose.weights, n)?;
+            skinning::morph(
+                &mut positions,
+                normals.as_mut(),
+                tangents.as_mut(),
+                &targets,
+            );
+        }
+        if let Some(joints) = pose.joints {
+            let sets = self.influences(what, prim, n, joints.len())?;
+            skinning::skin(
+                &mut positions,
+                normals.as_mut(),
+                tangents.as_mut(),
+                &sets,
+                joints,
+            );
+        }
+        if let Some(i) = positions.iter().position(|p| !p.is_finite()) {
+            return Err(LoadError::invalid(
+                self.file,
+                &pwhat,
+                format!("vertex {i} is NaN or infinite once posed (morph targets, skin)"),
+            ));
+        }
         let uv0 = attr(
             gltf::Semantic::TexCoords(0),
             "TEXCOORD_0",
@@ -1133,6 +1689,59 @@ impl<'a> Loader<'a> {
         }
         Ok(Some(p))
     }
+}
+
+/// What poses one mesh: its morph weights, and for a skinned one its joints' matrices.
+struct MeshPose<'p> {
+    weights: &'p [f32],
+    joints: Option<&'p [DMat4]>,
+}
+
+/// Every node's local transform and morph weights in the chosen frame.
+struct Posed {
+    locals: Vec<DMat4>,
+    weights: Vec<Option<Vec<f32>>>,
+    parents: Vec<Option<usize>>,
+}
+
+impl Posed {
+    /// A node's world transform, through its parents; `None` for a cycle.
+    fn world(&self, mut node: usize) -> Option<DMat4> {
+        let mut m = DMat4::IDENTITY;
+        for _ in 0..=self.locals.len() {
+            m = self.locals[node] * m;
+            match self.parents[node] {
+                None => return Some(m),
+                Some(p) => node = p,
+            }
+        }
+        None
+    }
+}
+
+/// Instances are copied into world space: refuse a scene whose copies exceed what the
+/// 32-bit vertex indices address, before anything that size is allocated.
+fn check_flattened_size(
+    file: &Path,
+    meshes: &[Mesh],
+    instances: &[Instance],
+) -> Result<(), LoadError> {
+    let (mut vertices, mut triangles) = (0u64, 0u64);
+    for inst in instances {
+        let m = &meshes[inst.mesh as usize];
+        vertices += m.positions.len() as u64;
+        triangles += m.indices.len() as u64;
+    }
+    if vertices > u32::MAX as u64 || triangles > u32::MAX as u64 {
+        return Err(LoadError::invalid(
+            file,
+            "nodes",
+            format!(
+                "the instances make {triangles} triangles and {vertices} vertices in world space, more than halfway addresses (2³² − 1)"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 struct TextureRefSource<'a> {

@@ -5,12 +5,14 @@
 //! for why flattening rather than a two-level structure).
 
 mod accessor;
+pub mod animation;
 pub mod environment;
 mod gltf_loader;
+mod skinning;
 mod tangents;
 pub mod texture;
 
-pub use gltf_loader::{load, load_bytes, LoadOptions};
+pub use gltf_loader::{load, load_bytes, AnimationChoice, LoadOptions, PoseChoice};
 pub use texture::{Texture, TextureRef, Wrap};
 
 use glam::{Mat4, Vec2, Vec3, Vec4};
@@ -325,7 +327,26 @@ impl Bounds {
 pub struct LoadStats {
     pub degenerate_triangles: usize,
     pub skipped_primitives: usize,
+    /// Meshes posed by a skin (one per skinned node).
+    pub skinned_meshes: usize,
+    /// Meshes shown with nonzero morph weights (one per distinct set of weights).
+    pub morphed_meshes: usize,
+    /// Nodes with `EXT_mesh_gpu_instancing`, and the instances they make.
+    pub gpu_instanced_nodes: usize,
+    pub gpu_instances: usize,
     pub load_time: Duration,
+}
+
+/// An animation of the file, for `info`.
+#[derive(Clone, Debug)]
+pub struct AnimationSummary {
+    pub name: String,
+    /// The time span its keyframes cover, in seconds.
+    pub start: f64,
+    pub end: f64,
+    pub channels: usize,
+    /// Why it cannot be sampled, where it cannot.
+    pub error: Option<String>,
 }
 
 #[derive(Clone, Debug)]
@@ -342,6 +363,10 @@ pub struct Scene {
     /// (nonzero only for scenes far from the origin, see the loader's `recentre`).
     pub world_offset: glam::DVec3,
     pub extensions_used: Vec<String>,
+    /// Every animation the file has, whether or not it posed the scene.
+    pub animations: Vec<AnimationSummary>,
+    /// The frame the scene is posed in, in words (`None`: the file's own pose).
+    pub pose: Option<String>,
     pub warnings: Vec<String>,
     pub stats: LoadStats,
     /// The reflection model the materials are rendered with (`--brdf`); glTF's own
@@ -384,6 +409,8 @@ impl Scene {
             geometry: Geometry::default(),
             world_offset: glam::DVec3::ZERO,
             extensions_used: Vec::new(),
+            animations: Vec::new(),
+            pose: None,
             warnings: Vec::new(),
             stats: LoadStats::default(),
             brdf: crate::bsdf::BrdfModel::Gltf,
