@@ -13,6 +13,9 @@ const MAX_UNBACKED_ELEMENTS: usize = 1 << 26;
 pub struct Buffers<'a> {
     pub file: &'a Path,
     pub data: Vec<Vec<u8>>,
+    /// Buffer views stored compressed, decoded (by view index): what accessors read
+    /// in place of the view's own bytes.
+    pub decoded_views: std::collections::HashMap<usize, Vec<u8>>,
 }
 
 fn component_size(t: DataType) -> usize {
@@ -98,25 +101,10 @@ impl<'a> Buffers<'a> {
         count: usize,
         elem_size: usize,
     ) -> Result<(&[u8], usize), LoadError> {
-        let buffer = view.buffer().index();
-        let data = &self.data[buffer];
-        let view_end = view
-            .offset()
-            .checked_add(view.length())
-            .filter(|&e| e <= data.len())
-            .ok_or_else(|| {
-                self.err(
-                    &format!("bufferViews[{}]", view.index()),
-                    format!(
-                        "byteOffset {} + byteLength {} exceeds buffer {} ({} bytes)",
-                        view.offset(),
-                        view.length(),
-                        buffer,
-                        data.len()
-                    ),
-                )
-            })?;
-        let bytes = &data[view.offset()..view_end];
+        let bytes = match self.decoded_views.get(&view.index()) {
+            Some(decoded) => decoded.as_slice(),
+            None => self.view_bytes(view)?,
+        };
         let stride = view.stride().unwrap_or(elem_size);
         if stride < elem_size {
             return Err(self.err(
@@ -144,6 +132,29 @@ impl<'a> Buffers<'a> {
             }
         }
         Ok((&bytes[offset.min(bytes.len())..], stride))
+    }
+
+    /// A buffer view's bytes in its buffer, checked.
+    pub fn view_bytes(&self, view: &gltf::buffer::View) -> Result<&[u8], LoadError> {
+        let buffer = view.buffer().index();
+        let data = &self.data[buffer];
+        let view_end = view
+            .offset()
+            .checked_add(view.length())
+            .filter(|&e| e <= data.len())
+            .ok_or_else(|| {
+                self.err(
+                    &format!("bufferViews[{}]", view.index()),
+                    format!(
+                        "byteOffset {} + byteLength {} exceeds buffer {} ({} bytes)",
+                        view.offset(),
+                        view.length(),
+                        buffer,
+                        data.len()
+                    ),
+                )
+            })?;
+        Ok(&data[view.offset()..view_end])
     }
 
     /// Reads any numeric accessor as f32 components, `dims` per element, with sparse

@@ -10,6 +10,7 @@ use gltf::accessor::Dimensions;
 
 use super::accessor::Buffers;
 use super::animation::{self, NodePose};
+use super::meshopt;
 use super::skinning;
 use super::texture::{texture_transform, Texture, TextureRef, Wrap};
 use super::{
@@ -33,6 +34,8 @@ pub const IMPLEMENTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_sheen",
     "KHR_materials_clearcoat",
     "EXT_mesh_gpu_instancing",
+    "EXT_meshopt_compression",
+    "KHR_meshopt_compression",
 ];
 
 #[derive(Clone, Debug, Default)]
@@ -241,6 +244,7 @@ impl<'a> Loader<'a> {
             buffers: Buffers {
                 file,
                 data: Vec::new(),
+                decoded_views: HashMap::new(),
             },
             warnings: BTreeSet::new(),
             textures: Vec::new(),
@@ -263,6 +267,22 @@ impl<'a> Loader<'a> {
         let mut data = Vec::new();
         for buffer in loader.doc.buffers() {
             let what = format!("buffers[{}]", buffer.index());
+            // A meshopt fallback buffer without a URI has no bytes: every view of it
+            // is stored compressed elsewhere.
+            let fallback = meshopt::NAMES.iter().any(|n| {
+                buffer
+                    .extension_value(n)
+                    .and_then(|e| e.get("fallback"))
+                    .and_then(|f| f.as_bool())
+                    == Some(true)
+            });
+            if fallback
+                && matches!(buffer.source(), gltf::buffer::Source::Bin)
+                && buffer.index() > 0
+            {
+                data.push(Vec::new());
+                continue;
+            }
             let bytes = match buffer.source() {
                 gltf::buffer::Source::Bin => blob.take().ok_or_else(|| {
                     LoadError::invalid(
@@ -287,7 +307,47 @@ impl<'a> Loader<'a> {
             data.push(bytes);
         }
         loader.buffers.data = data;
+        loader.decode_meshopt_views()?;
         Ok(loader)
+    }
+
+    /// Decodes every buffer view stored with meshopt compression.
+    fn decode_meshopt_views(&mut self) -> Result<(), LoadError> {
+        let mut decoded = HashMap::new();
+        for view in self.doc.views() {
+            let Some((name, ext)) = meshopt::NAMES
+                .iter()
+                .find_map(|n| view.extension_value(n).map(|e| (*n, e)))
+            else {
+                continue;
+            };
+            let what = format!("bufferViews[{}].extensions.{name}", view.index());
+            let bad = |m: String| LoadError::invalid(self.file, &what, m);
+            let c = meshopt::Compressed::parse(name, ext).map_err(bad)?;
+            let stream = self
+                .buffers
+                .data
+                .get(c.buffer)
+                .and_then(|b| b.get(c.offset..c.offset.checked_add(c.length)?))
+                .ok_or_else(|| {
+                    bad(format!(
+                        "byteOffset {} + byteLength {} lies outside buffer {}",
+                        c.offset, c.length, c.buffer
+                    ))
+                })?;
+            let bytes = c.decode(stream).map_err(bad)?;
+            if bytes.len() < view.length() {
+                return Err(bad(format!(
+                    "decodes to {} bytes, the view declares {}",
+                    bytes.len(),
+                    view.length()
+                )));
+            }
+            self.stats.meshopt_views += 1;
+            decoded.insert(view.index(), bytes);
+        }
+        self.buffers.decoded_views = decoded;
+        Ok(())
     }
 
     fn warn(&mut self, message: impl Into<String>) {
@@ -397,22 +457,11 @@ impl<'a> Loader<'a> {
         let name = image.name().unwrap_or("").to_string();
         let (bytes, mime) = match image.source() {
             gltf::image::Source::View { view, mime_type } => {
-                let data = &self.buffers.data[view.buffer().index()];
-                let end = view
-                    .offset()
-                    .checked_add(view.length())
-                    .filter(|&e| e <= data.len());
-                let end = end.ok_or_else(|| {
-                    LoadError::invalid(
-                        self.file,
-                        format!("bufferViews[{}]", view.index()),
-                        "exceeds its buffer",
-                    )
-                })?;
-                (
-                    data[view.offset()..end].to_vec(),
-                    Some(mime_type.to_string()),
-                )
+                let bytes = match self.buffers.decoded_views.get(&view.index()) {
+                    Some(decoded) => decoded.clone(),
+                    None => self.buffers.view_bytes(&view)?.to_vec(),
+                };
+                (bytes, Some(mime_type.to_string()))
             }
             gltf::image::Source::Uri { uri, mime_type } => {
                 let (b, m) = self.read_uri(&format!("{what}.uri"), uri)?;

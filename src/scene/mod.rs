@@ -8,6 +8,7 @@ mod accessor;
 pub mod animation;
 pub mod environment;
 mod gltf_loader;
+mod meshopt;
 mod skinning;
 mod tangents;
 pub mod texture;
@@ -334,6 +335,8 @@ pub struct LoadStats {
     /// Nodes with `EXT_mesh_gpu_instancing`, and the instances they make.
     pub gpu_instanced_nodes: usize,
     pub gpu_instances: usize,
+    /// Buffer views decoded from meshopt compression.
+    pub meshopt_views: usize,
     pub load_time: Duration,
 }
 
