@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")"
 rm -rf corpus/load_gltf scene-dir
 mkdir -p corpus/load_gltf scene-dir
-find ../scenes ../tests/corpus -type f \( -name '*.gltf' -o -name '*.glb' \) -print0 |
+find ../scenes ../tests/corpus ../tests/data -type f \( -name '*.gltf' -o -name '*.glb' \) -print0 |
   while IFS= read -r -d '' f; do
     cp "$f" "corpus/load_gltf/$(echo "$f" | tr '/' '_' | sed 's/^\.*_*//')"
   done
@@ -15,7 +15,7 @@ find ../scenes ../tests/corpus -type f -name '*.gltf' -print0 |
   while IFS= read -r -d '' f; do
     python3 pack_glb.py "$f" "corpus/load_gltf/$(echo "$f" | tr '/' '_' | sed 's/^\.*_*//').glb" 262144
   done
-find ../scenes ../tests/corpus -type f \( -name '*.bin' -o -name '*.png' -o -name '*.jpg' \) -print0 |
+find ../scenes ../tests/corpus ../tests/data -type f \( -name '*.bin' -o -name '*.png' -o -name '*.jpg' -o -name '*.webp' -o -name '*.ktx2' \) -print0 |
   while IFS= read -r -d '' f; do
     cp -n "$f" scene-dir/ || true
   done

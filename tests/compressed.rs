@@ -210,3 +210,260 @@ fn damaged_meshopt_streams_are_refused_naming_the_file() {
         "{refused} refused, {loaded} loaded"
     );
 }
+
+/// The base colour texels of a one-texture scene.
+fn texels(name: &str) -> (u32, u32, Vec<[u8; 4]>) {
+    let s = load(&data(name), &LoadOptions::default()).unwrap();
+    assert_eq!(s.textures.len(), 1, "{name}");
+    let t = &s.textures[0];
+    match &t.texels {
+        halfway::scene::texture::Texels::Rgba8(v) => (t.width, t.height, v.clone()),
+        _ => panic!("{name}: not 8-bit texels"),
+    }
+}
+
+fn png(name: &str) -> (u32, u32, Vec<[u8; 4]>) {
+    let img = image::open(data(name)).unwrap().into_rgba8();
+    (
+        img.width(),
+        img.height(),
+        img.pixels().map(|p| p.0).collect(),
+    )
+}
+
+/// (largest, mean) absolute difference over the colour channels (and alpha).
+fn texel_difference(a: &[[u8; 4]], b: &[[u8; 4]]) -> (u8, f64) {
+    assert_eq!(a.len(), b.len());
+    let mut largest = 0u8;
+    let mut sum = 0u64;
+    for (p, q) in a.iter().zip(b) {
+        for k in 0..4 {
+            let d = p[k].abs_diff(q[k]);
+            largest = largest.max(d);
+            sum += d as u64;
+        }
+    }
+    (largest, sum as f64 / (4 * a.len()) as f64)
+}
+
+#[test]
+fn webp_textures_decode_like_libwebp() {
+    let source = png("crate.png");
+    assert_eq!(texels("textured_png.gltf"), source);
+    // Lossless: the PNG's texels exactly.
+    assert_eq!(texels("textured_webp_lossless.gltf"), source);
+    // Lossy: libwebp's own decode (written by Pillow) to within a rounding step of
+    // the chroma upsampling, and clearly not the lossless texels.
+    let (w, h, lossy) = texels("textured_webp_lossy.gltf");
+    let (rw, rh, reference) = png("crate_lossy_libwebp.png");
+    assert_eq!((w, h), (rw, rh));
+    let (largest, mean) = texel_difference(&lossy, &reference);
+    assert!(largest <= 3 && mean < 0.1, "largest {largest}, mean {mean}");
+    let (_, from_source) = texel_difference(&lossy, &source.2);
+    assert!(from_source > 1.0, "{from_source}");
+}
+
+#[test]
+fn basis_textures_decode_like_the_reference_transcoder() {
+    let source = png("crate.png");
+    // ETC1S decodes exactly to what basisu itself unpacks it to (its ETC1 output).
+    let (w, h, etc1s) = texels("textured_ktx2_etc1s.gltf");
+    let (rw, rh, reference) = png("crate_etc1s_basisu.png");
+    assert_eq!((w, h), (rw, rh));
+    assert!(etc1s.iter().all(|p| p[3] == 255));
+    let rgb = |v: &[[u8; 4]]| {
+        v.iter()
+            .map(|p| [p[0], p[1], p[2], 255])
+            .collect::<Vec<_>>()
+    };
+    assert!(
+        rgb(&etc1s) == rgb(&reference),
+        "ETC1S differs from basisu's unpacking"
+    );
+    // UASTC is close to the source (the codec's loss is a few steps per channel).
+    let (w, h, uastc) = texels("textured_ktx2_uastc.gltf");
+    assert_eq!((w, h), (source.0, source.1));
+    let (largest, mean) = texel_difference(&uastc, &source.2);
+    assert!(largest < 48 && mean < 2.0, "largest {largest}, mean {mean}");
+    // And ETC1S is the lossier of the two, as it should be.
+    let (_, etc1s_mean) = texel_difference(&etc1s, &source.2);
+    assert!(etc1s_mean > mean, "{etc1s_mean} against {mean}");
+}
+
+#[test]
+fn damaged_images_are_refused_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    for (gltf, image) in [
+        ("textured_ktx2_etc1s.gltf", "crate_etc1s.ktx2"),
+        ("textured_ktx2_uastc.gltf", "crate_uastc.ktx2"),
+        ("textured_webp_lossy.gltf", "crate_lossy.webp"),
+    ] {
+        std::fs::copy(data(gltf), dir.path().join(gltf)).unwrap();
+        let bytes = std::fs::read(data(image)).unwrap();
+        for cut in [8, bytes.len() / 3, bytes.len() - 16] {
+            std::fs::write(dir.path().join(image), &bytes[..cut]).unwrap();
+            let e = load(&dir.path().join(gltf), &LoadOptions::default())
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains(gltf) && e.contains("images[0]"),
+                "{gltf}, cut at {cut}: {e}"
+            );
+        }
+        // Changed bytes: refused or decoded, never a panic.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..100 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let mut damaged = bytes.clone();
+            let at = (state % damaged.len() as u64) as usize;
+            damaged[at] ^= 1 + (state >> 40) as u8 % 255;
+            std::fs::write(dir.path().join(image), &damaged).unwrap();
+            if let Err(e) = load(&dir.path().join(gltf), &LoadOptions::default()) {
+                assert!(e.to_string().contains(gltf), "{e}");
+            }
+        }
+    }
+}
+
+/// A GLB's JSON and binary chunk.
+fn glb_parts(bytes: &[u8]) -> (serde_json::Value, Vec<u8>) {
+    let json_len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+    let json = serde_json::from_slice(&bytes[20..20 + json_len]).unwrap();
+    let bin_at = 20 + json_len;
+    let bin_len = u32::from_le_bytes(bytes[bin_at..bin_at + 4].try_into().unwrap()) as usize;
+    (json, bytes[bin_at + 8..bin_at + 8 + bin_len].to_vec())
+}
+
+fn glb(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
+    let mut j = serde_json::to_vec(json).unwrap();
+    while !j.len().is_multiple_of(4) {
+        j.push(b' ');
+    }
+    let mut b = bin.to_vec();
+    while !b.len().is_multiple_of(4) {
+        b.push(0);
+    }
+    let mut out = Vec::new();
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&((12 + 8 + j.len() + 8 + b.len()) as u32).to_le_bytes());
+    out.extend_from_slice(&(j.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&j);
+    out.extend_from_slice(&(b.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&b);
+    out
+}
+
+#[test]
+fn draco_decodes_to_the_original_geometry() {
+    let original = load(&corpus("02_suzanne"), &LoadOptions::default()).unwrap();
+    let extent = original.geometry.bounds().extent().max_element();
+    // 26 bits: the original vertices to single-precision rounding.
+    let fine = load(&data("suzanne_draco_lossless.glb"), &LoadOptions::default()).unwrap();
+    assert_eq!(fine.stats.draco_primitives, 1);
+    assert_eq!(fine.triangle_count(), original.triangle_count());
+    let d = hausdorff(&fine, &original);
+    assert!(
+        d <= 4.0 * f32::EPSILON * extent,
+        "26 bits: vertices {d} away"
+    );
+    let (a, b) = (area(&fine), area(&original));
+    assert!((a - b).abs() < 1e-6 * b, "area {a} against {b}");
+    // The encoder's defaults: 11 bits of the extent.
+    let coarse = load(&data("suzanne_draco.glb"), &LoadOptions::default()).unwrap();
+    assert_eq!(coarse.triangle_count(), original.triangle_count());
+    let d = hausdorff(&coarse, &original);
+    assert!(d <= extent / 2047.0, "11 bits: vertices {d} away");
+    assert!(
+        d > 4.0 * f32::EPSILON * extent,
+        "the default quantisation should show"
+    );
+    // Normals follow the vertices: each decoded vertex's normal against the nearest
+    // original vertex's with the same position.
+    let (g, o) = (&fine.geometry, &original.geometry);
+    let mut worst = 0f32;
+    for (p, n) in g.positions.iter().zip(&g.normals) {
+        let best = o
+            .positions
+            .iter()
+            .zip(&o.normals)
+            .filter(|(q, _)| (*p - **q).abs().max_element() <= 4.0 * f32::EPSILON * extent)
+            .map(|(_, m)| (*n - *m).abs().max_element())
+            .fold(f32::INFINITY, f32::min);
+        worst = worst.max(best);
+    }
+    assert!(worst < 1e-4, "normals {worst} away");
+}
+
+#[test]
+fn draco_skins_pose_like_the_original() {
+    for time in [0.3, 1.1] {
+        let packed = load(&data("cylinder_draco.glb"), &at(time)).unwrap();
+        let original = load(&corpus("03_skinned_cylinder"), &at(time)).unwrap();
+        assert_eq!(packed.stats.skinned_meshes, 1);
+        assert_eq!(packed.triangle_count(), original.triangle_count());
+        let extent = original.geometry.bounds().extent().max_element();
+        // 11-bit positions and 8-bit weights, moved by the joints.
+        let d = hausdorff(&packed, &original);
+        assert!(d < 5e-3 * extent, "{time} s: {d}");
+    }
+}
+
+#[test]
+fn damaged_draco_streams_are_refused_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("suzanne_draco.glb");
+    let bytes = std::fs::read(data("suzanne_draco.glb")).unwrap();
+    let (json, bin) = glb_parts(&bytes);
+    let view = json["meshes"][0]["primitives"][0]["extensions"]["KHR_draco_mesh_compression"]
+        ["bufferView"]
+        .as_u64()
+        .unwrap() as usize;
+    // Cut: the stream's view loses its second half.
+    let mut cut = json.clone();
+    let length = cut["bufferViews"][view]["byteLength"].as_u64().unwrap();
+    cut["bufferViews"][view]["byteLength"] = serde_json::json!(length / 2);
+    std::fs::write(&file, glb(&cut, &bin)).unwrap();
+    let e = load(&file, &LoadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("suzanne_draco.glb") && e.contains("KHR_draco_mesh_compression"),
+        "{e}"
+    );
+    // More points than the accessor declares: refused before decoding them.
+    let mut fewer = json.clone();
+    let position = fewer["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+        .as_u64()
+        .unwrap() as usize;
+    fewer["accessors"][position]["count"] = serde_json::json!(100);
+    std::fs::write(&file, glb(&fewer, &bin)).unwrap();
+    let e = load(&file, &LoadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("suzanne_draco.glb"), "{e}");
+    // Changed bytes in the stream: refused or decoded, never a panic.
+    let offset = json["bufferViews"][view]["byteOffset"]
+        .as_u64()
+        .unwrap_or(0) as usize;
+    let mut state = 0xd1b5_4a32_d192_ed03u64;
+    let mut refused = 0;
+    for _ in 0..200 {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let mut damaged = bin.clone();
+        let at = offset + (state % length) as usize;
+        damaged[at] ^= 1 + (state >> 40) as u8 % 255;
+        std::fs::write(&file, glb(&json, &damaged)).unwrap();
+        if let Err(e) = load(&file, &LoadOptions::default()) {
+            assert!(e.to_string().contains("suzanne_draco.glb"), "{e}");
+            refused += 1;
+        }
+    }
+    assert!(refused > 0);
+}

@@ -227,11 +227,11 @@ fn glb_loads_like_gltf() {
     let bin = std::fs::read(corpus.with_file_name("01_cube.bin")).unwrap();
     doc["buffers"] = json!([{"byteLength": bin.len()}]);
     let mut json_bytes = serde_json::to_vec(&doc).unwrap();
-    while json_bytes.len() % 4 != 0 {
+    while !json_bytes.len().is_multiple_of(4) {
         json_bytes.push(b' ');
     }
     let mut bin_padded = bin.clone();
-    while bin_padded.len() % 4 != 0 {
+    while !bin_padded.len().is_multiple_of(4) {
         bin_padded.push(0);
     }
     let total = 12 + 8 + json_bytes.len() + 8 + bin_padded.len();

@@ -16,6 +16,10 @@ pub struct Buffers<'a> {
     /// Buffer views stored compressed, decoded (by view index): what accessors read
     /// in place of the view's own bytes.
     pub decoded_views: std::collections::HashMap<usize, Vec<u8>>,
+    /// The accessors of the primitive being read whose data came out of a Draco
+    /// stream (by accessor index): components, and indices kept whole.
+    pub draco_values: std::collections::HashMap<usize, Vec<f32>>,
+    pub draco_indices: std::collections::HashMap<usize, Vec<u32>>,
 }
 
 fn component_size(t: DataType) -> usize {
@@ -182,6 +186,10 @@ impl<'a> Buffers<'a> {
         let t = acc.data_type();
         let cs = component_size(t);
         let count = acc.count();
+        if let Some(v) = self.draco_values.get(&acc.index()) {
+            // Checked against the accessor's count when decoded.
+            return Ok((v.clone(), n));
+        }
         let mut out = match acc.view() {
             Some(view) => {
                 let (bytes, stride) = self.view_region(what, &view, acc.offset(), count, n * cs)?;
@@ -276,6 +284,9 @@ impl<'a> Buffers<'a> {
                     dims_name(acc.dimensions())
                 ),
             ));
+        }
+        if let Some(v) = self.draco_indices.get(&acc.index()) {
+            return Ok(v.clone());
         }
         let t = acc.data_type();
         if !matches!(t, DataType::U8 | DataType::U16 | DataType::U32) {

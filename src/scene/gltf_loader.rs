@@ -10,6 +10,7 @@ use gltf::accessor::Dimensions;
 
 use super::accessor::Buffers;
 use super::animation::{self, NodePose};
+use super::draco;
 use super::meshopt;
 use super::skinning;
 use super::texture::{texture_transform, Texture, TextureRef, Wrap};
@@ -36,6 +37,9 @@ pub const IMPLEMENTED_EXTENSIONS: &[&str] = &[
     "EXT_mesh_gpu_instancing",
     "EXT_meshopt_compression",
     "KHR_meshopt_compression",
+    "EXT_texture_webp",
+    "KHR_texture_basisu",
+    "KHR_draco_mesh_compression",
 ];
 
 #[derive(Clone, Debug, Default)]
@@ -164,6 +168,17 @@ fn parse(file: &Path, bytes: &[u8]) -> Result<Parsed, LoadError> {
             return Err(LoadError::invalid(file, "animations", "is not an array"));
         }
     };
+    // A texture whose only image is an extension's (KHR_texture_basisu without a
+    // PNG fallback) omits `source`, which the crate requires: the extension's is used.
+    if let Some(textures) = obj.get_mut("textures").and_then(|t| t.as_array_mut()) {
+        for t in textures.iter_mut().filter_map(|t| t.as_object_mut()) {
+            if !t.contains_key("source") {
+                if let Some(source) = extension_image(t.get("extensions")) {
+                    t.insert("source".into(), serde_json::Value::from(source));
+                }
+            }
+        }
+    }
     if let Some(scenes) = obj.get_mut("scenes").and_then(|s| s.as_array_mut()) {
         for s in scenes.iter_mut().filter_map(|s| s.as_object_mut()) {
             s.entry("nodes")
@@ -176,6 +191,17 @@ fn parse(file: &Path, bytes: &[u8]) -> Result<Parsed, LoadError> {
         blob,
         animations,
     ))
+}
+
+/// Image formats a texture may name in an extension instead of (or before) its
+/// `source`, in the order halfway prefers them.
+const IMAGE_EXTENSIONS: [&str; 2] = ["KHR_texture_basisu", "EXT_texture_webp"];
+
+/// The image index a texture's `extensions` object names, if any.
+fn extension_image(extensions: Option<&serde_json::Value>) -> Option<u64> {
+    IMAGE_EXTENSIONS
+        .iter()
+        .find_map(|name| extensions?.get(name)?.get("source")?.as_u64())
 }
 
 fn validation_message(e: &gltf::json::validation::Error) -> &'static str {
@@ -222,11 +248,33 @@ impl<'a> Loader<'a> {
                     }
                 }
             }
+            // Accessors a Draco stream fills have no bufferView, which the crate's
+            // validation asks for.
+            let draco_accessors: BTreeSet<String> = root
+                .meshes
+                .iter()
+                .flat_map(|m| &m.primitives)
+                .filter(|p| {
+                    p.extensions
+                        .as_ref()
+                        .is_some_and(|e| e.others.contains_key(draco::NAME))
+                })
+                .flat_map(|p| {
+                    p.attributes
+                        .values()
+                        .map(|a| a.value())
+                        .chain(p.indices.map(|i| i.value()))
+                })
+                .map(|i| format!("accessors[{i}].bufferView"))
+                .collect();
             let mut first: Option<(String, &'static str)> = None;
             root.validate(root, gltf::json::Path::new, &mut |path, err| {
                 let p = path().to_string();
                 // Required extensions were judged above, against what halfway implements.
-                if first.is_none() && !p.starts_with("extensionsRequired") {
+                if first.is_none()
+                    && !p.starts_with("extensionsRequired")
+                    && !draco_accessors.contains(&p)
+                {
                     first = Some((p, validation_message(&err)));
                 }
             });
@@ -245,6 +293,8 @@ impl<'a> Loader<'a> {
                 file,
                 data: Vec::new(),
                 decoded_views: HashMap::new(),
+                draco_values: HashMap::new(),
+                draco_indices: HashMap::new(),
             },
             warnings: BTreeSet::new(),
             textures: Vec::new(),
@@ -477,7 +527,24 @@ impl<'a> Loader<'a> {
     /// The id of texture `tex` in this colour space, decoding its image and reading
     /// its sampler the first time.
     fn texture_id(&mut self, tex: &gltf::texture::Texture, srgb: bool) -> Result<u32, LoadError> {
-        let image_index = tex.source().index();
+        let image_index = match extension_image(
+            tex.extensions()
+                .map(|e| {
+                    // The crate gives the extensions as a map; look them up as a JSON object.
+                    serde_json::Value::Object(e.clone())
+                })
+                .as_ref(),
+        ) {
+            Some(i) if (i as usize) < self.doc.images().len() => i as usize,
+            Some(i) => {
+                return Err(LoadError::invalid(
+                    self.file,
+                    format!("textures[{}].extensions", tex.index()),
+                    format!("image {i} out of range"),
+                ))
+            }
+            None => tex.source().index(),
+        };
         let key = (tex.index(), srgb);
         let id = match self.texture_ids.get(&key) {
             Some(id) => *id,
@@ -1394,6 +1461,70 @@ impl<'a> Loader<'a> {
         Ok(out)
     }
 
+    /// Decodes a primitive's Draco stream into the values its accessors stand for.
+    fn decode_draco(
+        &mut self,
+        what: &str,
+        prim: &gltf::Primitive,
+        ext: &serde_json::Value,
+        positions: &gltf::Accessor,
+    ) -> Result<(), LoadError> {
+        let w = format!("{what}.extensions.{}", draco::NAME);
+        let bad = |m: String| LoadError::invalid(self.file, &w, m);
+        let view = ext
+            .get("bufferView")
+            .and_then(|v| v.as_u64())
+            .and_then(|v| self.doc.views().nth(v as usize))
+            .ok_or_else(|| bad("bufferView is missing or out of range".into()))?;
+        let stream = match self.buffers.decoded_views.get(&view.index()) {
+            Some(d) => d.as_slice(),
+            None => self.buffers.view_bytes(&view)?,
+        };
+        let ids = draco::attribute_ids(ext).map_err(bad)?;
+        let points = positions.count();
+        let index_count = prim.indices().map_or(points, |a| a.count());
+        let decoded = draco::decode(stream, points, index_count / 3).map_err(bad)?;
+        if decoded.points != points {
+            return Err(bad(format!(
+                "decodes to {} points, POSITION declares {points}",
+                decoded.points
+            )));
+        }
+        let mut values = HashMap::new();
+        for (semantic, acc) in prim.attributes() {
+            let Some(&id) = ids.get(&semantic.to_string()) else {
+                continue;
+            };
+            let components = acc.dimensions().multiplicity();
+            let v = decoded
+                .attribute(id, components, acc.normalized())
+                .map_err(bad)?;
+            if acc.count() != points {
+                return Err(bad(format!(
+                    "accessor {} declares {} elements, the stream has {points}",
+                    acc.index(),
+                    acc.count()
+                )));
+            }
+            values.insert(acc.index(), v);
+        }
+        let mut indices = HashMap::new();
+        if let Some(acc) = prim.indices() {
+            if decoded.indices.len() != acc.count() {
+                return Err(bad(format!(
+                    "decodes to {} indices, the accessor declares {}",
+                    decoded.indices.len(),
+                    acc.count()
+                )));
+            }
+            indices.insert(acc.index(), decoded.indices);
+        }
+        self.stats.draco_primitives += 1;
+        self.buffers.draco_values = values;
+        self.buffers.draco_indices = indices;
+        Ok(())
+    }
+
     /// The morph targets of a primitive with a nonzero weight, read.
     fn morph_targets(
         &self,
@@ -1554,6 +1685,11 @@ impl<'a> Loader<'a> {
         let pos_acc = prim.get(&gltf::Semantic::Positions).ok_or_else(|| {
             LoadError::invalid(self.file, format!("{what}.attributes.POSITION"), "missing")
         })?;
+        self.buffers.draco_values.clear();
+        self.buffers.draco_indices.clear();
+        if let Some(ext) = prim.extension_value(draco::NAME) {
+            self.decode_draco(what, prim, ext, &pos_acc)?;
+        }
         let pwhat = format!("{what}.attributes.POSITION");
         let mut positions = to_vec3(
             self.buffers

@@ -87,13 +87,15 @@ impl Compressed {
             filter,
         };
         let stride_ok = match (mode, filter) {
-            (Mode::Attributes, Filter::None) => c.stride % 4 == 0 && (4..=256).contains(&c.stride),
+            (Mode::Attributes, Filter::None) => {
+                c.stride.is_multiple_of(4) && (4..=256).contains(&c.stride)
+            }
             (Mode::Attributes, Filter::Octahedral | Filter::Color) => {
                 c.stride == 4 || c.stride == 8
             }
             (Mode::Attributes, Filter::Quaternion) => c.stride == 8,
             (Mode::Attributes, Filter::Exponential) => {
-                c.stride % 4 == 0 && (4..=256).contains(&c.stride)
+                c.stride.is_multiple_of(4) && (4..=256).contains(&c.stride)
             }
             (_, Filter::None) => c.stride == 2 || c.stride == 4,
             _ => false,
@@ -104,7 +106,7 @@ impl Compressed {
                 c.stride
             ));
         }
-        if mode == Mode::Triangles && c.count % 3 != 0 {
+        if mode == Mode::Triangles && !c.count.is_multiple_of(3) {
             return Err(format!(
                 "{name}.count {} is not a whole number of triangles",
                 c.count

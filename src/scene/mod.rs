@@ -6,8 +6,10 @@
 
 mod accessor;
 pub mod animation;
+mod draco;
 pub mod environment;
 mod gltf_loader;
+mod ktx2;
 mod meshopt;
 mod skinning;
 mod tangents;
@@ -337,6 +339,8 @@ pub struct LoadStats {
     pub gpu_instances: usize,
     /// Buffer views decoded from meshopt compression.
     pub meshopt_views: usize,
+    /// Primitives decoded from Draco streams.
+    pub draco_primitives: usize,
     pub load_time: Duration,
 }
 

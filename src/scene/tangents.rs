@@ -41,7 +41,7 @@ impl bevy_mikktspace::Geometry for Corners<'_> {
 /// Tangents (xyz, handedness w) for de-indexed triangles. Returns None when MikkTSpace
 /// gives up (e.g. every face degenerate in uv space).
 pub fn generate(positions: &[Vec3], normals: &[Vec3], uvs: &[Vec2]) -> Option<Vec<Vec4>> {
-    debug_assert!(positions.len() % 3 == 0);
+    debug_assert!(positions.len().is_multiple_of(3));
     let mut tangents = vec![Vec4::ZERO; positions.len()];
     bevy_mikktspace::generate_tangents(&mut Corners {
         positions,

@@ -82,21 +82,31 @@ fn srgb8_lut() -> &'static [f32; 256] {
 }
 
 impl Texture {
-    /// Decodes an encoded image (PNG or JPEG). `what` names it in errors.
+    /// Decodes an encoded image (PNG, JPEG, WebP, or KTX2 with Basis Universal).
+    /// `name` names it in errors.
     pub fn decode(bytes: &[u8], mime: Option<&str>, name: &str) -> Result<Texture, String> {
         use image::ImageDecoder;
+        if mime == Some("image/ktx2") || (mime.is_none() && bytes.starts_with(&super::ktx2::MAGIC))
+        {
+            return super::ktx2::decode(bytes, name);
+        }
         let format = match mime {
             Some("image/png") => Some(image::ImageFormat::Png),
             Some("image/jpeg") => Some(image::ImageFormat::Jpeg),
+            Some("image/webp") => Some(image::ImageFormat::WebP),
             Some(other) => return Err(format!("unsupported image type {other}")),
             None => None,
         };
         let format = match format {
             Some(f) => f,
-            None => image::guess_format(bytes)
-                .map_err(|_| "unrecognised image format (PNG or JPEG expected)".to_string())?,
+            None => image::guess_format(bytes).map_err(|_| {
+                "unrecognised image format (PNG, JPEG, WebP or KTX2 expected)".to_string()
+            })?,
         };
-        if !matches!(format, image::ImageFormat::Png | image::ImageFormat::Jpeg) {
+        if !matches!(
+            format,
+            image::ImageFormat::Png | image::ImageFormat::Jpeg | image::ImageFormat::WebP
+        ) {
             return Err(format!("unsupported image format {format:?}"));
         }
         let reader = image::ImageReader::with_format(std::io::Cursor::new(bytes), format);
