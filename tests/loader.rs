@@ -410,11 +410,11 @@ fn error_nan_positions() {
 #[test]
 fn error_unsupported_required_extension() {
     let mut doc = triangle_doc();
-    doc["extensionsUsed"] = json!(["KHR_draco_mesh_compression"]);
-    doc["extensionsRequired"] = json!(["KHR_draco_mesh_compression"]);
+    doc["extensionsUsed"] = json!(["EXT_texture_avif"]);
+    doc["extensionsRequired"] = json!(["EXT_texture_avif"]);
     let e = load_err(&doc);
     assert!(
-        e.contains("KHR_draco_mesh_compression") && e.contains("required"),
+        e.contains("EXT_texture_avif") && e.contains("required"),
         "{e}"
     );
 }
