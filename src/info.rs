@@ -42,6 +42,38 @@ pub fn report(
             st.skinned_meshes, st.morphed_meshes, st.gpu_instances, st.gpu_instanced_nodes
         );
     }
+    let mut packed = Vec::new();
+    if st.meshopt_views > 0 {
+        packed.push(format!("{} buffer views by meshopt", st.meshopt_views));
+    }
+    if st.draco_primitives > 0 {
+        packed.push(format!("{} primitives by Draco", st.draco_primitives));
+    }
+    if st.ktx2_images > 0 {
+        packed.push(format!(
+            "{} images in KTX2 (Basis Universal)",
+            st.ktx2_images
+        ));
+    }
+    if st.webp_images > 0 {
+        packed.push(format!("{} images in WebP", st.webp_images));
+    }
+    if scene
+        .extensions_used
+        .iter()
+        .any(|e| e == "KHR_mesh_quantization")
+    {
+        packed.push("quantized attributes (KHR_mesh_quantization)".into());
+    }
+    let _ = writeln!(
+        s,
+        "compression  {}",
+        if packed.is_empty() {
+            "none".to_string()
+        } else {
+            packed.join(", ")
+        }
+    );
     if scene.animations.is_empty() {
         let _ = writeln!(s, "animations   none");
     }

@@ -116,4 +116,22 @@ echo "single render of the same samples ($cpus threads): ${single_s} s"
 echo "merge: $merge_line"
 echo "largest relative difference, merged against single: $diff (bound 1.8e-7)"
 awk -v d="$diff" 'BEGIN { exit !(d <= 1.8e-7) }' || { echo "$0: the merge differs from the single render" >&2; exit 1; }
+
+# An animation, one frame per task: each frame as a direct render at its time gives it.
+anim=$root/tests/corpus/blender-roundtrip/03_skinned_cylinder/03_skinned_cylinder.gltf
+HALFWAY=$halfway "$root/scripts/slurm/render-array.sh" "$anim" "$work/out/frame-%03d.exr" \
+    --frames 1..3 --fps 4 --spp 4 --width 24 --height 24
+for i in $(seq 1200); do
+    [ -z "$(squeue -h -o %i)" ] && break
+    sleep 0.25
+done
+for f in 1 2 3; do
+    t=$(awk -v f=$f 'BEGIN { printf "%.9g", f / 4 }')
+    "$halfway" render "$anim" --frame-time "$t" --spp 4 --width 24 --height 24 -q -o "$work/out/direct-$f.exr"
+    d=$("$halfway" compare "$work/out/frame-00$f.exr" "$work/out/direct-$f.exr" | awk '/largest relative difference/ {print $4}')
+    awk -v d="$d" 'BEGIN { exit !(d == 0) }' || { echo "$0: frame $f differs from its direct render ($d)" >&2; exit 1; }
+done
+d=$("$halfway" compare "$work/out/frame-001.exr" "$work/out/frame-003.exr" | awk '/largest relative difference/ {print $4}')
+awk -v d="$d" 'BEGIN { exit !(d > 0.01) }' || { echo "$0: frames 1 and 3 are the same image ($d)" >&2; exit 1; }
+echo "frames 1 to 3 (one task each) equal their direct renders at 0.25, 0.5 and 0.75 s"
 echo "single-node check passed"

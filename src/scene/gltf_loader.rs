@@ -520,6 +520,11 @@ impl<'a> Loader<'a> {
         };
         let tex = Texture::decode(&bytes, mime.as_deref(), &name)
             .map_err(|m| LoadError::invalid(self.file, &what, m))?;
+        if bytes.starts_with(&super::ktx2::MAGIC) {
+            self.stats.ktx2_images += 1;
+        } else if bytes.get(8..12) == Some(b"WEBP") {
+            self.stats.webp_images += 1;
+        }
         self.images.insert(index, tex.clone());
         Ok(tex)
     }

@@ -341,6 +341,9 @@ pub struct LoadStats {
     pub meshopt_views: usize,
     /// Primitives decoded from Draco streams.
     pub draco_primitives: usize,
+    /// Images decoded from KTX2 (Basis Universal) and from WebP.
+    pub ktx2_images: usize,
+    pub webp_images: usize,
     pub load_time: Duration,
 }
 
