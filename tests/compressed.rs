@@ -252,13 +252,13 @@ fn webp_textures_decode_like_libwebp() {
     assert_eq!(texels("textured_png.gltf"), source);
     // Lossless: the PNG's texels exactly.
     assert_eq!(texels("textured_webp_lossless.gltf"), source);
-    // Lossy: libwebp's own decode (written by Pillow) to within a rounding step of
-    // the chroma upsampling, and clearly not the lossless texels.
+    // Lossy: exactly libwebp's own decode (written by Pillow), and clearly not the
+    // lossless texels.
     let (w, h, lossy) = texels("textured_webp_lossy.gltf");
     let (rw, rh, reference) = png("crate_lossy_libwebp.png");
     assert_eq!((w, h), (rw, rh));
     let (largest, mean) = texel_difference(&lossy, &reference);
-    assert!(largest <= 3 && mean < 0.1, "largest {largest}, mean {mean}");
+    assert!(largest == 0, "largest {largest}, mean {mean}");
     let (_, from_source) = texel_difference(&lossy, &source.2);
     assert!(from_source > 1.0, "{from_source}");
 }
