@@ -260,3 +260,18 @@ fn info_lists_the_animations_and_the_pose() {
     );
     assert!(text.contains("1 skinned, 1 morphed"), "{text}");
 }
+
+/// The frame is part of what a split render's parts must share: the scene's content
+/// digest differs between frames and not between two loads of one frame.
+#[test]
+fn the_frame_is_part_of_the_scene_digest() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let file = root.join("tests/data/animation/rigged.gltf");
+    let a = load(&file, &named("Pose", 1.0)).unwrap().content_digest;
+    let b = load(&file, &named("Pose", 1.0)).unwrap().content_digest;
+    let c = load(&file, &named("Pose", 1.5)).unwrap().content_digest;
+    let d = load(&file, &LoadOptions::default()).unwrap().content_digest;
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    assert_ne!(a, d);
+}

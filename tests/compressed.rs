@@ -467,3 +467,32 @@ fn damaged_draco_streams_are_refused_naming_the_file() {
     }
     assert!(refused > 0);
 }
+
+#[test]
+fn info_reports_what_was_compressed() {
+    for (name, expected) in [
+        (
+            "suzanne_meshopt_filters.glb",
+            "buffer views by meshopt, quantized attributes (KHR_mesh_quantization)",
+        ),
+        ("suzanne_draco.glb", "1 primitives by Draco"),
+        (
+            "textured_ktx2_uastc.gltf",
+            "1 images in KTX2 (Basis Universal)",
+        ),
+        ("textured_webp_lossless.gltf", "1 images in WebP"),
+        ("textured_png.gltf", "compression  none"),
+    ] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_halfway"))
+            .args(["info", data(name).to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let text = String::from_utf8(out.stdout).unwrap();
+        assert!(text.contains(expected), "{name}: {text}");
+    }
+}
