@@ -1,6 +1,8 @@
 """Writes a scene of N instances of one mesh of about M triangles, placed by
 EXT_mesh_gpu_instancing on a grid (random rotations and scales), lit by a sun:
-the load-time and memory figures of BENCHMARKS.md ("Instancing").
+the load-time and memory figures of BENCHMARKS.md ("Instancing"). With N = 1 the
+mesh is a plain node, without the extension (the compressed-file figures start
+from it).
 
     python3 benches/make_instanced.py OUT.glb --instances N --triangles M
 """
@@ -69,17 +71,21 @@ def add(fmt, rows, type_, ctype=5126, minmax=False, target=None):
 P = add("fff", pos, "VEC3", minmax=True, target=34962)
 N = add("fff", pos, "VEC3", target=34962)
 I = add("I", [(i,) for i in idx], "SCALAR", ctype=5125, target=34963)
-T = add("fff", tr, "VEC3")
-R = add("ffff", ro, "VEC4")
-S = add("fff", sc, "VEC3")
+if a.instances > 1:
+    T = add("fff", tr, "VEC3")
+    R = add("ffff", ro, "VEC4")
+    S = add("fff", sc, "VEC3")
+    mesh_node = {"mesh": 0, "extensions": {"EXT_mesh_gpu_instancing": {"attributes": {"TRANSLATION": T, "ROTATION": R, "SCALE": S}}}}
+else:
+    mesh_node = {"mesh": 0}
 doc = {
     "asset": {"version": "2.0", "generator": "halfway benches/make_instanced.py"},
-    "extensionsUsed": ["EXT_mesh_gpu_instancing", "KHR_lights_punctual"],
+    "extensionsUsed": (["EXT_mesh_gpu_instancing"] if a.instances > 1 else []) + ["KHR_lights_punctual"],
     "extensions": {"KHR_lights_punctual": {"lights": [{"type": "directional", "intensity": 3}]}},
     "scene": 0,
     "scenes": [{"nodes": [0, 1]}],
     "nodes": [
-        {"mesh": 0, "extensions": {"EXT_mesh_gpu_instancing": {"attributes": {"TRANSLATION": T, "ROTATION": R, "SCALE": S}}}},
+        mesh_node,
         {"rotation": [-0.3826834, 0, 0, 0.9238795], "extensions": {"KHR_lights_punctual": {"light": 0}}},
     ],
     "meshes": [{"primitives": [{"attributes": {"POSITION": P, "NORMAL": N}, "indices": I}]}],
