@@ -275,3 +275,30 @@ fn the_frame_is_part_of_the_scene_digest() {
     assert_ne!(a, c);
     assert_ne!(a, d);
 }
+
+/// A skinned mesh far from the file's origin keeps the precision of one near it: it
+/// is posed relative to its node, and the scene moved next to the origin after.
+#[test]
+fn a_skinned_mesh_far_away_keeps_its_precision() {
+    let far = 1.0e5;
+    let mut near = rigged();
+    near["scenes"][0]["nodes"] = serde_json::json!([0, 4]);
+    let mut moved = near.clone();
+    moved["nodes"][0]["translation"] = serde_json::json!([far, 0.0, 0.0]);
+    moved["nodes"][4]["matrix"][12] = serde_json::json!(far + 5.0);
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), &near);
+    let a = load(&p, &named("Pose", 1.3)).unwrap();
+    let q = dir.path().join("far.gltf");
+    std::fs::write(&q, serde_json::to_vec(&moved).unwrap()).unwrap();
+    let b = load(&q, &named("Pose", 1.3)).unwrap();
+    assert!(b.world_offset.x > 0.9 * far, "{:?}", b.world_offset);
+    let mut worst = 0f64;
+    for (p, q) in a.geometry.positions.iter().zip(&b.geometry.positions) {
+        let q = q.as_dvec3() + b.world_offset - glam::DVec3::new(far, 0.0, 0.0);
+        let p = p.as_dvec3() + a.world_offset;
+        worst = worst.max((p - q).abs().max_element());
+    }
+    // Single precision at 10⁵ would be 2⁻⁷ ≈ 8·10⁻³; near the origin, a few 10⁻⁷.
+    assert!(worst < 1e-5, "{worst}");
+}

@@ -187,15 +187,8 @@ fn damaged_meshopt_streams_are_refused_naming_the_file() {
     }
     assert!(cuts >= 3);
     std::fs::write(&file, serde_json::to_vec(&gltf).unwrap()).unwrap();
-    let mut state = 0x2545_f491_4f6c_dd1du64;
     let (mut refused, mut loaded) = (0, 0);
-    for _ in 0..300 {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        let mut damaged = bin.clone();
-        let at = (state % damaged.len() as u64) as usize;
-        damaged[at] ^= 1 + (state >> 40) as u8 % 255;
+    for damaged in one_byte_changes(&bin, 0..bin.len(), 300, 0x2545_f491_4f6c_dd1d) {
         std::fs::write(dir.path().join("suzanne_meshopt.bin"), &damaged).unwrap();
         match load(&file, &LoadOptions::default()) {
             Ok(_) => loaded += 1,
@@ -209,6 +202,26 @@ fn damaged_meshopt_streams_are_refused_naming_the_file() {
         refused > 0 && refused + loaded == 300,
         "{refused} refused, {loaded} loaded"
     );
+}
+
+/// `count` copies of `bytes`, each with one byte in `range` changed (by xorshift
+/// from `seed`, so every run damages the same bytes).
+fn one_byte_changes(
+    bytes: &[u8],
+    range: std::ops::Range<usize>,
+    count: usize,
+    seed: u64,
+) -> impl Iterator<Item = Vec<u8>> + '_ {
+    let mut state = seed;
+    (0..count).map(move |_| {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        let mut damaged = bytes.to_vec();
+        let at = range.start + (state % range.len() as u64) as usize;
+        damaged[at] ^= 1 + (state >> 40) as u8 % 255;
+        damaged
+    })
 }
 
 /// The base colour texels of a one-texture scene.
@@ -311,14 +324,7 @@ fn damaged_images_are_refused_naming_the_file() {
             );
         }
         // Changed bytes: refused or decoded, never a panic.
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        for _ in 0..100 {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            let mut damaged = bytes.clone();
-            let at = (state % damaged.len() as u64) as usize;
-            damaged[at] ^= 1 + (state >> 40) as u8 % 255;
+        for damaged in one_byte_changes(&bytes, 0..bytes.len(), 100, 0x9e37_79b9_7f4a_7c15) {
             std::fs::write(dir.path().join(image), &damaged).unwrap();
             if let Err(e) = load(&dir.path().join(gltf), &LoadOptions::default()) {
                 assert!(e.to_string().contains(gltf), "{e}");
@@ -450,15 +456,9 @@ fn damaged_draco_streams_are_refused_naming_the_file() {
     let offset = json["bufferViews"][view]["byteOffset"]
         .as_u64()
         .unwrap_or(0) as usize;
-    let mut state = 0xd1b5_4a32_d192_ed03u64;
     let mut refused = 0;
-    for _ in 0..200 {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        let mut damaged = bin.clone();
-        let at = offset + (state % length) as usize;
-        damaged[at] ^= 1 + (state >> 40) as u8 % 255;
+    let stream = offset..offset + length as usize;
+    for damaged in one_byte_changes(&bin, stream, 200, 0xd1b5_4a32_d192_ed03) {
         std::fs::write(&file, glb(&json, &damaged)).unwrap();
         if let Err(e) = load(&file, &LoadOptions::default()) {
             assert!(e.to_string().contains("suzanne_draco.glb"), "{e}");

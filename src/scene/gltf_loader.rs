@@ -914,8 +914,21 @@ impl<'a> Loader<'a> {
                 };
                 let skin = node.skin();
                 let (id, mesh_world) = if let Some(skin) = &skin {
-                    // The skinned node's own transform is ignored: the joints place it.
-                    let joints = self.joint_matrices(skin, &posed)?;
+                    // The skinned node's own transform is ignored: the joints place
+                    // it. The vertices are posed relative to the node all the same
+                    // (its inverse before the joints, itself as the instance's
+                    // transform: the same world positions), so that single precision
+                    // holds them near their own origin, not the file's. (Not through
+                    // a mirroring node: flattening would turn the winding.)
+                    let (to_node, mesh_world) = match world.determinant() {
+                        d if d > 0.0 && d.is_finite() => (world.inverse(), world),
+                        _ => (DMat4::IDENTITY, DMat4::IDENTITY),
+                    };
+                    let joints: Vec<DMat4> = self
+                        .joint_matrices(skin, &posed)?
+                        .into_iter()
+                        .map(|j| to_node * j)
+                        .collect();
                     let pose = MeshPose {
                         weights: &weights,
                         joints: Some(&joints),
@@ -926,7 +939,7 @@ impl<'a> Loader<'a> {
                         self.stats.morphed_meshes += 1;
                     }
                     meshes.push(m);
-                    ((meshes.len() - 1) as u32, DMat4::IDENTITY)
+                    ((meshes.len() - 1) as u32, mesh_world)
                 } else {
                     let key = (mesh.index(), morph_key);
                     let id = match mesh_ids.get(&key) {
