@@ -975,3 +975,35 @@ fn clearcoat_normal_texture_is_read() {
         "{e}"
     );
 }
+
+/// A file of a few hundred bytes claiming 2²⁶ instances (an accessor of that count
+/// with one sparse value, which the specification allows) is refused from the claim:
+/// its copies would need about 14 GiB.
+#[test]
+fn error_instances_claiming_more_memory_than_allowed() {
+    let mut doc = triangle_doc();
+    doc["extensionsUsed"] = json!(["EXT_mesh_gpu_instancing"]);
+    doc["accessors"].as_array_mut().unwrap().push(json!({
+        "componentType": 5126, "count": 1 << 26, "type": "VEC3",
+        "sparse": {"count": 1, "indices": {"bufferView": 1, "componentType": 5123},
+                   "values": {"bufferView": 0}}
+    }));
+    doc["nodes"][0]["extensions"] =
+        json!({"EXT_mesh_gpu_instancing": {"attributes": {"TRANSLATION": 2}}});
+    let start = std::time::Instant::now();
+    let e = load_err(&doc);
+    assert!(
+        e.contains("EXT_mesh_gpu_instancing")
+            && e.contains("67108864 instances")
+            && e.contains("GiB"),
+        "{e}"
+    );
+    assert!(start.elapsed().as_secs_f64() < 10.0);
+    // A thousand instances of it load.
+    doc["accessors"][2]["count"] = json!(1000);
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "thousand.gltf", &doc);
+    let s = load(&p, &LoadOptions::default()).unwrap();
+    assert_eq!(s.geometry.triangle_count(), 1000);
+    assert_eq!(s.stats.gpu_instances, 1000);
+}

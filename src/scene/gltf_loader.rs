@@ -964,7 +964,8 @@ impl<'a> Loader<'a> {
                 let gpu = node.extension_value("EXT_mesh_gpu_instancing");
                 match gpu {
                     Some(ext) if skin.is_none() => {
-                        let transforms = self.gpu_instances(ni, ext)?;
+                        let copy_bytes = world_bytes(&meshes[id as usize]);
+                        let transforms = self.gpu_instances(ni, ext, copy_bytes)?;
                         self.stats.gpu_instanced_nodes += 1;
                         self.stats.gpu_instances += transforms.len();
                         for (k, t) in transforms.into_iter().enumerate() {
@@ -1331,7 +1332,12 @@ impl<'a> Loader<'a> {
 
     /// The transforms `EXT_mesh_gpu_instancing` gives a node's instances (TRS per
     /// instance, relative to the node).
-    fn gpu_instances(&self, ni: usize, ext: &serde_json::Value) -> Result<Vec<DMat4>, LoadError> {
+    fn gpu_instances(
+        &self,
+        ni: usize,
+        ext: &serde_json::Value,
+        copy_bytes: u64,
+    ) -> Result<Vec<DMat4>, LoadError> {
         let what = format!("nodes[{ni}].extensions.EXT_mesh_gpu_instancing");
         let attributes = ext
             .get("attributes")
@@ -1386,6 +1392,20 @@ impl<'a> Loader<'a> {
                 self.file,
                 format!("{what}.attributes"),
                 format!("the attributes' counts differ ({counts:?})"),
+            ));
+        }
+        // Each instance is a copy: refuse a count the memory cannot hold before the
+        // transforms are made (the totals over the scene are checked again later).
+        let bytes = (count as u64).saturating_mul(copy_bytes.max(1));
+        if bytes > WORLD_GEOMETRY_LIMIT {
+            return Err(LoadError::invalid(
+                self.file,
+                format!("{what}.attributes"),
+                format!(
+                    "{count} instances of a mesh whose copy takes {copy_bytes} bytes need about {:.1} GiB in world space, more than the limit of {} GiB",
+                    bytes as f64 / (1u64 << 30) as f64,
+                    WORLD_GEOMETRY_LIMIT >> 30
+                ),
             ));
         }
         Ok((0..count)
@@ -1922,8 +1942,24 @@ impl Posed {
     }
 }
 
+/// The most memory the world-space copies of the instances and their acceleration
+/// structure may be estimated to need: a file of a few kilobytes can claim millions of
+/// instances, and is refused from the claim rather than when the allocation fails.
+pub const WORLD_GEOMETRY_LIMIT: u64 = 8 << 30;
+
+/// A world-space triangle's indices, material and flag, and its share of the BVH.
+const WORLD_BYTES_PER_TRIANGLE: u64 = 17 + 64;
+
+/// The least a copy of `mesh` costs in world space (its vertices' positions, normals,
+/// tangents and texture coordinates, and its triangles).
+fn world_bytes(mesh: &Mesh) -> u64 {
+    mesh.positions.len() as u64 * 48 + mesh.indices.len() as u64 * WORLD_BYTES_PER_TRIANGLE
+}
+
 /// Instances are copied into world space: refuse a scene whose copies exceed what the
-/// 32-bit vertex indices address, before anything that size is allocated.
+/// 32-bit vertex indices address, or the memory limit, before anything that size is
+/// allocated. The estimate counts the flattened vertex and triangle arrays and the
+/// built-in BVH's measured 64 bytes per triangle.
 fn check_flattened_size(
     file: &Path,
     meshes: &[Mesh],
@@ -1935,12 +1971,26 @@ fn check_flattened_size(
         vertices += m.positions.len() as u64;
         triangles += m.indices.len() as u64;
     }
-    if vertices > u32::MAX as u64 || triangles > u32::MAX as u64 {
+    let per_vertex =
+        48 + if meshes.iter().any(|m| m.uv1.is_some()) {
+            8
+        } else {
+            0
+        } + if meshes.iter().any(|m| m.colors.is_some()) {
+            16
+        } else {
+            0
+        };
+    let bytes = vertices * per_vertex + triangles * (17 + 64);
+    let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+    if vertices > u32::MAX as u64 || triangles > u32::MAX as u64 || bytes > WORLD_GEOMETRY_LIMIT {
         return Err(LoadError::invalid(
             file,
             "nodes",
             format!(
-                "the instances make {triangles} triangles and {vertices} vertices in world space, more than halfway addresses (2³² − 1)"
+                "the instances make {triangles} triangles and {vertices} vertices in world space, about {:.1} GiB with the BVH: more than halfway takes (2³² − 1 of each, {:.0} GiB)",
+                gib(bytes),
+                gib(WORLD_GEOMETRY_LIMIT)
             ),
         ));
     }
