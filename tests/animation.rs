@@ -3,6 +3,8 @@
 //! `pose_reference.py` computes apart from the loader (numpy, from the specification),
 //! for a file built to cover the cases (rigged.gltf) and the corpus's animated files.
 
+mod common;
+
 use std::path::Path;
 
 use halfway::scene::{load, AnimationChoice, LoadOptions, PoseChoice};
@@ -35,7 +37,7 @@ fn vec3s(v: &Value) -> Vec<[f64; 3]> {
 
 #[test]
 fn posed_vertices_match_an_independent_computation() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = common::root();
     let text = std::fs::read_to_string(root.join("tests/data/animation/expected.json")).unwrap();
     let expected: Value = serde_json::from_str(&text).unwrap();
     let mut checked = 0;
@@ -88,7 +90,7 @@ fn posed_vertices_match_an_independent_computation() {
 /// the animation would fail the test above.
 #[test]
 fn every_posed_case_moves_something() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = common::root();
     let text = std::fs::read_to_string(root.join("tests/data/animation/expected.json")).unwrap();
     let expected: Value = serde_json::from_str(&text).unwrap();
     for case in expected["cases"].as_array().unwrap() {
@@ -119,7 +121,7 @@ fn every_posed_case_moves_something() {
 }
 
 fn rigged() -> Value {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = common::root();
     serde_json::from_str(
         &std::fs::read_to_string(root.join("tests/data/animation/rigged.gltf")).unwrap(),
     )
@@ -227,24 +229,17 @@ fn channels_without_a_node_are_skipped_with_a_warning() {
 
 #[test]
 fn info_lists_the_animations_and_the_pose() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = common::root();
     let file = root.join("tests/data/animation/rigged.gltf");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_halfway"))
-        .args([
-            "info",
-            file.to_str().unwrap(),
-            "--frame-time",
-            "1.25",
-            "--animation",
-            "Pose",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = common::halfway(&[
+        "info",
+        file.to_str().unwrap(),
+        "--frame-time",
+        "1.25",
+        "--animation",
+        "Pose",
+    ]);
+    assert!(out.status.success(), "{}", common::stderr(&out));
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(
         text.contains("animation 0  'Pose': 4 channels, 2.500 s (0.000 to 2.500 s)"),
@@ -265,7 +260,7 @@ fn info_lists_the_animations_and_the_pose() {
 /// digest differs between frames and not between two loads of one frame.
 #[test]
 fn the_frame_is_part_of_the_scene_digest() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let root = common::root();
     let file = root.join("tests/data/animation/rigged.gltf");
     let a = load(&file, &named("Pose", 1.0)).unwrap().content_digest;
     let b = load(&file, &named("Pose", 1.0)).unwrap().content_digest;

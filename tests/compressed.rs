@@ -3,18 +3,18 @@
 //! uncompressed twin made with the same settings (see `make.sh` there), and against
 //! the corpus file it was made from. Damaged streams are refused naming the file.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::PathBuf;
 
 use halfway::scene::{load, AnimationChoice, LoadOptions, PoseChoice, Scene};
 
 fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/compressed")
-        .join(name)
+    common::root().join("tests/data/compressed").join(name)
 }
 
 fn corpus(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
+    common::root()
         .join("tests/corpus/blender-roundtrip")
         .join(name)
         .join(format!("{name}.gltf"))
@@ -483,15 +483,8 @@ fn info_reports_what_was_compressed() {
         ("textured_webp_lossless.gltf", "1 images in WebP"),
         ("textured_png.gltf", "compression  none"),
     ] {
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_halfway"))
-            .args(["info", data(name).to_str().unwrap()])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let out = common::halfway(&["info", data(name).to_str().unwrap()]);
+        assert!(out.status.success(), "{}", common::stderr(&out));
         let text = String::from_utf8(out.stdout).unwrap();
         assert!(text.contains(expected), "{name}: {text}");
     }

@@ -105,10 +105,7 @@ impl<'a> Buffers<'a> {
         count: usize,
         elem_size: usize,
     ) -> Result<(&[u8], usize), LoadError> {
-        let bytes = match self.decoded_views.get(&view.index()) {
-            Some(decoded) => decoded.as_slice(),
-            None => self.view_bytes(view)?,
-        };
+        let bytes = self.view_data(view)?;
         let stride = view.stride().unwrap_or(elem_size);
         if stride < elem_size {
             return Err(self.err(
@@ -136,6 +133,15 @@ impl<'a> Buffers<'a> {
             }
         }
         Ok((&bytes[offset.min(bytes.len())..], stride))
+    }
+
+    /// What a buffer view holds: its decoded bytes where it is stored compressed,
+    /// else its bytes in its buffer.
+    pub fn view_data(&self, view: &gltf::buffer::View) -> Result<&[u8], LoadError> {
+        match self.decoded_views.get(&view.index()) {
+            Some(decoded) => Ok(decoded),
+            None => self.view_bytes(view),
+        }
     }
 
     /// A buffer view's bytes in its buffer, checked.

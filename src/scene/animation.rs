@@ -130,7 +130,8 @@ impl Channel {
     }
 }
 
-fn quat(s: &[f32]) -> DQuat {
+/// A unit quaternion from four components (x, y, z, w), the identity for zeros.
+pub(super) fn quat(s: &[f32]) -> DQuat {
     let q = DQuat::from_xyzw(s[0] as f64, s[1] as f64, s[2] as f64, s[3] as f64);
     if q.length_squared() > 0.0 {
         q.normalize()

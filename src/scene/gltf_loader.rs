@@ -173,7 +173,8 @@ fn parse(file: &Path, bytes: &[u8]) -> Result<Parsed, LoadError> {
     if let Some(textures) = obj.get_mut("textures").and_then(|t| t.as_array_mut()) {
         for t in textures.iter_mut().filter_map(|t| t.as_object_mut()) {
             if !t.contains_key("source") {
-                if let Some(source) = extension_image(t.get("extensions")) {
+                let extensions = t.get("extensions");
+                if let Some(source) = extension_image(|name| extensions?.get(name)) {
                     t.insert("source".into(), serde_json::Value::from(source));
                 }
             }
@@ -197,11 +198,12 @@ fn parse(file: &Path, bytes: &[u8]) -> Result<Parsed, LoadError> {
 /// `source`, in the order halfway prefers them.
 const IMAGE_EXTENSIONS: [&str; 2] = ["KHR_texture_basisu", "EXT_texture_webp"];
 
-/// The image index a texture's `extensions` object names, if any.
-fn extension_image(extensions: Option<&serde_json::Value>) -> Option<u64> {
+/// The image index a texture's extensions name, if any; `extension` looks one up by
+/// name.
+fn extension_image<'v>(extension: impl Fn(&str) -> Option<&'v serde_json::Value>) -> Option<u64> {
     IMAGE_EXTENSIONS
         .iter()
-        .find_map(|name| extensions?.get(name)?.get("source")?.as_u64())
+        .find_map(|name| extension(name)?.get("source")?.as_u64())
 }
 
 fn validation_message(e: &gltf::json::validation::Error) -> &'static str {
@@ -506,13 +508,10 @@ impl<'a> Loader<'a> {
         }
         let name = image.name().unwrap_or("").to_string();
         let (bytes, mime) = match image.source() {
-            gltf::image::Source::View { view, mime_type } => {
-                let bytes = match self.buffers.decoded_views.get(&view.index()) {
-                    Some(decoded) => decoded.clone(),
-                    None => self.buffers.view_bytes(&view)?.to_vec(),
-                };
-                (bytes, Some(mime_type.to_string()))
-            }
+            gltf::image::Source::View { view, mime_type } => (
+                self.buffers.view_data(&view)?.to_vec(),
+                Some(mime_type.to_string()),
+            ),
             gltf::image::Source::Uri { uri, mime_type } => {
                 let (b, m) = self.read_uri(&format!("{what}.uri"), uri)?;
                 (b, mime_type.map(str::to_string).or(m))
@@ -532,14 +531,7 @@ impl<'a> Loader<'a> {
     /// The id of texture `tex` in this colour space, decoding its image and reading
     /// its sampler the first time.
     fn texture_id(&mut self, tex: &gltf::texture::Texture, srgb: bool) -> Result<u32, LoadError> {
-        let image_index = match extension_image(
-            tex.extensions()
-                .map(|e| {
-                    // The crate gives the extensions as a map; look them up as a JSON object.
-                    serde_json::Value::Object(e.clone())
-                })
-                .as_ref(),
-        ) {
+        let image_index = match extension_image(|name| tex.extension_value(name)) {
             Some(i) if (i as usize) < self.doc.images().len() => i as usize,
             Some(i) => {
                 return Err(LoadError::invalid(
@@ -1416,16 +1408,9 @@ impl<'a> Loader<'a> {
                 let sc = s
                     .as_ref()
                     .map_or(DVec3::ONE, |v| Vec3::from_slice(&v[3 * i..]).as_dvec3());
-                let ro = r.as_ref().map_or(DQuat::IDENTITY, |v| {
-                    let q = DQuat::from_array(
-                        [v[4 * i], v[4 * i + 1], v[4 * i + 2], v[4 * i + 3]].map(f64::from),
-                    );
-                    if q.length_squared() > 0.0 {
-                        q.normalize()
-                    } else {
-                        DQuat::IDENTITY
-                    }
-                });
+                let ro = r
+                    .as_ref()
+                    .map_or(DQuat::IDENTITY, |v| animation::quat(&v[4 * i..4 * i + 4]));
                 DMat4::from_scale_rotation_translation(sc, ro, tr)
             })
             .collect())
@@ -1514,10 +1499,7 @@ impl<'a> Loader<'a> {
             .and_then(|v| v.as_u64())
             .and_then(|v| self.doc.views().nth(v as usize))
             .ok_or_else(|| bad("bufferView is missing or out of range".into()))?;
-        let stream = match self.buffers.decoded_views.get(&view.index()) {
-            Some(d) => d.as_slice(),
-            None => self.buffers.view_bytes(&view)?,
-        };
+        let stream = self.buffers.view_data(&view)?;
         let ids = draco::attribute_ids(ext).map_err(bad)?;
         let points = positions.count();
         let index_count = prim.indices().map_or(points, |a| a.count());
@@ -1965,23 +1947,18 @@ fn check_flattened_size(
     meshes: &[Mesh],
     instances: &[Instance],
 ) -> Result<(), LoadError> {
-    let (mut vertices, mut triangles) = (0u64, 0u64);
+    let (mut vertices, mut triangles, mut bytes) = (0u64, 0u64, 0u64);
     for inst in instances {
         let m = &meshes[inst.mesh as usize];
         vertices += m.positions.len() as u64;
         triangles += m.indices.len() as u64;
+        bytes += world_bytes(m);
     }
-    let per_vertex =
-        48 + if meshes.iter().any(|m| m.uv1.is_some()) {
-            8
-        } else {
-            0
-        } + if meshes.iter().any(|m| m.colors.is_some()) {
-            16
-        } else {
-            0
-        };
-    let bytes = vertices * per_vertex + triangles * (17 + 64);
+    // Second texture coordinates and colours are stored for every vertex once any
+    // mesh has them.
+    let uv1 = meshes.iter().any(|m| m.uv1.is_some());
+    let colors = meshes.iter().any(|m| m.colors.is_some());
+    bytes += vertices * (if uv1 { 8 } else { 0 } + if colors { 16 } else { 0 });
     let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
     if vertices > u32::MAX as u64 || triangles > u32::MAX as u64 || bytes > WORLD_GEOMETRY_LIMIT {
         return Err(LoadError::invalid(

@@ -187,35 +187,26 @@ impl Compressed {
         };
         match (self.filter, self.stride) {
             (Filter::None, _) => {}
-            (Filter::Octahedral, 4) => {
+            // The filters see only bytes and the element size (the crate passes the
+            // slice's pointer and stride), so one signed element type serves the
+            // octahedral filter's signed and the colour filter's unsigned components.
+            (Filter::Octahedral | Filter::Color, 4) => {
                 let mut v = i8s(bytes);
-                meshopt::decode_filter_oct(&mut v);
+                if self.filter == Filter::Octahedral {
+                    meshopt::decode_filter_oct(&mut v);
+                } else {
+                    meshopt::decode_filter_color(&mut v);
+                }
                 put_i8s(&v, bytes);
             }
-            (Filter::Octahedral, _) => {
+            (Filter::Octahedral | Filter::Color, _) => {
                 let mut v = i16s(bytes);
-                meshopt::decode_filter_oct(&mut v);
-                put_i16s(&v, bytes);
-            }
-            (Filter::Color, 4) => {
-                let mut v: Vec<[u8; 4]> = bytes
-                    .chunks_exact(4)
-                    .map(|e| [e[0], e[1], e[2], e[3]])
-                    .collect();
-                meshopt::decode_filter_color(&mut v);
-                bytes.copy_from_slice(&v.concat());
-            }
-            (Filter::Color, _) => {
-                let mut v: Vec<[u16; 4]> = bytes
-                    .chunks_exact(8)
-                    .map(|e| std::array::from_fn(|k| u16::from_le_bytes([e[2 * k], e[2 * k + 1]])))
-                    .collect();
-                meshopt::decode_filter_color(&mut v);
-                for (e, x) in bytes.chunks_exact_mut(8).zip(&v) {
-                    for k in 0..4 {
-                        e[2 * k..2 * k + 2].copy_from_slice(&x[k].to_le_bytes());
-                    }
+                if self.filter == Filter::Octahedral {
+                    meshopt::decode_filter_oct(&mut v);
+                } else {
+                    meshopt::decode_filter_color(&mut v);
                 }
+                put_i16s(&v, bytes);
             }
             (Filter::Quaternion, _) => {
                 let mut v = i16s(bytes);
@@ -297,6 +288,49 @@ mod tests {
         assert_eq!(back, indices);
         // A cut stream is an error, not garbage or a crash.
         assert!(c.decode(&stream[..stream.len() / 2]).is_err());
+    }
+
+    /// The colour filter through both element widths, against the colours the
+    /// reference encoder was given (it quantises to the bits asked for).
+    #[test]
+    fn colour_filter_round_trips_in_8_and_16_bits() {
+        let colours: Vec<[f32; 4]> = (0..40)
+            .map(|i| {
+                let t = i as f32 / 39.0;
+                [t, 1.0 - t, (3.0 * t).fract(), 0.5 + 0.5 * t]
+            })
+            .collect();
+        let decoded = |stride: usize, stream: Vec<u8>| {
+            let ext = serde_json::json!({"buffer": 0, "byteLength": stream.len(),
+                "byteStride": stride, "count": colours.len(), "mode": "ATTRIBUTES",
+                "filter": "COLOR"});
+            Compressed::parse(NAMES[1], &ext)
+                .unwrap()
+                .decode(&stream)
+                .unwrap()
+        };
+        let bytes = decoded(
+            4,
+            meshopt::encode_vertex_buffer(&meshopt::encode_filter_color::<u8>(&colours, 8))
+                .unwrap(),
+        );
+        for (c, d) in colours.iter().zip(bytes.chunks_exact(4)) {
+            for k in 0..4 {
+                let e = (d[k] as f32 / 255.0 - c[k]).abs();
+                assert!(e <= 2.5 / 255.0, "{c:?} against {d:?}");
+            }
+        }
+        let bytes = decoded(
+            8,
+            meshopt::encode_vertex_buffer(&meshopt::encode_filter_color::<u16>(&colours, 16))
+                .unwrap(),
+        );
+        for (c, d) in colours.iter().zip(bytes.chunks_exact(8)) {
+            for k in 0..4 {
+                let v = u16::from_le_bytes([d[2 * k], d[2 * k + 1]]) as f32 / 65535.0;
+                assert!((v - c[k]).abs() <= 3.0 / 65535.0, "{c:?} against {d:?}");
+            }
+        }
     }
 
     #[test]

@@ -13,8 +13,8 @@ pub struct Target {
     pub tangents: Option<Vec<Vec3>>,
 }
 
-/// Adds each target's displacements times its weight. Normals and tangents are
-/// renormalised later, where the mesh is flattened.
+/// Adds each target's displacements times its weight. Normals come out unit length;
+/// tangents are renormalised later, where the mesh is flattened.
 pub fn morph(
     positions: &mut [Vec3],
     normals: Option<&mut Vec<Vec3>>,
@@ -25,35 +25,27 @@ pub fn morph(
     if live.is_empty() {
         return;
     }
-    for (i, p) in positions.iter_mut().enumerate() {
-        let mut d = p.as_dvec3();
+    // Vertex i of `base` plus the live targets' displacements of one attribute.
+    let displaced = |i: usize, base: Vec3, of: fn(&Target) -> &Option<Vec<Vec3>>| {
+        let mut d = base.as_dvec3();
         for t in &live {
-            if let Some(dp) = &t.positions {
-                d += dp[i].as_dvec3() * t.weight as f64;
+            if let Some(delta) = of(t) {
+                d += delta[i].as_dvec3() * t.weight as f64;
             }
         }
-        *p = d.as_vec3();
+        d.as_vec3()
+    };
+    for (i, p) in positions.iter_mut().enumerate() {
+        *p = displaced(i, *p, |t| &t.positions);
     }
     if let Some(normals) = normals {
         for (i, n) in normals.iter_mut().enumerate() {
-            let mut d = n.as_dvec3();
-            for t in &live {
-                if let Some(dn) = &t.normals {
-                    d += dn[i].as_dvec3() * t.weight as f64;
-                }
-            }
-            *n = d.as_vec3().normalize_or_zero();
+            *n = displaced(i, *n, |t| &t.normals).normalize_or_zero();
         }
     }
     if let Some(tangents) = tangents {
         for (i, tan) in tangents.iter_mut().enumerate() {
-            let mut d = tan.truncate().as_dvec3();
-            for t in &live {
-                if let Some(dt) = &t.tangents {
-                    d += dt[i].as_dvec3() * t.weight as f64;
-                }
-            }
-            *tan = d.as_vec3().extend(tan.w);
+            *tan = displaced(i, tan.truncate(), |t| &t.tangents).extend(tan.w);
         }
     }
 }
