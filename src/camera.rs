@@ -109,7 +109,7 @@ pub fn choose(
             framed: false,
         },
         None => ChosenCamera {
-            camera: Camera::auto_frame(&scene.geometry.bounds(), w, h),
+            camera: Camera::auto_frame(&scene.bounds(), w, h),
             framed: true,
         },
     })

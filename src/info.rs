@@ -21,12 +21,25 @@ pub fn report(
     let _ = writeln!(
         s,
         "geometry     {} triangles in world space ({} in {} meshes, {} instances), {} vertices",
-        g.triangle_count(),
+        scene.triangle_count(),
         mesh_tris,
         scene.meshes.len(),
         scene.instances.len(),
-        g.positions.len()
+        g.positions.len() as u64 + scene.instanced.world_vertex_count()
     );
+    let inst = &scene.instanced;
+    if !inst.is_empty() {
+        let proto_tris: usize = inst.prototypes.iter().map(|p| p.triangle_count()).sum();
+        let _ = writeln!(
+            s,
+            "instancing   {} placements of {} meshes ({} triangles) kept as instances in the acceleration structure, {} triangles copied; {:.1} MB for the instanced meshes and placements (--instancing)",
+            inst.placements.len(),
+            inst.prototypes.len(),
+            proto_tris,
+            g.triangle_count(),
+            inst.memory_bytes() as f64 / 1e6
+        );
+    }
     if scene.stats.degenerate_triangles > 0 {
         let _ = writeln!(
             s,
@@ -38,7 +51,7 @@ pub fn report(
     if st.skinned_meshes + st.morphed_meshes + st.gpu_instanced_nodes > 0 {
         let _ = writeln!(
             s,
-            "             {} skinned, {} morphed; {} instances from EXT_mesh_gpu_instancing on {} nodes (copied into world space)",
+            "             {} skinned, {} morphed; {} instances from EXT_mesh_gpu_instancing on {} nodes",
             st.skinned_meshes, st.morphed_meshes, st.gpu_instances, st.gpu_instanced_nodes
         );
     }
@@ -98,7 +111,18 @@ pub fn report(
             .as_deref()
             .unwrap_or("as the file states it without animation (--frame-time, --animation)")
     );
-    let b = g.bounds();
+    if let Some(m) = &scene.geometry.motion {
+        let bytes: usize = m.steps.iter().map(|s| s.positions.len() * 40).sum();
+        let _ = writeln!(
+            s,
+            "motion       {} of {} triangles moving over the shutter, posed at {} time steps ({:.1} MB)",
+            m.moving_triangles(),
+            g.triangle_count(),
+            m.steps.len(),
+            bytes as f64 / 1e6
+        );
+    }
+    let b = scene.bounds();
     if b.is_empty() {
         let _ = writeln!(s, "bounds       empty");
     } else {

@@ -10,13 +10,14 @@
 //! choice would weigh an emitter at infinity by the flux through the bounding sphere's
 //! disk, which grows with the scene and would starve a lamp in a large room.
 
-use glam::{Vec2, Vec3A};
+use glam::{Vec2, Vec3, Vec3A};
 use std::f32::consts::PI;
 
 use crate::environment::Environment;
 use crate::sampling::{uniform_triangle, AliasTable, Frame, TriangleGrid};
+use crate::scene::motion;
 use crate::scene::{PunctualKind, Scene};
-use crate::shading::{sampled_emission, surface_point, triangle_area};
+use crate::shading::{sampled_emission, surface_point, triangle_area, SurfaceHit};
 
 #[derive(Clone, Debug)]
 pub enum Emitter {
@@ -90,7 +91,7 @@ pub struct SceneDisk {
 
 impl SceneDisk {
     pub fn of(scene: &Scene) -> SceneDisk {
-        let b = scene.geometry.bounds();
+        let b = scene.bounds();
         // Just outside the bounding sphere, so the disk lies outside every surface;
         // any disk will do for a scene without extent.
         let r = 0.5 * (b.max - b.min).length() * 1.01;
@@ -253,6 +254,9 @@ pub struct Lights {
     table: AliasTable,
     /// Triangle id → emitter index (u32::MAX: not an emitter).
     emitter_of_prim: Vec<u32>,
+    /// Per emitter, where the scene moves: a moving triangle's vertices at each time
+    /// step of the shutter (None for the rest). Empty for a still scene.
+    emitter_steps: Vec<Option<Box<[[Vec3; 3]]>>>,
     /// The power of the scene's own emitters and directional lights (W, luminance).
     pub total_power: f64,
     pub environment: Option<Environment>,
@@ -302,6 +306,7 @@ impl Lights {
         let mut emitters = Vec::new();
         let mut power = Vec::new();
         let mut emitter_of_prim = vec![u32::MAX; g.triangle_count()];
+        let mut emitter_steps = Vec::new();
         let mut grids = Vec::new();
         let tex_means: Vec<Option<Vec3A>> = scene
             .materials
@@ -316,15 +321,35 @@ impl Lights {
             }
             let [a, b, c] = g.triangle(prim).map(Vec3A::from);
             let area = triangle_area(a, b, c);
+            let steps = g
+                .motion
+                .as_ref()
+                .filter(|m| m.moving[prim as usize])
+                .map(|m| {
+                    (0..m.steps.len())
+                        .map(|k| m.triangle_at_step(g, prim, k))
+                        .collect::<Box<[_]>>()
+                });
+            // A moving emitter is chosen by its largest area over the shutter, so that
+            // one that grows from nothing is still chosen.
+            let largest = steps.as_ref().map_or(area, |s| {
+                s.iter()
+                    .map(|t| triangle_area(t[0].into(), t[1].into(), t[2].into()))
+                    .fold(area, f32::max)
+            });
             let sides = if m.double_sided { 2.0 } else { 1.0 };
             let grid_table = radiance_grid(scene, prim);
             let lum = match &grid_table {
                 Some((lum, _)) => *lum,
                 None => luminance(Vec3A::from(m.emissive) * tex_means[mid].unwrap_or(Vec3A::ONE)),
             };
-            let phi = PI * area * lum * sides;
+            let phi = PI * largest * lum * sides;
             if !(phi > 0.0 && phi.is_finite()) {
                 continue;
+            }
+            if g.motion.is_some() {
+                emitter_steps.resize(emitters.len(), None);
+                emitter_steps.push(steps);
             }
             let grid = grid_table.map(|(_, table)| {
                 grids.push(table);
@@ -416,10 +441,37 @@ impl Lights {
             table: AliasTable::new(&power),
             emitters,
             emitter_of_prim,
+            emitter_steps,
             total_power,
             environment: environment_emitter.and(environment),
             environment_emitter,
             disk,
+        }
+    }
+
+    /// Emitter `k`'s triangle (world triangle `prim`) at the sample's time.
+    #[inline]
+    fn triangle_now(&self, scene: &Scene, k: usize, prim: u32) -> [Vec3A; 3] {
+        match self.emitter_steps.get(k) {
+            Some(Some(steps)) => {
+                let (s, f) = motion::segment(steps.len(), motion::sample_time());
+                [0, 1, 2].map(|i| Vec3A::from(steps[s][i].lerp(steps[s + 1][i], f)))
+            }
+            _ => scene.geometry.triangle(prim).map(Vec3A::from),
+        }
+    }
+
+    /// Emitter `k`'s area (`area` where it does not move) at the sample's time.
+    #[inline]
+    fn area_now(&self, k: usize, area: f32) -> f32 {
+        match self.emitter_steps.get(k) {
+            Some(Some(steps)) => {
+                let (s, f) = motion::segment(steps.len(), motion::sample_time());
+                let [a, b, c] =
+                    [0, 1, 2].map(|i| Vec3A::from(steps[s][i].lerp(steps[s + 1][i], f)));
+                triangle_area(a, b, c)
+            }
+            _ => area,
         }
     }
 
@@ -457,6 +509,20 @@ impl Lights {
         self.emitter_of_prim[prim as usize] != u32::MAX
     }
 
+    /// Whether a hit is on an emitter (instances never are: `scene::Instancing`).
+    pub fn is_emitter_hit(&self, hit: &SurfaceHit) -> bool {
+        hit.inst == crate::accel::NO_INSTANCE && self.is_emitter(hit.prim)
+    }
+
+    /// `pdf_pos` at a hit: zero off the emitters.
+    pub fn pdf_pos_hit(&self, hit: &SurfaceHit) -> f32 {
+        if hit.inst == crate::accel::NO_INSTANCE {
+            self.pdf_pos(hit.prim, hit.b)
+        } else {
+            0.0
+        }
+    }
+
     /// Chooses an emitter by power and a point on it.
     pub fn sample(&self, scene: &Scene, u_select: f32, u: Vec2) -> Option<LightSample> {
         let (k, pmf) = self.table.sample(u_select)?;
@@ -465,7 +531,7 @@ impl Lights {
                 let (b1, b2, pdf_pos) = match grid {
                     None => {
                         let (b1, b2) = uniform_triangle(u);
-                        (b1, b2, pmf / area)
+                        (b1, b2, pmf / self.area_now(k, area))
                     }
                     Some(gi) => {
                         let table = &self.grids[gi as usize];
@@ -477,7 +543,7 @@ impl Lights {
                         (b.x, b.y, self.pdf_pos(prim, b))
                     }
                 };
-                let [p0, p1, p2] = scene.geometry.triangle(prim).map(Vec3A::from);
+                let [p0, p1, p2] = self.triangle_now(scene, k, prim);
                 LightSample {
                     p: (1.0 - b1 - b2) * p0 + b1 * p1 + b2 * p2,
                     n: crate::shading::face_normal(p0, p1, p2),
@@ -610,13 +676,14 @@ impl Lights {
         match self.emitters[k as usize] {
             Emitter::Triangle {
                 area, grid: None, ..
-            } => self.table.pmf(k as usize) / area,
+            } => self.table.pmf(k as usize) / self.area_now(k as usize, area),
             Emitter::Triangle {
                 area,
                 grid: Some(gi),
                 ..
             } => {
                 let pmf_slot = self.grids[gi as usize].pmf(GRID.slot_of(b));
+                let area = self.area_now(k as usize, area);
                 self.table.pmf(k as usize) * pmf_slot * grid_cells() / area
             }
             Emitter::Point { .. }

@@ -4,9 +4,10 @@
 
 use glam::{Vec2, Vec3A, Vec4};
 
-use crate::accel::{alpha, Hit, Ray};
+use crate::accel::{alpha, Hit, Ray, NO_INSTANCE};
 use crate::bsdf::{Bsdf, BsdfParams};
-use crate::scene::{AlphaMode, Scene, TextureRef};
+use crate::scene::motion::{self, Motion, MotionStep};
+use crate::scene::{AlphaMode, Geometry, Placement, Scene, TextureRef};
 
 #[derive(Clone, Copy, Debug)]
 pub struct SurfaceHit {
@@ -19,6 +20,8 @@ pub struct SurfaceHit {
     pub uv: [Vec2; 2],
     pub color: Vec4,
     pub prim: u32,
+    /// The placement whose prototype `prim` is a triangle of, or `NO_INSTANCE`.
+    pub inst: u32,
     /// Barycentrics (b1, b2) of the point in its triangle.
     pub b: Vec2,
     pub material: u32,
@@ -58,6 +61,110 @@ pub fn triangle_area(a: Vec3A, b: Vec3A, c: Vec3A) -> f32 {
     }
 }
 
+/// Where a triangle's world-space vertex data come from: the world's copies as
+/// stored, or a prototype's object-space data through a placement. Shading is
+/// generic over the two, so a scene without instances reads its arrays as before.
+trait Vertices {
+    fn geometry(&self) -> &Geometry;
+    fn position(&self, i: usize) -> Vec3A;
+    fn normal(&self, i: usize) -> Vec3A;
+    fn tangent(&self, i: usize) -> Vec4;
+}
+
+struct World<'a>(&'a Geometry);
+
+impl Vertices for World<'_> {
+    #[inline(always)]
+    fn geometry(&self) -> &Geometry {
+        self.0
+    }
+    #[inline(always)]
+    fn position(&self, i: usize) -> Vec3A {
+        Vec3A::from(self.0.positions[i])
+    }
+    #[inline(always)]
+    fn normal(&self, i: usize) -> Vec3A {
+        Vec3A::from(self.0.normals[i])
+    }
+    #[inline(always)]
+    fn tangent(&self, i: usize) -> Vec4 {
+        self.0.tangents[i]
+    }
+}
+
+/// A prototype's vertices transformed as `scene::flatten` transforms a copy's, so that
+/// an instance shades exactly as its copy would.
+struct Placed<'a>(&'a Geometry, &'a Placement);
+
+impl Vertices for Placed<'_> {
+    fn geometry(&self) -> &Geometry {
+        self.0
+    }
+    fn position(&self, i: usize) -> Vec3A {
+        Vec3A::from(self.1.to_world.transform_point3(self.0.positions[i]))
+    }
+    fn normal(&self, i: usize) -> Vec3A {
+        Vec3A::from((self.1.normal_to_world * self.0.normals[i]).normalize_or_zero())
+    }
+    fn tangent(&self, i: usize) -> Vec4 {
+        let t = self.0.tangents[i];
+        let m = glam::Mat3::from_mat4(self.1.to_world);
+        let w = if self.1.mirror { -t.w } else { t.w };
+        (m * t.truncate()).normalize_or_zero().extend(w)
+    }
+}
+
+/// The world's vertices at the sample's time, where the triangle moves during the
+/// shutter: each interpolated linearly between the two time steps around it.
+struct Moving<'a> {
+    g: &'a Geometry,
+    a: &'a MotionStep,
+    b: &'a MotionStep,
+    f: f32,
+}
+
+impl<'a> Moving<'a> {
+    fn now(g: &'a Geometry, m: &'a Motion) -> Moving<'a> {
+        let (k, f) = motion::segment(m.steps.len(), motion::sample_time());
+        Moving {
+            g,
+            a: &m.steps[k],
+            b: &m.steps[k + 1],
+            f,
+        }
+    }
+}
+
+impl Vertices for Moving<'_> {
+    fn geometry(&self) -> &Geometry {
+        self.g
+    }
+    fn position(&self, i: usize) -> Vec3A {
+        Vec3A::from(self.a.positions[i].lerp(self.b.positions[i], self.f))
+    }
+    fn normal(&self, i: usize) -> Vec3A {
+        Vec3A::from(self.a.normals[i].lerp(self.b.normals[i], self.f)).normalize_or_zero()
+    }
+    fn tangent(&self, i: usize) -> Vec4 {
+        let (ta, tb) = (self.a.tangents[i], self.b.tangents[i]);
+        let t = ta
+            .truncate()
+            .lerp(tb.truncate(), self.f)
+            .normalize_or_zero();
+        t.extend(ta.w)
+    }
+}
+
+/// The moving vertices of world triangle `prim` now, if it moves.
+#[inline(always)]
+fn moving(scene: &Scene, prim: u32) -> Option<Moving<'_>> {
+    let g = &scene.geometry;
+    match &g.motion {
+        Some(m) if m.moving[prim as usize] => Some(Moving::now(g, m)),
+        _ => None,
+    }
+}
+
 /// What every point of a triangle has, whatever reads it: its vertex indices,
 /// barycentrics, position, face normal and rounding scale.
 struct TrianglePoint {
@@ -69,36 +176,62 @@ struct TrianglePoint {
 }
 
 #[inline(always)]
-fn triangle_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> TrianglePoint {
-    let g = &scene.geometry;
+fn triangle_point<V: Vertices>(v: &V, prim: u32, b1: f32, b2: f32, mirror: bool) -> TrianglePoint {
+    let g = v.geometry();
     let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
     let b0 = 1.0 - b1 - b2;
-    let (p0, p1, p2) = (
-        Vec3A::from(g.positions[i0]),
-        Vec3A::from(g.positions[i1]),
-        Vec3A::from(g.positions[i2]),
-    );
+    let (p0, p1, p2) = (v.position(i0), v.position(i1), v.position(i2));
+    // A mirroring placement turns the winding; its copy has it turned back.
+    let ng = face_normal(p0, p1, p2);
     TrianglePoint {
         indices: [i0, i1, i2],
         b: [b0, b1, b2],
         p: b0 * p0 + b1 * p1 + b2 * p2,
-        ng: face_normal(p0, p1, p2),
+        ng: if mirror { -ng } else { ng },
         scale: p0.abs().max(p1.abs()).max(p2.abs()).max_element(),
     }
 }
 
-/// The point at barycentrics (b1, b2) of triangle `prim`.
+/// The point at barycentrics (b1, b2) of the world's triangle `prim` (at the sample's
+/// time, where it moves).
 pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
-    let g = &scene.geometry;
+    if let Some(v) = moving(scene, prim) {
+        return surface_point_of(scene, &v, prim, b1, b2, NO_INSTANCE);
+    }
+    surface_point_of(scene, &World(&scene.geometry), prim, b1, b2, NO_INSTANCE)
+}
+
+/// The point at barycentrics (b1, b2) of triangle `prim` of placement `inst`'s
+/// prototype (or of the world, for `NO_INSTANCE`).
+pub fn instance_point(scene: &Scene, inst: u32, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
+    if inst == NO_INSTANCE {
+        return surface_point(scene, prim, b1, b2);
+    }
+    let placement = &scene.instanced.placements[inst as usize];
+    let g = &scene.instanced.prototypes[placement.prototype as usize];
+    surface_point_of(scene, &Placed(g, placement), prim, b1, b2, inst)
+}
+
+#[inline(always)]
+fn surface_point_of<V: Vertices>(
+    scene: &Scene,
+    v: &V,
+    prim: u32,
+    b1: f32,
+    b2: f32,
+    inst: u32,
+) -> SurfaceHit {
+    let g = v.geometry();
+    let mirror = inst != NO_INSTANCE && scene.instanced.placements[inst as usize].mirror;
     let TrianglePoint {
         indices: [i0, i1, i2],
         b,
         p,
         ng,
         scale,
-    } = triangle_point(scene, prim, b1, b2);
+    } = triangle_point(v, prim, b1, b2, mirror);
     let b0 = b[0];
-    let n = vertex_normal(scene, prim, b, ng);
+    let n = vertex_normal(v, prim, b, ng);
     let uv0 = b0 * g.uv0[i0] + b1 * g.uv0[i1] + b2 * g.uv0[i2];
     let uv1 = if g.has_uv1 {
         b0 * g.uv1[i0] + b1 * g.uv1[i1] + b2 * g.uv1[i2]
@@ -109,6 +242,7 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
     let m = &scene.materials[material as usize];
     let n = mapped_normal(
         scene,
+        v,
         prim,
         b,
         n,
@@ -131,6 +265,7 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
         uv: [uv0, uv1],
         color,
         prim,
+        inst,
         b: Vec2::new(b1, b2),
         material,
         scale,
@@ -145,13 +280,17 @@ pub fn surface_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
 /// so the shading normal is the face normal and there are no texture coordinates or
 /// colour; elsewhere it is `surface_point` in full. A room's emitters are uniform: this
 /// skips the normal and texture-coordinate interpolation, the normal-map test and the
-/// material's lookups that `surface_point` makes for every light point.
+/// material's lookups that `surface_point` makes for every light point. Emitters are
+/// never instanced (`scene::Instancing`).
 pub fn light_sample_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> SurfaceHit {
     let material = scene.geometry.triangle_material[prim as usize];
     if !scene.materials[material as usize].emits_uniformly() {
         return surface_point(scene, prim, b1, b2);
     }
-    let TrianglePoint { p, ng, scale, .. } = triangle_point(scene, prim, b1, b2);
+    let TrianglePoint { p, ng, scale, .. } = match moving(scene, prim) {
+        Some(v) => triangle_point(&v, prim, b1, b2, false),
+        None => triangle_point(&World(&scene.geometry), prim, b1, b2, false),
+    };
     SurfaceHit {
         p,
         ng,
@@ -159,6 +298,7 @@ pub fn light_sample_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> Surface
         uv: [Vec2::ZERO; 2],
         color: Vec4::ONE,
         prim,
+        inst: NO_INSTANCE,
         b: Vec2::new(b1, b2),
         material,
         scale,
@@ -168,14 +308,13 @@ pub fn light_sample_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> Surface
 /// The interpolated vertex normal at barycentrics `b` of triangle `prim` where it is
 /// smooth, else (or where the normals cancel) the geometric normal `ng`.
 #[inline(always)]
-fn vertex_normal(scene: &Scene, prim: u32, b: [f32; 3], ng: Vec3A) -> Vec3A {
-    let g = &scene.geometry;
+fn vertex_normal<V: Vertices>(v: &V, prim: u32, b: [f32; 3], ng: Vec3A) -> Vec3A {
+    let g = v.geometry();
     if !g.triangle_smooth[prim as usize] {
         return ng;
     }
     let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
-    let vn = Vec3A::from(b[0] * g.normals[i0] + b[1] * g.normals[i1] + b[2] * g.normals[i2])
-        .normalize_or_zero();
+    let vn = (b[0] * v.normal(i0) + b[1] * v.normal(i1) + b[2] * v.normal(i2)).normalize_or_zero();
     if vn == Vec3A::ZERO {
         ng
     } else {
@@ -188,8 +327,9 @@ fn vertex_normal(scene: &Scene, prim: u32, b: [f32; 3], ng: Vec3A) -> Vec3A {
 /// itself where there is no map or the scene has no tangents.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn mapped_normal(
+fn mapped_normal<V: Vertices>(
     scene: &Scene,
+    v: &V,
     prim: u32,
     b: [f32; 3],
     n: Vec3A,
@@ -198,19 +338,19 @@ fn mapped_normal(
     scale: f32,
     uv: &[Vec2; 2],
 ) -> Vec3A {
-    let g = &scene.geometry;
-    let (true, Some(tex)) = (g.has_tangents, tex) else {
+    let (true, Some(tex)) = (v.geometry().has_tangents, tex) else {
         return n;
     };
-    mapped_normal_at(scene, prim, b, n, ng, tex, scale, uv)
+    mapped_normal_at(scene, v, prim, b, n, ng, tex, scale, uv)
 }
 
 /// `mapped_normal` where there is a map: kept out of line, so that the common case
 /// (no map) inlines into every hit.
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn mapped_normal_at(
+fn mapped_normal_at<V: Vertices>(
     scene: &Scene,
+    v: &V,
     prim: u32,
     b: [f32; 3],
     n: Vec3A,
@@ -219,11 +359,12 @@ fn mapped_normal_at(
     scale: f32,
     uv: &[Vec2; 2],
 ) -> Vec3A {
-    let g = &scene.geometry;
+    let g = v.geometry();
     let texel = lookup_ref(scene, tex, uv);
     let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
-    let t = b[0] * g.tangents[i0] + b[1] * g.tangents[i1] + b[2] * g.tangents[i2];
-    normal_mapped(n, ng, t, g.tangents[i0].w, texel, scale)
+    let (t0, t1, t2) = (v.tangent(i0), v.tangent(i1), v.tangent(i2));
+    let t = b[0] * t0 + b[1] * t1 + b[2] * t2;
+    normal_mapped(n, ng, t, t0.w, texel, scale)
 }
 
 /// The clear coat's normal at a hit (`KHR_materials_clearcoat`): the interpolated
@@ -233,11 +374,24 @@ fn mapped_normal_at(
 #[cold]
 #[inline(never)]
 pub fn coat_normal(scene: &Scene, hit: &SurfaceHit) -> Vec3A {
+    if hit.inst == NO_INSTANCE {
+        match moving(scene, hit.prim) {
+            Some(v) => coat_normal_of(scene, &v, hit),
+            None => coat_normal_of(scene, &World(&scene.geometry), hit),
+        }
+    } else {
+        let placement = &scene.instanced.placements[hit.inst as usize];
+        let g = &scene.instanced.prototypes[placement.prototype as usize];
+        coat_normal_of(scene, &Placed(g, placement), hit)
+    }
+}
+
+fn coat_normal_of<V: Vertices>(scene: &Scene, v: &V, hit: &SurfaceHit) -> Vec3A {
     let m = &scene.materials[hit.material as usize];
     let b = [1.0 - hit.b.x - hit.b.y, hit.b.x, hit.b.y];
-    let n = vertex_normal(scene, hit.prim, b, hit.ng);
+    let n = vertex_normal(v, hit.prim, b, hit.ng);
     let (tex, scale) = (&m.clearcoat_normal_tex, m.clearcoat_normal_scale);
-    let n = mapped_normal(scene, hit.prim, b, n, hit.ng, tex, scale, &hit.uv);
+    let n = mapped_normal(scene, v, hit.prim, b, n, hit.ng, tex, scale, &hit.uv);
     if n.dot(hit.ng) < 0.0 {
         -n
     } else {
@@ -280,7 +434,11 @@ pub fn normal_mapped(n: Vec3A, ng: Vec3A, t: Vec4, w: f32, texel: Vec4, scale: f
 }
 
 pub fn surface_hit(scene: &Scene, hit: &Hit) -> SurfaceHit {
-    surface_point(scene, hit.prim, hit.u, hit.v)
+    if hit.inst == NO_INSTANCE {
+        surface_point(scene, hit.prim, hit.u, hit.v)
+    } else {
+        instance_point(scene, hit.inst, hit.prim, hit.u, hit.v)
+    }
 }
 
 #[inline]
@@ -391,6 +549,7 @@ pub fn uniform_bsdfs(scene: &Scene) -> Vec<Option<Bsdf>> {
                     uv: [Vec2::ZERO; 2],
                     color: Vec4::ONE,
                     prim: 0,
+                    inst: NO_INSTANCE,
                     b: Vec2::ZERO,
                     material: k as u32,
                     scale: 0.0,

@@ -17,7 +17,7 @@
 use glam::{Vec2, Vec3A};
 
 use super::{Hit, HitFilter, Ray};
-use crate::scene::{AlphaMode, Material, Scene, Texture, TextureRef};
+use crate::scene::{AlphaMode, Geometry, Material, Scene, Texture, TextureRef};
 
 /// The fraction of the surface present at a point whose alpha is `alpha`: 0 or 1 for
 /// a cut-out (opaque where α ≥ the cutoff, as the specification says), α for a blend.
@@ -43,11 +43,12 @@ pub fn coverage_of(mode: AlphaMode, cutoff: f32, alpha: f32) -> f32 {
     }
 }
 
-/// A uniform number in [0, 1) from the ray and the triangle. A function of the query,
-/// not a random stream: both backends, and repeated tests of one candidate (Embree
-/// may report a triangle twice), make the same decision.
+/// A uniform number in [0, 1) from the ray and the triangle (`prim` of placement
+/// `inst`). A function of the query, not a random stream: both backends, and repeated
+/// tests of one candidate (Embree may report a triangle twice), make the same
+/// decision. The ray is the world-space query, also inside instances.
 #[inline]
-pub fn hash_unit(ray: &Ray, prim: u32) -> f32 {
+pub fn hash_unit(ray: &Ray, prim: u32, inst: u32) -> f32 {
     #[inline]
     fn mix(mut z: u64) -> u64 {
         // The splitmix64 finaliser.
@@ -57,7 +58,9 @@ pub fn hash_unit(ray: &Ray, prim: u32) -> f32 {
     }
     let o = ray.origin;
     let d = ray.dir;
-    let mut h = mix(prim as u64 ^ 0x243f_6a88_85a3_08d3);
+    // The world's own triangles hash as they did before instances existed.
+    let key = prim as u64 | (inst as u64).wrapping_add(1) << 32;
+    let mut h = mix(key ^ 0x243f_6a88_85a3_08d3);
     for x in [o.x, o.y, o.z, d.x, d.y, d.z] {
         h = mix(h.wrapping_add(0x9e37_79b9_7f4a_7c15) ^ x.to_bits() as u64);
     }
@@ -93,9 +96,14 @@ fn is_tested(m: &Material) -> bool {
 }
 
 impl AlphaTest {
-    /// The filter for `scene`, or None when no triangle needs one.
+    /// The filter for the scene's world geometry, or None when no triangle needs one.
     pub fn from_scene(scene: &Scene) -> Option<AlphaTest> {
-        let g = &scene.geometry;
+        Self::from_geometry(scene, &scene.geometry)
+    }
+
+    /// The filter for `g`, the world's or a prototype's triangles, with `scene`'s
+    /// materials and textures; None when no triangle needs one.
+    pub fn from_geometry(scene: &Scene, g: &Geometry) -> Option<AlphaTest> {
         if !g
             .triangle_material
             .iter()
@@ -190,7 +198,7 @@ impl HitFilter for AlphaTest {
             return true;
         }
         let c = self.coverage(hit.prim, hit.u, hit.v);
-        c >= 1.0 || (c > 0.0 && hash_unit(ray, hit.prim) < c)
+        c >= 1.0 || (c > 0.0 && hash_unit(ray, hit.prim, hit.inst) < c)
     }
 }
 
@@ -211,7 +219,7 @@ mod tests {
                 Vec3A::new(t.sin(), 0.25 * t, 1.0 - t.cos()),
                 Vec3A::new(0.3, -1.0, 0.1 * t),
             );
-            let u = hash_unit(&ray, (i % 7) as u32);
+            let u = hash_unit(&ray, (i % 7) as u32, crate::accel::NO_INSTANCE);
             assert!((0.0..1.0).contains(&u));
             counts[(u * bins as f32) as usize] += 1;
         }

@@ -4,17 +4,17 @@
 //! children a visit pushes on the stack are prefetched as they are pushed: a traversal
 //! waits mostly on its node loads, and this overlaps them with the nearer subtree.
 //!
-//! Instances are flattened into world space before the build rather than kept as a
-//! two-level structure: a single-level tree over world triangles needs no per-instance
-//! ray transform and no overlapping instance boxes, which is faster per ray, and the
-//! memory it costs (one copy of each instanced mesh) is small for the scenes a path
-//! tracer is given; `halfway info` reports it.
+//! Instances are usually copied into world space before the build rather than kept
+//! as a two-level structure: a single-level tree over world triangles needs no
+//! per-instance ray transform and no overlapping instance boxes, which is faster per
+//! ray. Meshes placed so often that copies would not fit stay instances, in the top
+//! level that `instanced.rs` puts over this tree.
 
 use glam::{Vec3, Vec4};
 use rayon::prelude::*;
 
 use super::triangle::{self, RayShear, Tri4};
-use super::{Hit, HitFilter, Ray, RayQuery};
+use super::{Hit, HitFilter, Ray, RayQuery, NO_INSTANCE};
 use crate::scene::{Bounds, Geometry};
 use std::sync::Arc;
 
@@ -22,7 +22,7 @@ const BINS: usize = 16;
 /// Triangles tested by one SIMD pack: a leaf of up to this many costs one test.
 const PACK: usize = 4;
 const MAX_LEAF: usize = PACK;
-const MAX_DEPTH: usize = 60;
+pub(super) const MAX_DEPTH: usize = 60;
 /// Children per wide node: a multiple of four, tested four at a time. Eight rather
 /// than four makes the tree a third shallower, which pays because a traversal waits
 /// mostly on loading nodes (+10–15% rays/s on both queries, `halfway bench-rays`).
@@ -37,6 +37,15 @@ thread_local! {
         const { std::cell::RefCell::new(Vec::new()) };
 }
 
+/// The query a traversal answers: the ray as asked, which the hit filter is given,
+/// and the placement whose prototype this tree is (`NO_INSTANCE` for the world's).
+/// Hits carry `inst`.
+#[derive(Clone, Copy)]
+pub(super) struct Query<'a> {
+    pub(super) ray: &'a Ray,
+    pub(super) inst: u32,
+}
+
 /// A child waiting on the traversal stack: a wide node (`count == 0`) or a leaf of
 /// `count` packs, and the distance at which the ray enters its box.
 #[derive(Clone, Copy, Default)]
@@ -49,18 +58,19 @@ struct StackEntry {
 const PARALLEL_THRESHOLD: usize = 16 * 1024;
 /// Conservative box test: widen the far distance by 2γ(3) (Ize 2013) so that rounding
 /// never culls a box the exact test would enter.
-const BOX_EPS: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+pub(super) const BOX_EPS: f32 =
+    1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
-struct Node {
-    min: [f32; 3],
+pub(super) struct Node {
+    pub(super) min: [f32; 3],
     /// Leaf: first triangle in leaf order. Interior: index of the right child (the
     /// left child follows its parent).
-    offset: u32,
-    max: [f32; 3],
+    pub(super) offset: u32,
+    pub(super) max: [f32; 3],
     /// Triangles in the leaf; 0 for interior nodes.
-    count: u32,
+    pub(super) count: u32,
 }
 
 pub struct Bvh {
@@ -260,9 +270,9 @@ fn min_or_first(a: Vec4, b: Vec4) -> Vec4 {
 }
 
 #[derive(Clone, Copy)]
-struct PrimInfo {
-    bounds: Bounds,
-    centroid: Vec3,
+pub(super) struct PrimInfo {
+    pub(super) bounds: Bounds,
+    pub(super) centroid: Vec3,
 }
 
 #[derive(Clone, Copy)]
@@ -306,8 +316,10 @@ fn merge_bins(mut a: Bins, b: &Bins) -> Bins {
     a
 }
 
-struct Builder<'a> {
-    info: &'a [PrimInfo],
+/// The binned SAH builder, over anything with a box (triangles here, instances in
+/// `instanced.rs`).
+pub(super) struct Builder<'a> {
+    pub(super) info: &'a [PrimInfo],
 }
 
 impl Builder<'_> {
@@ -332,7 +344,7 @@ impl Builder<'_> {
 
     /// Builds the subtree over `refs`; node offsets are relative to the returned
     /// vector and leaf offsets relative to the start of `refs`.
-    fn build(&self, refs: &mut [u32], depth: usize) -> Vec<Node> {
+    pub(super) fn build(&self, refs: &mut [u32], depth: usize) -> Vec<Node> {
         let mut nodes = Vec::with_capacity(2 * refs.len() / 2 + 1);
         self.build_into(refs, depth, 0, &mut nodes);
         nodes
@@ -482,6 +494,12 @@ fn partition(refs: &mut [u32], left: impl Fn(u32) -> bool) -> usize {
 
 impl Bvh {
     pub fn build(geometry: &Geometry) -> Bvh {
+        Self::build_over(geometry, (0..geometry.triangle_count() as u32).collect())
+    }
+
+    /// The tree over the triangles `prims` of `geometry` only (hits name them by their
+    /// ids in `geometry`).
+    pub fn build_over(geometry: &Geometry, prims: Vec<u32>) -> Bvh {
         let start = std::time::Instant::now();
         let n = geometry.triangle_count();
         let info: Vec<PrimInfo> = (0..n as u32)
@@ -498,7 +516,8 @@ impl Bvh {
                 }
             })
             .collect();
-        let mut refs: Vec<u32> = (0..n as u32).collect();
+        let mut refs = prims;
+        let n = refs.len();
         let nodes = if n == 0 {
             Vec::new()
         } else {
@@ -565,9 +584,11 @@ impl Bvh {
     /// Tests leaf `count` packs from `first` against hits nearer than `closest`; true
     /// when one was found (and made the new closest).
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn test_leaf(
         &self,
         ray: &Ray,
+        query: Query,
         shear: &mut Option<RayShear>,
         first: u32,
         count: u32,
@@ -589,9 +610,10 @@ impl Bvh {
                         prim: pack.prim[lane],
                         u: hits.b1[lane],
                         v: hits.b2[lane],
+                        inst: query.inst,
                     };
                     if let Some(f) = &self.filter {
-                        if !f.accepts(ray, &hit) {
+                        if !f.accepts(query.ray, &hit) {
                             continue;
                         }
                     }
@@ -608,6 +630,23 @@ impl Bvh {
     /// leaves first, stopping at the first hit.
     #[inline(always)]
     fn traverse(&self, ray: &Ray, t_max: f32, any: bool) -> Option<Hit> {
+        let query = Query {
+            ray,
+            inst: NO_INSTANCE,
+        };
+        self.traverse_for(ray, query, t_max, any)
+    }
+
+    /// `traverse` with `ray` in this tree's space, for `query` (they differ inside an
+    /// instance).
+    #[inline(always)]
+    pub(super) fn traverse_for(
+        &self,
+        ray: &Ray,
+        query: Query,
+        t_max: f32,
+        any: bool,
+    ) -> Option<Hit> {
         if self.wide.is_empty() || t_max.is_nan() || t_max <= 0.0 {
             return None;
         }
@@ -621,9 +660,9 @@ impl Bvh {
             }
             let stack = &mut stack[..STACK_LEN];
             if boxes.axis_parallel {
-                self.traverse_with::<true>(stack, ray, &boxes, t_max, any)
+                self.traverse_with::<true>(stack, ray, query, &boxes, t_max, any)
             } else {
-                self.traverse_with::<false>(stack, ray, &boxes, t_max, any)
+                self.traverse_with::<false>(stack, ray, query, &boxes, t_max, any)
             }
         })
     }
@@ -633,6 +672,7 @@ impl Bvh {
         &self,
         stack: &mut [StackEntry],
         ray: &Ray,
+        query: Query,
         boxes: &BoxRay,
         t_max: f32,
         any: bool,
@@ -677,7 +717,8 @@ impl Bvh {
                             let i = leaves.trailing_zeros() as usize;
                             leaves &= leaves - 1;
                             let (c, n) = (node.child[i], node.count[i]);
-                            if self.test_leaf(ray, &mut shear, c, n, &mut closest, &mut best) {
+                            if self.test_leaf(ray, query, &mut shear, c, n, &mut closest, &mut best)
+                            {
                                 return best;
                             }
                         }
@@ -727,7 +768,15 @@ impl Bvh {
                         continue;
                     }
                 }
-            } else if self.test_leaf(ray, &mut shear, child, count, &mut closest, &mut best) && any
+            } else if self.test_leaf(
+                ray,
+                query,
+                &mut shear,
+                child,
+                count,
+                &mut closest,
+                &mut best,
+            ) && any
             {
                 return best;
             }
@@ -773,6 +822,7 @@ pub fn brute_force(geometry: &Geometry, ray: &Ray, t_max: f32) -> Option<Hit> {
                 prim: t,
                 u,
                 v,
+                inst: NO_INSTANCE,
             });
         }
     }

@@ -6,8 +6,8 @@ use std::sync::{Arc, Mutex};
 
 use embree_sys as sys;
 
-use super::{Hit, HitFilter, Ray, RayQuery};
-use crate::scene::Geometry;
+use super::{Hit, HitFilter, Ray, RayQuery, NO_INSTANCE};
+use crate::scene::{Geometry, InstancedGeometry};
 
 #[derive(Debug, thiserror::Error)]
 pub enum EmbreeError {
@@ -125,18 +125,82 @@ impl Default for EmbreeOptions {
     }
 }
 
-/// A committed Embree scene over the world triangles, sharing halfway's buffers.
+/// A committed Embree scene over the world triangles, sharing halfway's buffers, with
+/// the instanced meshes (if any) as child scenes placed by instance geometries.
 pub struct EmbreeScene {
     device: Arc<Device>,
     scene: sys::RTCScene,
     invalid_id: u32,
-    // Shared with Embree: must not move or be freed before the scene.
-    _vertices: Vec<f32>,
-    _indices: Vec<u32>,
-    // The hit filter the callbacks reach through the geometry's user pointer (a thin
-    // pointer to this box's `Arc`): must live as long as the scene.
-    _filter: Option<Box<Arc<dyn HitFilter>>>,
+    // Shared with Embree: must not move or be freed before the scenes.
+    _buffers: Vec<TriangleBuffers>,
+    // One per prototype, instanced by the top scene: released after it.
+    children: Vec<sys::RTCScene>,
+    /// Whether geometry moves: rays then carry their sample's time.
+    moving: bool,
+    // The hit filters the callbacks reach through the geometries' user pointers (thin
+    // pointers to these boxes' `Arc`s): must live as long as the scenes. Boxed so that
+    // their addresses stay put while the vector grows.
+    #[allow(clippy::vec_box)]
+    _filters: Vec<Box<Arc<dyn HitFilter>>>,
     pub build_time: std::time::Duration,
+}
+
+/// A triangle geometry's vertex arrays (one per time step) and index array, as
+/// Embree reads them.
+struct TriangleBuffers {
+    vertices: Vec<Vec<f32>>,
+    indices: Vec<u32>,
+    count: usize,
+}
+
+/// Vertex positions as Embree reads them, refusing NaN and infinities.
+fn vertex_buffer(positions: &[glam::Vec3]) -> Result<Vec<f32>, EmbreeError> {
+    let mut vertices = Vec::with_capacity(3 * positions.len() + 4);
+    for (index, p) in positions.iter().enumerate() {
+        if !p.is_finite() {
+            return Err(EmbreeError::NonFiniteVertex { index });
+        }
+        vertices.extend_from_slice(&p.to_array());
+    }
+    // Embree reads 16 bytes at the last vertex: pad so that read stays in bounds.
+    vertices.extend_from_slice(&[0.0; 4]);
+    Ok(vertices)
+}
+
+impl TriangleBuffers {
+    fn of(geometry: &Geometry) -> Result<TriangleBuffers, EmbreeError> {
+        let n = geometry.positions.len();
+        let vertices = vec![vertex_buffer(&geometry.positions)?];
+        let mut indices = Vec::with_capacity(3 * geometry.triangle_count());
+        for (triangle, t) in geometry.indices.iter().enumerate() {
+            for &vertex in t {
+                if vertex as usize >= n {
+                    return Err(EmbreeError::IndexOutOfRange {
+                        triangle,
+                        vertex,
+                        count: n,
+                    });
+                }
+            }
+            indices.extend_from_slice(t);
+        }
+        Ok(TriangleBuffers {
+            vertices,
+            indices,
+            count: n,
+        })
+    }
+
+    /// Only the triangles `keep` says, the others made degenerate (every corner
+    /// vertex 0, which no ray hits), so that primitive ids stay the scene's.
+    fn keeping(mut self, keep: impl Fn(usize) -> bool) -> TriangleBuffers {
+        for (t, tri) in self.indices.chunks_exact_mut(3).enumerate() {
+            if !keep(t) {
+                tri.fill(0);
+            }
+        }
+        self
+    }
 }
 
 // SAFETY: a committed Embree scene may be traversed from any number of threads at
@@ -162,29 +226,25 @@ impl EmbreeScene {
         options: EmbreeOptions,
         filter: Option<Arc<dyn HitFilter>>,
     ) -> Result<EmbreeScene, EmbreeError> {
+        let none = InstancedGeometry::default();
+        Self::build_instanced(device, geometry, filter, &none, Vec::new(), options)
+    }
+
+    /// The world's triangles (geometry 0 of the top scene) and, for each placement
+    /// `i`, an instance geometry with id `i + 1` of its prototype's child scene;
+    /// `filters[k]` is prototype k's hit filter.
+    pub fn build_instanced(
+        device: Arc<Device>,
+        geometry: &Geometry,
+        filter: Option<Arc<dyn HitFilter>>,
+        instanced: &InstancedGeometry,
+        filters: Vec<Option<Arc<dyn HitFilter>>>,
+        options: EmbreeOptions,
+    ) -> Result<EmbreeScene, EmbreeError> {
         let start = std::time::Instant::now();
-        let n = geometry.positions.len();
-        let mut vertices = Vec::with_capacity(3 * n + 4);
-        for (index, p) in geometry.positions.iter().enumerate() {
-            if !p.is_finite() {
-                return Err(EmbreeError::NonFiniteVertex { index });
-            }
-            vertices.extend_from_slice(&p.to_array());
-        }
-        // Embree reads 16 bytes at the last vertex: pad so that read stays in bounds.
-        vertices.extend_from_slice(&[0.0; 4]);
-        let mut indices = Vec::with_capacity(3 * geometry.triangle_count());
-        for (triangle, t) in geometry.indices.iter().enumerate() {
-            for &vertex in t {
-                if vertex as usize >= n {
-                    return Err(EmbreeError::IndexOutOfRange {
-                        triangle,
-                        vertex,
-                        count: n,
-                    });
-                }
-            }
-            indices.extend_from_slice(t);
+        let mut buffers = vec![TriangleBuffers::of(geometry)?];
+        for g in &instanced.prototypes {
+            buffers.push(TriangleBuffers::of(g)?);
         }
         // SAFETY: the device is valid; the scene is released in Drop.
         let scene = unsafe { sys::rtcNewScene(device.raw) };
@@ -194,9 +254,10 @@ impl EmbreeScene {
             device,
             scene,
             invalid_id,
-            _vertices: vertices,
-            _indices: indices,
-            _filter: filter.map(Box::new),
+            _buffers: buffers,
+            children: Vec::new(),
+            moving: false,
+            _filters: Vec::new(),
             build_time: std::time::Duration::ZERO,
         };
         let flags = if options.robust {
@@ -209,46 +270,113 @@ impl EmbreeScene {
         } else {
             sys::RTC_BUILD_QUALITY_MEDIUM
         };
+        let mut filters = filters.into_iter();
+        let mut user_of = |f: Option<Arc<dyn HitFilter>>| {
+            f.map(|f| {
+                let b = Box::new(f);
+                let user: *const Arc<dyn HitFilter> = &*b;
+                out._filters.push(b);
+                user as *mut c_void
+            })
+        };
+        let world_user = user_of(filter);
+        let proto_users: Vec<Option<*mut c_void>> = (0..instanced.prototypes.len())
+            .map(|_| user_of(filters.next().flatten()))
+            .collect();
         // SAFETY: `scene` is valid. The shared buffers point into `out`'s vectors, whose
         // heap storage does not move when `out` is moved and lives until Drop releases
-        // the scene. Counts match the vectors' lengths (the vertex vector has 4 extra
-        // floats of padding).
+        // the scenes; each child scene is released by Drop too, after the top scene.
+        // The transforms are read by `rtcSetGeometryTransform` during the call.
         unsafe {
             sys::rtcSetSceneFlags(scene, flags);
             sys::rtcSetSceneBuildQuality(scene, quality);
-            if !out._indices.is_empty() {
-                let geom = sys::rtcNewGeometry(out.device.raw, sys::RTC_GEOMETRY_TYPE_TRIANGLE);
-                sys::rtcSetGeometryBuildQuality(geom, quality);
-                sys::rtcSetSharedGeometryBuffer(
+            attach_triangles(&out.device, scene, &out._buffers[0], quality, world_user, 0);
+            for (k, user) in proto_users.into_iter().enumerate() {
+                let child = sys::rtcNewScene(out.device.raw);
+                out.children.push(child);
+                sys::rtcSetSceneFlags(child, flags);
+                sys::rtcSetSceneBuildQuality(child, quality);
+                attach_triangles(&out.device, child, &out._buffers[k + 1], quality, user, 0);
+                sys::rtcCommitScene(child);
+            }
+            for (i, p) in instanced.placements.iter().enumerate() {
+                let geom = sys::rtcNewGeometry(out.device.raw, sys::RTC_GEOMETRY_TYPE_INSTANCE);
+                sys::rtcSetGeometryInstancedScene(geom, out.children[p.prototype as usize]);
+                let m = p.to_world.to_cols_array();
+                // 3×4 column major: the linear part's columns, then the translation.
+                let xfm: [f32; 12] = [
+                    m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10], m[12], m[13], m[14],
+                ];
+                sys::rtcSetGeometryTransform(
                     geom,
-                    sys::RTC_BUFFER_TYPE_VERTEX,
                     0,
-                    sys::RTC_FORMAT_FLOAT3,
-                    out._vertices.as_ptr().cast(),
-                    0,
-                    12,
-                    n,
+                    sys::RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR,
+                    xfm.as_ptr().cast(),
                 );
-                sys::rtcSetSharedGeometryBuffer(
-                    geom,
-                    sys::RTC_BUFFER_TYPE_INDEX,
-                    0,
-                    sys::RTC_FORMAT_UINT3,
-                    out._indices.as_ptr().cast(),
-                    0,
-                    12,
-                    out._indices.len() / 3,
-                );
-                if let Some(f) = &out._filter {
-                    let user: *const Arc<dyn HitFilter> = &**f;
-                    sys::rtcSetGeometryUserData(geom, user as *mut c_void);
-                    sys::rtcSetGeometryIntersectFilterFunction(geom, Some(filter_callback));
-                    sys::rtcSetGeometryOccludedFilterFunction(geom, Some(filter_callback));
-                }
                 sys::rtcCommitGeometry(geom);
-                sys::rtcAttachGeometry(scene, geom);
+                sys::rtcAttachGeometryByID(scene, geom, i as u32 + 1);
                 sys::rtcReleaseGeometry(geom);
             }
+            sys::rtcCommitScene(scene);
+        }
+        out.device.check()?;
+        out.build_time = start.elapsed();
+        Ok(out)
+    }
+
+    /// Geometry that moves during the shutter: the still triangles as geometry 0, the
+    /// moving ones as geometry 1 with a vertex buffer per time step (Embree's
+    /// multi-segment motion blur, linear between steps); both keep the scene's
+    /// triangle ids, each with the other's triangles degenerate.
+    pub fn build_moving(
+        device: Arc<Device>,
+        geometry: &Geometry,
+        m: &crate::scene::motion::Motion,
+        filter: Option<Arc<dyn HitFilter>>,
+        options: EmbreeOptions,
+    ) -> Result<EmbreeScene, EmbreeError> {
+        let start = std::time::Instant::now();
+        let still = TriangleBuffers::of(geometry)?.keeping(|t| !m.moving[t]);
+        let mut moving = TriangleBuffers::of(geometry)?.keeping(|t| m.moving[t]);
+        moving.vertices = m
+            .steps
+            .iter()
+            .map(|s| vertex_buffer(&s.positions))
+            .collect::<Result<_, _>>()?;
+        // SAFETY: the device is valid; the scene is released in Drop.
+        let scene = unsafe { sys::rtcNewScene(device.raw) };
+        // SAFETY: the id is a constant of the headers, read through the shim.
+        let invalid_id = unsafe { sys::halfway_rtc_invalid_geometry_id() };
+        let mut out = EmbreeScene {
+            device,
+            scene,
+            invalid_id,
+            _buffers: vec![still, moving],
+            children: Vec::new(),
+            moving: true,
+            _filters: Vec::new(),
+            build_time: std::time::Duration::ZERO,
+        };
+        let user = filter.map(|f| {
+            let b = Box::new(f);
+            let user: *const Arc<dyn HitFilter> = &*b;
+            out._filters.push(b);
+            user as *mut c_void
+        });
+        let quality = if options.high_quality {
+            sys::RTC_BUILD_QUALITY_HIGH
+        } else {
+            sys::RTC_BUILD_QUALITY_MEDIUM
+        };
+        // SAFETY: as in `build_instanced`: the buffers and the filter live in `out`,
+        // which releases the scene in Drop before they are freed.
+        unsafe {
+            if options.robust {
+                sys::rtcSetSceneFlags(scene, sys::RTC_SCENE_FLAG_ROBUST);
+            }
+            sys::rtcSetSceneBuildQuality(scene, quality);
+            attach_triangles(&out.device, scene, &out._buffers[0], quality, user, 0);
+            attach_triangles(&out.device, scene, &out._buffers[1], quality, user, 1);
             sys::rtcCommitScene(scene);
         }
         out.device.check()?;
@@ -280,8 +408,23 @@ impl EmbreeScene {
         ctx
     }
 
+    /// The context of a one-ray query, carrying the ray as asked to the filter.
     #[inline]
-    fn raw_ray(ray: &Ray, t_max: f32) -> sys::RTCRay {
+    fn query_context(ray: &Ray) -> QueryContext {
+        QueryContext {
+            ctx: Self::context(),
+            query: ray,
+        }
+    }
+
+    /// The ray as Embree takes it, at its sample's time where the scene moves.
+    #[inline]
+    fn raw_ray(&self, ray: &Ray, t_max: f32) -> sys::RTCRay {
+        let time = if self.moving {
+            crate::scene::motion::sample_time()
+        } else {
+            0.0
+        };
         sys::RTCRay {
             org_x: ray.origin.x,
             org_y: ray.origin.y,
@@ -290,7 +433,7 @@ impl EmbreeScene {
             dir_x: ray.dir.x,
             dir_y: ray.dir.y,
             dir_z: ray.dir.z,
-            time: 0.0,
+            time,
             tfar: t_max,
             mask: u32::MAX,
             id: 0,
@@ -301,24 +444,25 @@ impl EmbreeScene {
     /// `rtcIntersect1` and `rtcOccluded1` called directly in a loop over `rays` (each
     /// with its own t_max), for the benchmarks' raw baseline. Returns the number of hits.
     pub fn raw_loop(&self, rays: &[(Ray, f32)], any: bool) -> u32 {
-        let mut ctx = Self::context();
         let mut hits = 0;
         for (r, t_max) in rays {
+            let mut query = Self::query_context(r);
+            let ctx = &mut query.ctx;
             if any {
-                let mut ray = Self::raw_ray(r, *t_max);
+                let mut ray = self.raw_ray(r, *t_max);
                 // SAFETY: the scene is committed; ray and context are valid locals.
-                unsafe { sys::rtcOccluded1(self.scene, &mut ctx, &mut ray) };
+                unsafe { sys::rtcOccluded1(self.scene, ctx, &mut ray) };
                 hits += (ray.tfar == f32::NEG_INFINITY) as u32;
             } else {
                 let mut rh = sys::RTCRayHit {
-                    ray: Self::raw_ray(r, *t_max),
+                    ray: self.raw_ray(r, *t_max),
                     hit: sys::RTCHit {
                         geomID: self.invalid_id,
                         ..Default::default()
                     },
                 };
                 // SAFETY: as above.
-                unsafe { sys::rtcIntersect1(self.scene, &mut ctx, &mut rh) };
+                unsafe { sys::rtcIntersect1(self.scene, ctx, &mut rh) };
                 hits += (rh.hit.geomID != self.invalid_id) as u32;
             }
         }
@@ -328,7 +472,12 @@ impl EmbreeScene {
     /// Any-hit queries in packets of 8 (`rtcOccluded8`), to measure whether wide
     /// queries pay for incoherent shadow rays.
     pub fn occluded8(&self, rays: &[(Ray, f32)]) -> u32 {
-        let mut ctx = Self::context();
+        // No one ray to hand the filter: it reads each lane's (instance-space) ray.
+        let mut query = QueryContext {
+            ctx: Self::context(),
+            query: std::ptr::null(),
+        };
+        let ctx = &mut query.ctx;
         let mut hits = 0;
         for chunk in rays.chunks(8) {
             let mut p = sys::RTCRay8::default();
@@ -348,7 +497,7 @@ impl EmbreeScene {
             // aligned by bindgen; the valid mask is read as 8 ints); the scene is committed.
             unsafe {
                 let v = Aligned32(valid);
-                sys::rtcOccluded8(v.0.as_ptr(), self.scene, &mut ctx, &mut p);
+                sys::rtcOccluded8(v.0.as_ptr(), self.scene, ctx, &mut p);
             }
             hits += p
                 .tfar
@@ -364,6 +513,75 @@ impl EmbreeScene {
 #[repr(C, align(32))]
 struct Aligned32([i32; 8]);
 
+/// Embree's intersect context extended, as its documentation allows, with the ray as
+/// the caller asked it: inside an instance the filter sees the ray in object space,
+/// and the alpha hash is a function of the world-space query (`alpha::hash_unit`).
+/// Null where a query has several rays.
+#[repr(C)]
+struct QueryContext {
+    ctx: sys::RTCIntersectContext,
+    query: *const Ray,
+}
+
+/// Attaches a triangle geometry over `b`'s shared arrays to `scene` with id `id` (with
+/// a time step per vertex array), with the filter callbacks reading `user` where
+/// given; nothing for an empty one.
+///
+/// # Safety
+/// `scene` must be valid and uncommitted, `b`'s vectors must outlive it, and `user`,
+/// where given, must point to an `Arc<dyn HitFilter>` that outlives it.
+unsafe fn attach_triangles(
+    device: &Device,
+    scene: sys::RTCScene,
+    b: &TriangleBuffers,
+    quality: sys::RTCBuildQuality,
+    user: Option<*mut c_void>,
+    id: u32,
+) {
+    if b.indices.is_empty() {
+        return;
+    }
+    // SAFETY: as the caller promises; counts match the vectors' lengths (the vertex
+    // vector has 4 extra floats of padding).
+    unsafe {
+        let geom = sys::rtcNewGeometry(device.raw, sys::RTC_GEOMETRY_TYPE_TRIANGLE);
+        sys::rtcSetGeometryBuildQuality(geom, quality);
+        if b.vertices.len() > 1 {
+            sys::rtcSetGeometryTimeStepCount(geom, b.vertices.len() as u32);
+        }
+        for (step, v) in b.vertices.iter().enumerate() {
+            sys::rtcSetSharedGeometryBuffer(
+                geom,
+                sys::RTC_BUFFER_TYPE_VERTEX,
+                step as u32,
+                sys::RTC_FORMAT_FLOAT3,
+                v.as_ptr().cast(),
+                0,
+                12,
+                b.count,
+            );
+        }
+        sys::rtcSetSharedGeometryBuffer(
+            geom,
+            sys::RTC_BUFFER_TYPE_INDEX,
+            0,
+            sys::RTC_FORMAT_UINT3,
+            b.indices.as_ptr().cast(),
+            0,
+            12,
+            b.indices.len() / 3,
+        );
+        if let Some(user) = user {
+            sys::rtcSetGeometryUserData(geom, user);
+            sys::rtcSetGeometryIntersectFilterFunction(geom, Some(filter_callback));
+            sys::rtcSetGeometryOccludedFilterFunction(geom, Some(filter_callback));
+        }
+        sys::rtcCommitGeometry(geom);
+        sys::rtcAttachGeometryByID(scene, geom, id);
+        sys::rtcReleaseGeometry(geom);
+    }
+}
+
 /// Embree's filter callback for both query kinds: asks the scene's `HitFilter` about
 /// each valid lane's candidate and clears the lane's valid flag to reject it (Embree
 /// then goes on looking). The ray's `tfar` holds the candidate's distance meanwhile.
@@ -371,14 +589,19 @@ struct Aligned32([i32; 8]);
 /// The lanes are read as `rtcore_ray.h` (Embree 3.13) lays out `RTCRayN` and
 /// `RTCHitN` for its `RTCRayN_*`/`RTCHitN_*` accessors: field k of lane i is element
 /// k·N + i, ray fields org_x, org_y, org_z, tnear, dir_x, dir_y, dir_z, time, tfar, …
-/// and hit fields Ng_x, Ng_y, Ng_z, u, v, primID, ….
+/// and hit fields Ng_x, Ng_y, Ng_z, u, v, primID, geomID, instID[0], …. In an
+/// instance the ray is the one taken into its object space.
 unsafe extern "C" fn filter_callback(args: *const sys::RTCFilterFunctionNArguments) {
     // SAFETY: Embree passes valid arguments for the call's duration: `valid` has N
     // ints, `ray` and `hit` hold N lanes in the layout above, and the user pointer is
-    // the `Arc` that `build_filtered` set, owned by the scene being traversed.
+    // the `Arc` that `build_instanced` set, owned by the scene being traversed. The
+    // context is the one the query was called with, which every query of this file
+    // makes as a `QueryContext` (its first member, `repr(C)`), with `query` null or
+    // pointing to a ray that outlives the call.
     unsafe {
         let args = &*args;
         let filter = &*(args.geometryUserPtr as *const Arc<dyn HitFilter>);
+        let asked = (*(args.context as *const QueryContext)).query;
         let n = args.N as usize;
         let ray = args.ray as *const f32;
         let hit = args.hit as *const f32;
@@ -388,15 +611,25 @@ unsafe extern "C" fn filter_callback(args: *const sys::RTCFilterFunctionNArgumen
                 continue;
             }
             let r = |k: usize| *ray.add(k * n + i);
-            let query = Ray::new(
-                glam::Vec3A::new(r(0), r(1), r(2)),
-                glam::Vec3A::new(r(4), r(5), r(6)),
-            );
+            let query = if asked.is_null() {
+                Ray::new(
+                    glam::Vec3A::new(r(0), r(1), r(2)),
+                    glam::Vec3A::new(r(4), r(5), r(6)),
+                )
+            } else {
+                *asked
+            };
+            let inst = *(hit as *const u32).add(7 * n + i);
             let candidate = Hit {
                 t: r(8),
                 prim: *(hit as *const u32).add(5 * n + i),
                 u: *hit.add(3 * n + i),
                 v: *hit.add(4 * n + i),
+                inst: if inst == u32::MAX {
+                    NO_INSTANCE
+                } else {
+                    inst - 1
+                },
             };
             if !filter.accepts(&query, &candidate) {
                 *valid = 0;
@@ -407,36 +640,50 @@ unsafe extern "C" fn filter_callback(args: *const sys::RTCFilterFunctionNArgumen
 
 impl Drop for EmbreeScene {
     fn drop(&mut self) {
-        // SAFETY: the scene was created by rtcNewScene and is released once.
-        unsafe { sys::rtcReleaseScene(self.scene) };
+        // SAFETY: each scene was created by rtcNewScene and is released once, the top
+        // scene (which holds the children) first.
+        unsafe {
+            sys::rtcReleaseScene(self.scene);
+            for &c in &self.children {
+                sys::rtcReleaseScene(c);
+            }
+        }
     }
 }
 
 impl RayQuery for EmbreeScene {
     fn intersect(&self, ray: &Ray, t_max: f32) -> Option<Hit> {
-        let mut ctx = Self::context();
+        let mut query = Self::query_context(ray);
         let mut rh = sys::RTCRayHit {
-            ray: Self::raw_ray(ray, t_max),
+            ray: self.raw_ray(ray, t_max),
             hit: sys::RTCHit {
                 geomID: self.invalid_id,
                 ..Default::default()
             },
         };
-        // SAFETY: the scene is committed and immutable; rh and ctx are valid locals.
-        unsafe { sys::rtcIntersect1(self.scene, &mut ctx, &mut rh) };
+        // SAFETY: the scene is committed and immutable; rh and the context are valid
+        // locals, and the context's ray outlives the call.
+        unsafe { sys::rtcIntersect1(self.scene, &mut query.ctx, &mut rh) };
+        let inst = rh.hit.instID[0];
         (rh.hit.geomID != self.invalid_id).then_some(Hit {
             t: rh.ray.tfar,
             prim: rh.hit.primID,
             u: rh.hit.u,
             v: rh.hit.v,
+            // Instance geometries have ids from 1 (0 is the world's triangles).
+            inst: if inst == self.invalid_id {
+                NO_INSTANCE
+            } else {
+                inst - 1
+            },
         })
     }
 
     fn occluded(&self, ray: &Ray, t_max: f32) -> bool {
-        let mut ctx = Self::context();
-        let mut r = Self::raw_ray(ray, t_max);
+        let mut query = Self::query_context(ray);
+        let mut r = self.raw_ray(ray, t_max);
         // SAFETY: as in `intersect`.
-        unsafe { sys::rtcOccluded1(self.scene, &mut ctx, &mut r) };
+        unsafe { sys::rtcOccluded1(self.scene, &mut query.ctx, &mut r) };
         r.tfar == f32::NEG_INFINITY
     }
 

@@ -99,7 +99,7 @@ pub fn run(args: &SceneArgs, plan: &Plan, opts: &BenchOptions) -> Result<()> {
         width: w,
         height: h,
         backend: accel.query.backend_name().into(),
-        triangles: scene.geometry.triangle_count(),
+        triangles: scene.triangle_count(),
         threads: if plan.threads == 0 {
             rayon::current_num_threads()
         } else {

@@ -69,6 +69,33 @@ pub struct SceneArgs {
     /// animation at once). Default: the first; alone, it poses at time 0.
     #[arg(long, value_name = "NAME|INDEX|all")]
     pub animation: Option<String>,
+    /// Instanced meshes: kept as instances in the acceleration structure when their
+    /// copies would pass a million triangles (auto), always copied into world space
+    /// (copy, fastest per ray), or instanced whenever placed more than once (accel).
+    #[arg(long, value_enum, default_value_t = scene::Instancing::Auto)]
+    pub instancing: scene::Instancing,
+    /// Motion blur: each sample takes a time between these two (seconds of the
+    /// animation's clock, as --frame-time), and the geometry moves under it. Instances
+    /// are then copied.
+    #[arg(long, value_name = "OPEN,CLOSE", value_parser = parse_shutter, conflicts_with = "frame_time")]
+    pub shutter: Option<(f64, f64)>,
+    /// Time steps the geometry is posed at over the shutter, linear between them.
+    #[arg(long, value_name = "N", default_value_t = 3, value_parser = clap::value_parser!(u32).range(2..=64))]
+    pub motion_steps: u32,
+}
+
+fn parse_shutter(s: &str) -> std::result::Result<(f64, f64), String> {
+    let bad = || format!("'{s}' is not a shutter interval OPEN,CLOSE in seconds (OPEN < CLOSE)");
+    let (a, b) = s.split_once(',').ok_or_else(bad)?;
+    let (a, b) = (
+        parse_seconds(a.trim()).map_err(|_| bad())?,
+        parse_seconds(b.trim()).map_err(|_| bad())?,
+    );
+    if a < b {
+        Ok((a, b))
+    } else {
+        Err(bad())
+    }
 }
 
 fn parse_seconds(s: &str) -> std::result::Result<f64, String> {
@@ -124,24 +151,54 @@ impl SceneArgs {
         }
     }
 
-    /// The scene, with the reflection model asked for.
+    /// The scene, with the reflection model asked for; posed at each of the shutter's
+    /// time steps and combined, for motion blur.
     pub fn load(&self) -> Result<scene::Scene> {
+        let animation = match self.animation.as_deref() {
+            None => scene::AnimationChoice::First,
+            Some("all") => scene::AnimationChoice::All,
+            Some(name) => scene::AnimationChoice::Named(name.to_string()),
+        };
         let pose = match (&self.animation, self.frame_time) {
             (None, None) => None,
-            (animation, time) => Some(scene::PoseChoice {
-                animation: match animation.as_deref() {
-                    None => scene::AnimationChoice::First,
-                    Some("all") => scene::AnimationChoice::All,
-                    Some(name) => scene::AnimationChoice::Named(name.to_string()),
-                },
+            (_, time) => Some(scene::PoseChoice {
+                animation: animation.clone(),
                 time: time.unwrap_or(0.0),
             }),
         };
         let opts = LoadOptions {
             allow_outside_uris: self.allow_outside_uris,
             pose,
+            instancing: self.instancing,
         };
-        let mut scene = scene::load(&self.scene, &opts)?;
+        let mut scene = match self.shutter {
+            None => scene::load(&self.scene, &opts)?,
+            Some(_) if self.animation.is_none() && !scene::has_animations(&self.scene) => {
+                let mut s = scene::load(&self.scene, &opts)?;
+                s.warnings.push(
+                    "the file has no animations: nothing moves while the shutter is open".into(),
+                );
+                s
+            }
+            Some((open, close)) => {
+                let n = self.motion_steps as usize;
+                let posed = (0..n)
+                    .map(|k| {
+                        let time = open + (close - open) * k as f64 / (n - 1) as f64;
+                        let opts = LoadOptions {
+                            pose: Some(scene::PoseChoice {
+                                animation: animation.clone(),
+                                time,
+                            }),
+                            instancing: scene::Instancing::Copy,
+                            ..opts.clone()
+                        };
+                        scene::load(&self.scene, &opts)
+                    })
+                    .collect::<std::result::Result<Vec<_>, _>>()?;
+                scene::motion::combine(posed, (open, close))?
+            }
+        };
         scene.brdf = self.brdf;
         Ok(scene)
     }

@@ -230,7 +230,7 @@ fn with_lens(
     let focus = match view.focus_distance {
         Some(f) => f,
         None => {
-            let f = camera.autofocus_distance(accel, &scene.geometry.bounds());
+            let f = camera.autofocus_distance(accel, &scene.bounds());
             super::note(
                 verbose,
                 &format!("focusing at {f:.3} m (the image centre's first surface); set --focus-distance to choose"),

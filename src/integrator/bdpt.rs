@@ -220,7 +220,7 @@ fn join_densities(
             }
         } else {
             let hit = end.hit.as_ref().expect("surface vertex");
-            join.eye_end = ctx.lights.pdf_pos(hit.prim, hit.b);
+            join.eye_end = ctx.lights.pdf_pos_hit(hit);
             if t >= 2 && all {
                 let prev = &eye[t - 2];
                 let light_vertex =
@@ -356,6 +356,11 @@ pub fn sample(
     light.clear();
     records.clear();
     *nonfinite = false;
+    if ctx.scene.has_motion() {
+        // One time for the whole sample: both walks and every join (`scene::motion`).
+        sampler.set_dimension(dims::TIME);
+        crate::scene::motion::set_sample_time(sampler.next_1d());
+    }
     // The eye walk, unless only light tracing exists.
     if integrator != IntegratorKind::Lt {
         let ray = camera_ray(cam, sampler, raster);
@@ -878,7 +883,7 @@ mod tests {
                             ctx.lights.pdf_environment(light_end.ng)
                         }
                         (VertexKind::Light, _) => light_end.pdf_fwd,
-                        (_, Some(h)) => ctx.lights.pdf_pos(h.prim, h.b),
+                        (_, Some(h)) => ctx.lights.pdf_pos_hit(&h),
                         _ => 0.0,
                     }
                 } else if k == n - 2 {
@@ -995,7 +1000,7 @@ mod tests {
                     let ee = &eye[t - 1];
                     if s == 0 {
                         let on_emitter =
-                            ee.at_infinity || ee.hit.is_some_and(|h| lights.is_emitter(h.prim));
+                            ee.at_infinity || ee.hit.is_some_and(|h| lights.is_emitter_hit(&h));
                         if t < 2 || !on_emitter {
                             continue;
                         }

@@ -157,6 +157,8 @@ pub mod dims {
     pub const CAMERA_LENS: u32 = 4;
     /// The eye ray's lens point (2), below the light walk's dimensions.
     pub const LENS: u32 = LIGHT_START - 2;
+    /// The sample's time in the shutter, where the scene moves.
+    pub const TIME: u32 = LIGHT_START - 3;
 
     #[inline]
     pub fn bounce(k: u32) -> u32 {

@@ -15,8 +15,8 @@ use super::meshopt;
 use super::skinning;
 use super::texture::{texture_transform, Texture, TextureRef, Wrap};
 use super::{
-    flatten, AlphaMode, AnimationSummary, Bounds, CameraDesc, Instance, LoadStats, Material, Mesh,
-    Projection, PunctualKind, PunctualLight, Scene,
+    instanced_meshes, split_instances, AlphaMode, AnimationSummary, Bounds, CameraDesc, Instance,
+    Instancing, LoadStats, Material, Mesh, Projection, PunctualKind, PunctualLight, Scene,
 };
 use crate::error::LoadError;
 
@@ -49,6 +49,8 @@ pub struct LoadOptions {
     /// The animation frame to pose the scene in; `None`: the pose the file states
     /// without animation.
     pub pose: Option<PoseChoice>,
+    /// Which instanced meshes stay instances in the acceleration structure.
+    pub instancing: Instancing,
 }
 
 /// Which animation to sample, and when.
@@ -67,6 +69,17 @@ pub enum AnimationChoice {
     All,
     /// By name, or by index where no animation has that name.
     Named(String),
+}
+
+/// Whether the file at `path` has animations, from its JSON alone (a file that cannot
+/// be read says yes: loading it reports what is wrong).
+pub fn has_animations(path: &Path) -> bool {
+    let Ok(bytes) = std::fs::read(path) else {
+        return true;
+    };
+    gltf::Gltf::from_slice_without_validation(&bytes)
+        .map(|g| g.animations().next().is_some())
+        .unwrap_or(true)
 }
 
 /// Loads a `.gltf` (external or data-URI buffers) or `.glb` file.
@@ -956,7 +969,16 @@ impl<'a> Loader<'a> {
                 let gpu = node.extension_value("EXT_mesh_gpu_instancing");
                 match gpu {
                     Some(ext) if skin.is_none() => {
-                        let copy_bytes = world_bytes(&meshes[id as usize]);
+                        // An instance kept in the acceleration structure costs its
+                        // placement; a copy, the mesh again.
+                        let m = &meshes[id as usize];
+                        let copy_bytes = if self.options.instancing != Instancing::Copy
+                            && !emits(m, &materials)
+                        {
+                            PLACEMENT_BYTES
+                        } else {
+                            world_bytes(m)
+                        };
                         let transforms = self.gpu_instances(ni, ext, copy_bytes)?;
                         self.stats.gpu_instanced_nodes += 1;
                         self.stats.gpu_instances += transforms.len();
@@ -1059,7 +1081,9 @@ impl<'a> Loader<'a> {
             }
         }
 
-        check_flattened_size(self.file, &meshes, &instances)?;
+        let instanced_mesh =
+            instanced_meshes(&meshes, &instances, &materials, self.options.instancing);
+        check_flattened_size(self.file, &meshes, &instances, &instanced_mesh)?;
         let world_offset = recentre(&meshes, &instances, &instance_worlds);
         let shift = DMat4::from_translation(-world_offset);
         for (inst, w) in instances.iter_mut().zip(&instance_worlds) {
@@ -1071,12 +1095,13 @@ impl<'a> Loader<'a> {
         for (light, w) in lights.iter_mut().zip(&light_worlds) {
             light.position = (shift * *w).transform_point3(DVec3::ZERO).as_vec3();
         }
-        let geometry = flatten(&meshes, &instances);
+        let (geometry, instanced) =
+            split_instances(&meshes, &instances, &materials, self.options.instancing);
         if self.stats.degenerate_triangles > 0 {
             let n = self.stats.degenerate_triangles;
             self.warn(format!("{n} degenerate triangle(s) dropped"));
         }
-        if geometry.triangle_count() == 0 {
+        if geometry.triangle_count() == 0 && instanced.is_empty() {
             self.warn("the scene has no triangles");
         }
         Ok(Scene {
@@ -1088,6 +1113,7 @@ impl<'a> Loader<'a> {
             punctual_lights: lights,
             cameras,
             geometry,
+            instanced,
             world_offset,
             extensions_used: doc.extensions_used().map(str::to_string).collect(),
             animations: std::mem::take(&mut self.animations),
@@ -1932,6 +1958,16 @@ pub const WORLD_GEOMETRY_LIMIT: u64 = 8 << 30;
 /// A world-space triangle's indices, material and flag, and its share of the BVH.
 const WORLD_BYTES_PER_TRIANGLE: u64 = 17 + 64;
 
+/// A placement and its share of the top-level tree.
+const PLACEMENT_BYTES: u64 = 256;
+
+/// Whether some triangle of `mesh` has an emitting material (emitters are copied).
+fn emits(mesh: &Mesh, materials: &[Material]) -> bool {
+    mesh.triangle_material
+        .iter()
+        .any(|&k| materials.get(k as usize).is_some_and(Material::is_emissive))
+}
+
 /// The least a copy of `mesh` costs in world space (its vertices' positions, normals,
 /// tangents and texture coordinates, and its triangles).
 fn world_bytes(mesh: &Mesh) -> u64 {
@@ -1946,10 +1982,21 @@ fn check_flattened_size(
     file: &Path,
     meshes: &[Mesh],
     instances: &[Instance],
+    instanced_mesh: &[bool],
 ) -> Result<(), LoadError> {
     let (mut vertices, mut triangles, mut bytes) = (0u64, 0u64, 0u64);
+    let mut counted = vec![false; meshes.len()];
     for inst in instances {
-        let m = &meshes[inst.mesh as usize];
+        let k = inst.mesh as usize;
+        let m = &meshes[k];
+        if instanced_mesh[k] {
+            // Stored once, placed many times.
+            bytes += PLACEMENT_BYTES;
+            if !std::mem::replace(&mut counted[k], true) {
+                bytes += world_bytes(m);
+            }
+            continue;
+        }
         vertices += m.positions.len() as u64;
         triangles += m.indices.len() as u64;
         bytes += world_bytes(m);

@@ -1,8 +1,10 @@
 //! The scene model: plain data addressed by integer ids (see ARCHITECTURE.md).
 //!
 //! Meshes and instances keep the file's structure for reporting; the renderer works on
-//! [`Geometry`], every instance's triangles flattened into world space (see `accel/bvh.rs`
-//! for why flattening rather than a two-level structure).
+//! [`Geometry`], instances' triangles copied into world space (faster per ray, see
+//! `accel/bvh.rs`), and on [`InstancedGeometry`] for meshes placed so many times that
+//! copies would not fit: those are kept once in object space and instanced in the
+//! acceleration structure (`Instancing` decides which).
 
 mod accessor;
 pub mod animation;
@@ -11,11 +13,12 @@ pub mod environment;
 mod gltf_loader;
 mod ktx2;
 mod meshopt;
+pub mod motion;
 mod skinning;
 mod tangents;
 pub mod texture;
 
-pub use gltf_loader::{load, load_bytes, AnimationChoice, LoadOptions, PoseChoice};
+pub use gltf_loader::{has_animations, load, load_bytes, AnimationChoice, LoadOptions, PoseChoice};
 pub use texture::{Texture, TextureRef, Wrap};
 
 use glam::{Mat4, Vec2, Vec3, Vec4};
@@ -257,6 +260,9 @@ pub struct Geometry {
     pub has_uv1: bool,
     pub has_colors: bool,
     pub has_tangents: bool,
+    /// The vertices over the shutter, where something moves (`--shutter`); the arrays
+    /// above then hold the first step.
+    pub motion: Option<Box<motion::Motion>>,
 }
 
 impl Geometry {
@@ -274,12 +280,135 @@ impl Geometry {
         ]
     }
 
+    /// The box of every vertex, at every time step where the geometry moves.
     pub fn bounds(&self) -> Bounds {
         let mut b = Bounds::EMPTY;
         for p in &self.positions {
             b.grow(*p);
         }
+        match &self.motion {
+            Some(m) => b.union(&m.bounds()),
+            None => b,
+        }
+    }
+}
+
+/// `accel::Hit::inst` and `SurfaceHit::inst` of a triangle that is not in an instance.
+pub const NO_INSTANCE: u32 = u32::MAX;
+
+/// Meshes instanced in the acceleration structure rather than copied: each prototype
+/// is one mesh's triangles in object space (a `Geometry` of its own), each placement
+/// one instance of it. A hit on one names the placement (`Hit::inst`) and the
+/// prototype's triangle.
+#[derive(Clone, Debug, Default)]
+pub struct InstancedGeometry {
+    pub prototypes: Vec<Geometry>,
+    /// The scene mesh each prototype is.
+    pub prototype_mesh: Vec<u32>,
+    pub placements: Vec<Placement>,
+}
+
+/// One instance of a prototype: object to world, its inverse, the normals' matrix
+/// (inverse transpose) and whether it mirrors (negative determinant).
+#[derive(Clone, Copy, Debug)]
+pub struct Placement {
+    pub prototype: u32,
+    pub to_world: Mat4,
+    pub to_object: Mat4,
+    pub normal_to_world: glam::Mat3,
+    pub mirror: bool,
+}
+
+impl Placement {
+    /// None where the transform cannot be inverted (such an instance is copied).
+    pub fn new(prototype: u32, to_world: Mat4) -> Option<Placement> {
+        let m3 = glam::Mat3::from_mat4(to_world);
+        let det = m3.determinant();
+        let to_object = to_world.inverse();
+        (det != 0.0 && det.is_finite() && to_object.is_finite()).then(|| Placement {
+            prototype,
+            to_world,
+            to_object,
+            normal_to_world: m3.inverse().transpose(),
+            mirror: det < 0.0,
+        })
+    }
+}
+
+impl InstancedGeometry {
+    pub fn is_empty(&self) -> bool {
+        self.placements.is_empty()
+    }
+
+    /// Triangles the placements put in the world (not stored: counted).
+    pub fn world_triangle_count(&self) -> u64 {
+        self.placements
+            .iter()
+            .map(|p| self.prototypes[p.prototype as usize].triangle_count() as u64)
+            .sum()
+    }
+
+    /// Vertices the placements put in the world.
+    pub fn world_vertex_count(&self) -> u64 {
+        self.placements
+            .iter()
+            .map(|p| self.prototypes[p.prototype as usize].positions.len() as u64)
+            .sum()
+    }
+
+    /// World-space bounds: each prototype's box corners through each placement.
+    pub fn bounds(&self) -> Bounds {
+        let boxes: Vec<Bounds> = self.prototypes.iter().map(Geometry::bounds).collect();
+        let mut b = Bounds::EMPTY;
+        for p in &self.placements {
+            b = b.union(&boxes[p.prototype as usize].transformed(&p.to_world));
+        }
         b
+    }
+
+    /// What the prototypes and placements take in memory.
+    pub fn memory_bytes(&self) -> u64 {
+        let per_vertex = 12 + 12 + 16 + 8 + 8 + 16;
+        let protos: u64 = self
+            .prototypes
+            .iter()
+            .map(|g| g.positions.len() as u64 * per_vertex + g.triangle_count() as u64 * 17)
+            .sum();
+        protos + (self.placements.len() * std::mem::size_of::<Placement>()) as u64
+    }
+}
+
+/// Which instanced meshes stay instances in the acceleration structure rather than
+/// being copied into world space (`--instancing`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Instancing {
+    /// Instance a mesh when its copies would make at least `AUTO_INSTANCE_TRIANGLES`
+    /// triangles; copy the rest (faster per ray).
+    #[default]
+    Auto,
+    /// Copy every instance.
+    Copy,
+    /// Instance every mesh placed more than once.
+    Accel,
+}
+
+/// `Instancing::Auto`'s threshold: copies of one mesh of a million triangles or more
+/// (about 150 MB with the BVH) are instanced instead.
+pub const AUTO_INSTANCE_TRIANGLES: u64 = 1_000_000;
+
+impl Instancing {
+    /// Whether `mesh`'s instances (`count` of them, with `emissive` saying whether it
+    /// has an emitting material) are kept as instances. Emitters are always copied:
+    /// light sampling chooses among world-space triangles.
+    pub fn instances(self, mesh: &Mesh, count: u64, emissive: bool) -> bool {
+        if emissive || count < 2 {
+            return false;
+        }
+        match self {
+            Instancing::Copy => false,
+            Instancing::Accel => true,
+            Instancing::Auto => count * mesh.indices.len() as u64 >= AUTO_INSTANCE_TRIANGLES,
+        }
     }
 }
 
@@ -318,6 +447,34 @@ impl Bounds {
     }
     pub fn center(&self) -> Vec3 {
         0.5 * (self.min + self.max)
+    }
+    /// The box around this one's corners through `m`.
+    pub fn transformed(&self, m: &Mat4) -> Bounds {
+        let mut b = Bounds::EMPTY;
+        if self.is_empty() {
+            return b;
+        }
+        for corner in 0..8 {
+            let p = Vec3::new(
+                if corner & 1 == 0 {
+                    self.min.x
+                } else {
+                    self.max.x
+                },
+                if corner & 2 == 0 {
+                    self.min.y
+                } else {
+                    self.max.y
+                },
+                if corner & 4 == 0 {
+                    self.min.z
+                } else {
+                    self.max.z
+                },
+            );
+            b.grow(m.transform_point3(p));
+        }
+        b
     }
     #[inline]
     pub fn surface_area(&self) -> f32 {
@@ -369,6 +526,8 @@ pub struct Scene {
     pub punctual_lights: Vec<PunctualLight>,
     pub cameras: Vec<CameraDesc>,
     pub geometry: Geometry,
+    /// Meshes instanced in the acceleration structure instead of copied into `geometry`.
+    pub instanced: InstancedGeometry,
     /// Where the file's origin moved: world coordinates here are the file's minus this
     /// (nonzero only for scenes far from the origin, see the loader's `recentre`).
     pub world_offset: glam::DVec3,
@@ -397,8 +556,11 @@ impl Scene {
     /// Whether any triangle's material may scatter by a delta lobe.
     pub fn has_delta_surfaces(&self) -> bool {
         let mut seen = vec![false; self.materials.len()];
-        for &m in &self.geometry.triangle_material {
-            seen[m as usize] = true;
+        let instanced = self.instanced.prototypes.iter();
+        for g in std::iter::once(&self.geometry).chain(instanced) {
+            for &m in &g.triangle_material {
+                seen[m as usize] = true;
+            }
         }
         self.materials
             .iter()
@@ -417,6 +579,7 @@ impl Scene {
             punctual_lights: Vec::new(),
             cameras: Vec::new(),
             geometry: Geometry::default(),
+            instanced: InstancedGeometry::default(),
             world_offset: glam::DVec3::ZERO,
             extensions_used: Vec::new(),
             animations: Vec::new(),
@@ -440,9 +603,94 @@ impl Scene {
         self.geometry = flatten(&self.meshes, &self.instances);
     }
 
+    /// Triangles in the world: the copied ones and those the placements make.
     pub fn triangle_count(&self) -> usize {
-        self.geometry.triangle_count()
+        self.geometry.triangle_count() + self.instanced.world_triangle_count() as usize
     }
+
+    /// Whether the world geometry moves during the shutter.
+    #[inline]
+    pub fn has_motion(&self) -> bool {
+        self.geometry.motion.is_some()
+    }
+
+    /// World-space bounds of everything rays can hit.
+    pub fn bounds(&self) -> Bounds {
+        self.geometry.bounds().union(&self.instanced.bounds())
+    }
+
+    /// The geometry a hit's triangle belongs to: the world's copies, or the prototype
+    /// of placement `inst` (in object space).
+    #[inline]
+    pub fn geometry_of(&self, inst: u32) -> &Geometry {
+        if inst == NO_INSTANCE {
+            &self.geometry
+        } else {
+            let p = &self.instanced.placements[inst as usize];
+            &self.instanced.prototypes[p.prototype as usize]
+        }
+    }
+}
+
+/// Per mesh: whether `policy` keeps its instances as instances.
+pub fn instanced_meshes(
+    meshes: &[Mesh],
+    instances: &[Instance],
+    materials: &[Material],
+    policy: Instancing,
+) -> Vec<bool> {
+    let mut count = vec![0u64; meshes.len()];
+    for i in instances {
+        count[i.mesh as usize] += 1;
+    }
+    meshes
+        .iter()
+        .zip(&count)
+        .map(|(m, &n)| {
+            let emissive = m
+                .triangle_material
+                .iter()
+                .any(|&k| materials.get(k as usize).is_some_and(Material::is_emissive));
+            policy.instances(m, n, emissive)
+        })
+        .collect()
+}
+
+/// Splits the instances into those copied into world space (`flatten`ed) and those
+/// kept as placements of prototypes, as `policy` decides per mesh.
+pub fn split_instances(
+    meshes: &[Mesh],
+    instances: &[Instance],
+    materials: &[Material],
+    policy: Instancing,
+) -> (Geometry, InstancedGeometry) {
+    let keep = instanced_meshes(meshes, instances, materials, policy);
+    let mut out = InstancedGeometry::default();
+    let mut prototype_of = vec![u32::MAX; meshes.len()];
+    let mut copied = Vec::new();
+    for inst in instances {
+        let mesh = inst.mesh as usize;
+        if !keep[mesh] {
+            copied.push(inst.clone());
+            continue;
+        }
+        if prototype_of[mesh] == u32::MAX {
+            prototype_of[mesh] = out.prototypes.len() as u32;
+            let identity = Instance {
+                mesh: 0,
+                node_name: String::new(),
+                transform: Mat4::IDENTITY,
+            };
+            out.prototypes
+                .push(flatten(std::slice::from_ref(&meshes[mesh]), &[identity]));
+            out.prototype_mesh.push(inst.mesh);
+        }
+        match Placement::new(prototype_of[mesh], inst.transform) {
+            Some(p) => out.placements.push(p),
+            None => copied.push(inst.clone()),
+        }
+    }
+    (flatten(meshes, &copied), out)
 }
 
 /// Transforms every instance into world space. A mirroring transform (negative

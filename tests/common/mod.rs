@@ -79,7 +79,7 @@ pub fn camera(scene: &Scene, width: u32, height: u32) -> Camera {
     let (w, h) = image_size(desc, Some(width), Some(height));
     let c = match desc {
         Some(d) => Camera::from_desc(d, w, h),
-        None => Camera::auto_frame(&scene.geometry.bounds(), w, h),
+        None => Camera::auto_frame(&scene.bounds(), w, h),
     };
     match LENS.with(|l| l.get()) {
         Some((aperture, focus)) => c.with_lens(aperture, focus).expect("lens"),
@@ -624,4 +624,56 @@ pub fn cornell_with_alpha() -> Scene {
     };
     scene.add_mesh_instance(quad, glam::Mat4::IDENTITY);
     scene
+}
+
+/// Where a vertex at p is at time t of the shutter.
+pub type VertexPath = dyn Fn(glam::Vec3, f32) -> glam::Vec3;
+
+/// Makes the instances named in `moves` move during the shutter: at time step k of
+/// `steps` (time t = k / (steps − 1) of the shutter), a vertex at p of instance
+/// `name` is at `f(p, t)`. The rest stays still.
+pub fn with_motion(scene: &mut Scene, steps: usize, moves: &[(&str, &VertexPath)]) {
+    use halfway::scene::motion::{Motion, MotionStep};
+    let g = &scene.geometry;
+    let mut vertex_offsets: Vec<Option<&VertexPath>> = Vec::new();
+    for inst in &scene.instances {
+        let n = scene.meshes[inst.mesh as usize].positions.len();
+        let f = moves
+            .iter()
+            .find(|(m, _)| *m == inst.node_name)
+            .map(|(_, f)| *f);
+        vertex_offsets.extend(std::iter::repeat_n(f, n));
+    }
+    assert_eq!(vertex_offsets.len(), g.positions.len());
+    assert!(
+        moves
+            .iter()
+            .all(|(m, _)| scene.instances.iter().any(|i| i.node_name == *m)),
+        "an instance to move is missing"
+    );
+    let step = |k: usize| MotionStep {
+        positions: g
+            .positions
+            .iter()
+            .zip(&vertex_offsets)
+            .map(|(p, f)| match f {
+                Some(f) => f(*p, k as f32 / (steps - 1) as f32),
+                None => *p,
+            })
+            .collect(),
+        normals: g.normals.clone(),
+        tangents: g.tangents.clone(),
+    };
+    let steps: Vec<MotionStep> = (0..steps).map(step).collect();
+    let moving = g
+        .indices
+        .iter()
+        .map(|t| t.iter().any(|&i| vertex_offsets[i as usize].is_some()))
+        .collect();
+    scene.geometry.positions = steps[0].positions.clone();
+    scene.geometry.motion = Some(Box::new(Motion {
+        steps,
+        moving,
+        shutter: (0.0, 1.0),
+    }));
 }
