@@ -3,6 +3,7 @@
 # file, the load time `halfway info` reports and the process's peak memory, the
 # median of REPEATS runs (default 5), and the acceleration build.
 #   benches/load_figures.sh HALFWAY FILE...
+# HALFWAY_ARGS adds options to every `info` (for example `--instancing copy`).
 set -euo pipefail
 halfway=$1
 shift
@@ -11,7 +12,8 @@ printf '| file | size (MiB) | world triangles | load (s) | BVH build (s) | BVH (
 for f in "$@"; do
     loads=() peaks=()
     for _ in $(seq "$repeats"); do
-        out=$( { /usr/bin/time -f 'peak %M' "$halfway" info "$f"; } 2>&1 )
+        # shellcheck disable=SC2086
+        out=$( { /usr/bin/time -f 'peak %M' "$halfway" info "$f" ${HALFWAY_ARGS:-}; } 2>&1 )
         loads+=("$(awk '/^loading/ {print $2}' <<<"$out")")
         peaks+=("$(awk '/^peak/ {printf "%.0f", $2 / 1024}' <<<"$out")")
         build=$(awk '/^backend/ {print $5}' <<<"$out")

@@ -17,7 +17,7 @@ use crate::environment::Environment;
 use crate::sampling::{uniform_triangle, AliasTable, Frame, TriangleGrid};
 use crate::scene::motion;
 use crate::scene::{PunctualKind, Scene};
-use crate::shading::{sampled_emission, surface_point, triangle_area, SurfaceHit};
+use crate::shading::{sampled_emission, surface_point, triangle_area};
 
 #[derive(Clone, Debug)]
 pub enum Emitter {
@@ -509,15 +509,19 @@ impl Lights {
         self.emitter_of_prim[prim as usize] != u32::MAX
     }
 
-    /// Whether a hit is on an emitter (instances never are: `scene::Instancing`).
-    pub fn is_emitter_hit(&self, hit: &SurfaceHit) -> bool {
-        hit.inst == crate::accel::NO_INSTANCE && self.is_emitter(hit.prim)
+    /// Whether triangle `prim` of placement `inst` is an emitter (instances never
+    /// are: `scene::Instancing`). Scalars rather than the hit, so that callers holding
+    /// a hit by value need not store it.
+    #[inline]
+    pub fn is_emitter_in(&self, inst: u32, prim: u32) -> bool {
+        inst == crate::accel::NO_INSTANCE && self.is_emitter(prim)
     }
 
-    /// `pdf_pos` at a hit: zero off the emitters.
-    pub fn pdf_pos_hit(&self, hit: &SurfaceHit) -> f32 {
-        if hit.inst == crate::accel::NO_INSTANCE {
-            self.pdf_pos(hit.prim, hit.b)
+    /// `pdf_pos` of triangle `prim` of placement `inst`: zero off the emitters.
+    #[inline]
+    pub fn pdf_pos_in(&self, inst: u32, prim: u32, b: Vec2) -> f32 {
+        if inst == crate::accel::NO_INSTANCE {
+            self.pdf_pos(prim, b)
         } else {
             0.0
         }

@@ -151,15 +151,27 @@ fn pad(b: Bounds) -> Bounds {
     }
 }
 
-/// The distance at which the ray enters `node`'s box before `t_max`, if it does. An
-/// axis the ray is parallel to gives 0·∞ = NaN where it lies in a face plane: that
-/// slab counts as entered, as the boundary is.
+/// The distance at which the ray enters `node`'s box before `t_max`, if it does.
 #[inline]
 pub(super) fn enter(node: &Node, ray: &Ray, inv: Vec3, t_max: f32) -> Option<f32> {
+    enter_box(node.min, node.max, ray, inv, t_max)
+}
+
+/// The distance at which the ray enters the box (min, max) before `t_max`, if it does.
+/// An axis the ray is parallel to gives 0·∞ = NaN where it lies in a face plane: that
+/// slab counts as entered, as the boundary is.
+#[inline]
+pub(super) fn enter_box(
+    min: [f32; 3],
+    max: [f32; 3],
+    ray: &Ray,
+    inv: Vec3,
+    t_max: f32,
+) -> Option<f32> {
     let (mut near, mut far) = (0.0f32, t_max);
     for a in 0..3 {
-        let t0 = (node.min[a] - ray.origin[a]) * inv[a];
-        let t1 = (node.max[a] - ray.origin[a]) * inv[a];
+        let t0 = (min[a] - ray.origin[a]) * inv[a];
+        let t1 = (max[a] - ray.origin[a]) * inv[a];
         if t0.is_nan() || t1.is_nan() {
             continue;
         }

@@ -181,6 +181,7 @@ impl SceneArgs {
                 s
             }
             Some((open, close)) => {
+                let start = std::time::Instant::now();
                 let n = self.motion_steps as usize;
                 let posed = (0..n)
                     .map(|k| {
@@ -196,7 +197,9 @@ impl SceneArgs {
                         scene::load(&self.scene, &opts)
                     })
                     .collect::<std::result::Result<Vec<_>, _>>()?;
-                scene::motion::combine(posed, (open, close))?
+                let mut s = scene::motion::combine(posed, (open, close))?;
+                s.stats.load_time = start.elapsed();
+                s
             }
         };
         scene.brdf = self.brdf;

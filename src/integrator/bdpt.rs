@@ -220,7 +220,7 @@ fn join_densities(
             }
         } else {
             let hit = end.hit.as_ref().expect("surface vertex");
-            join.eye_end = ctx.lights.pdf_pos_hit(hit);
+            join.eye_end = ctx.lights.pdf_pos_in(hit.inst, hit.prim, hit.b);
             if t >= 2 && all {
                 let prev = &eye[t - 2];
                 let light_vertex =
@@ -326,6 +326,15 @@ enum Fresh {
 /// every strategy of at most that many bounces is also recorded in
 /// `scratch.records`, and traced even where its weight is zero.
 #[allow(clippy::too_many_arguments)]
+/// One time for the whole sample: both walks and every join (`scene::motion`). Out of
+/// line, so that a still scene's samples keep their code as it was.
+#[cold]
+#[inline(never)]
+fn draw_sample_time(sampler: &mut Sampler) {
+    sampler.set_dimension(dims::TIME);
+    crate::scene::motion::set_sample_time(sampler.next_1d());
+}
+
 pub fn sample(
     ctx: &RenderContext,
     sampler: &mut Sampler,
@@ -357,9 +366,7 @@ pub fn sample(
     records.clear();
     *nonfinite = false;
     if ctx.scene.has_motion() {
-        // One time for the whole sample: both walks and every join (`scene::motion`).
-        sampler.set_dimension(dims::TIME);
-        crate::scene::motion::set_sample_time(sampler.next_1d());
+        draw_sample_time(sampler);
     }
     // The eye walk, unless only light tracing exists.
     if integrator != IntegratorKind::Lt {
@@ -522,7 +529,12 @@ pub fn sample(
                     continue;
                 }
             }
-            let w = weight.unwrap_or_else(weigh);
+            // Called in place: moving the closure into `unwrap_or_else` copies its
+            // captures on every join once it is too large to inline.
+            let w = match weight {
+                Some(w) => w,
+                None => weigh(),
+            };
             if !w.is_finite() {
                 *nonfinite = true;
                 continue;
@@ -883,7 +895,7 @@ mod tests {
                             ctx.lights.pdf_environment(light_end.ng)
                         }
                         (VertexKind::Light, _) => light_end.pdf_fwd,
-                        (_, Some(h)) => ctx.lights.pdf_pos_hit(&h),
+                        (_, Some(h)) => ctx.lights.pdf_pos_in(h.inst, h.prim, h.b),
                         _ => 0.0,
                     }
                 } else if k == n - 2 {
@@ -999,8 +1011,8 @@ mod tests {
                     // vertex, emitter hits only on emitters.
                     let ee = &eye[t - 1];
                     if s == 0 {
-                        let on_emitter =
-                            ee.at_infinity || ee.hit.is_some_and(|h| lights.is_emitter_hit(&h));
+                        let on_emitter = ee.at_infinity
+                            || ee.hit.is_some_and(|h| lights.is_emitter_in(h.inst, h.prim));
                         if t < 2 || !on_emitter {
                             continue;
                         }
