@@ -30,11 +30,21 @@ pub fn report(
     let inst = &scene.instanced;
     if !inst.is_empty() {
         let proto_tris: usize = inst.prototypes.iter().map(|p| p.triangle_count()).sum();
+        let mut names: Vec<String> = inst
+            .prototype_mesh
+            .iter()
+            .take(4)
+            .map(|&m| format!("'{}'", scene.meshes[m as usize].name))
+            .collect();
+        if inst.prototype_mesh.len() > 4 {
+            names.push("…".into());
+        }
         let _ = writeln!(
             s,
-            "instancing   {} placements of {} meshes ({} triangles) kept as instances in the acceleration structure, {} triangles copied; {:.1} MB for the instanced meshes and placements (--instancing)",
+            "instancing   {} placements of {} meshes ({}; {} triangles) kept as instances in the acceleration structure, {} triangles copied; {:.1} MB for the instanced meshes and placements (--instancing)",
             inst.placements.len(),
             inst.prototypes.len(),
+            names.join(", "),
             proto_tris,
             g.triangle_count(),
             inst.memory_bytes() as f64 / 1e6

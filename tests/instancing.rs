@@ -306,7 +306,7 @@ fn auto_instancing_and_info() {
     assert!(auto.status.success(), "{}", common::stderr(&auto));
     let text = String::from_utf8_lossy(&auto.stdout);
     assert!(
-        text.contains("instancing   600 placements of 1 meshes (1740 triangles)"),
+        text.contains("instancing   600 placements of 1 meshes ('mesh 0'; 1740 triangles)"),
         "{text}"
     );
     assert!(text.contains("1044000 triangles in world space"), "{text}");

@@ -618,18 +618,6 @@ impl Scene {
     pub fn bounds(&self) -> Bounds {
         self.geometry.bounds().union(&self.instanced.bounds())
     }
-
-    /// The geometry a hit's triangle belongs to: the world's copies, or the prototype
-    /// of placement `inst` (in object space).
-    #[inline]
-    pub fn geometry_of(&self, inst: u32) -> &Geometry {
-        if inst == NO_INSTANCE {
-            &self.geometry
-        } else {
-            let p = &self.instanced.placements[inst as usize];
-            &self.instanced.prototypes[p.prototype as usize]
-        }
-    }
 }
 
 /// Per mesh: whether `policy` keeps its instances as instances.
