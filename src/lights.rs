@@ -449,30 +449,26 @@ impl Lights {
         }
     }
 
+    /// Emitter `k`'s triangle at the sample's time, if it moves.
+    #[inline]
+    fn moving_triangle_now(&self, k: usize) -> Option<[Vec3A; 3]> {
+        let steps = self.emitter_steps.get(k)?.as_ref()?;
+        let (s, f) = motion::segment(steps.len(), motion::sample_time());
+        Some([0, 1, 2].map(|i| Vec3A::from(steps[s][i].lerp(steps[s + 1][i], f))))
+    }
+
     /// Emitter `k`'s triangle (world triangle `prim`) at the sample's time.
     #[inline]
     fn triangle_now(&self, scene: &Scene, k: usize, prim: u32) -> [Vec3A; 3] {
-        match self.emitter_steps.get(k) {
-            Some(Some(steps)) => {
-                let (s, f) = motion::segment(steps.len(), motion::sample_time());
-                [0, 1, 2].map(|i| Vec3A::from(steps[s][i].lerp(steps[s + 1][i], f)))
-            }
-            _ => scene.geometry.triangle(prim).map(Vec3A::from),
-        }
+        self.moving_triangle_now(k)
+            .unwrap_or_else(|| scene.geometry.triangle(prim).map(Vec3A::from))
     }
 
     /// Emitter `k`'s area (`area` where it does not move) at the sample's time.
     #[inline]
     fn area_now(&self, k: usize, area: f32) -> f32 {
-        match self.emitter_steps.get(k) {
-            Some(Some(steps)) => {
-                let (s, f) = motion::segment(steps.len(), motion::sample_time());
-                let [a, b, c] =
-                    [0, 1, 2].map(|i| Vec3A::from(steps[s][i].lerp(steps[s + 1][i], f)));
-                triangle_area(a, b, c)
-            }
-            _ => area,
-        }
+        self.moving_triangle_now(k)
+            .map_or(area, |[a, b, c]| triangle_area(a, b, c))
     }
 
     /// The probability that `sample` chooses emitter `k`.

@@ -66,6 +66,11 @@ pub fn triangle_area(a: Vec3A, b: Vec3A, c: Vec3A) -> f32 {
 /// generic over the two, so a scene without instances reads its arrays as before.
 trait Vertices {
     fn geometry(&self) -> &Geometry;
+    /// Whether the source turns the winding (a mirroring placement); its copy would
+    /// have the winding turned back, so the face normal is flipped.
+    fn mirror(&self) -> bool {
+        false
+    }
     fn position(&self, i: usize) -> Vec3A;
     fn normal(&self, i: usize) -> Vec3A;
     fn tangent(&self, i: usize) -> Vec4;
@@ -99,6 +104,9 @@ struct Placed<'a>(&'a Geometry, &'a Placement);
 impl Vertices for Placed<'_> {
     fn geometry(&self) -> &Geometry {
         self.0
+    }
+    fn mirror(&self) -> bool {
+        self.1.mirror
     }
     fn position(&self, i: usize) -> Vec3A {
         Vec3A::from(self.1.to_world.transform_point3(self.0.positions[i]))
@@ -176,18 +184,17 @@ struct TrianglePoint {
 }
 
 #[inline(always)]
-fn triangle_point<V: Vertices>(v: &V, prim: u32, b1: f32, b2: f32, mirror: bool) -> TrianglePoint {
+fn triangle_point<V: Vertices>(v: &V, prim: u32, b1: f32, b2: f32) -> TrianglePoint {
     let g = v.geometry();
     let [i0, i1, i2] = g.indices[prim as usize].map(|i| i as usize);
     let b0 = 1.0 - b1 - b2;
     let (p0, p1, p2) = (v.position(i0), v.position(i1), v.position(i2));
-    // A mirroring placement turns the winding; its copy has it turned back.
     let ng = face_normal(p0, p1, p2);
     TrianglePoint {
         indices: [i0, i1, i2],
         b: [b0, b1, b2],
         p: b0 * p0 + b1 * p1 + b2 * p2,
-        ng: if mirror { -ng } else { ng },
+        ng: if v.mirror() { -ng } else { ng },
         scale: p0.abs().max(p1.abs()).max(p2.abs()).max_element(),
     }
 }
@@ -222,14 +229,13 @@ fn surface_point_of<V: Vertices>(
     inst: u32,
 ) -> SurfaceHit {
     let g = v.geometry();
-    let mirror = inst != NO_INSTANCE && scene.instanced.placements[inst as usize].mirror;
     let TrianglePoint {
         indices: [i0, i1, i2],
         b,
         p,
         ng,
         scale,
-    } = triangle_point(v, prim, b1, b2, mirror);
+    } = triangle_point(v, prim, b1, b2);
     let b0 = b[0];
     let n = vertex_normal(v, prim, b, ng);
     let uv0 = b0 * g.uv0[i0] + b1 * g.uv0[i1] + b2 * g.uv0[i2];
@@ -288,8 +294,8 @@ pub fn light_sample_point(scene: &Scene, prim: u32, b1: f32, b2: f32) -> Surface
         return surface_point(scene, prim, b1, b2);
     }
     let TrianglePoint { p, ng, scale, .. } = match moving(scene, prim) {
-        Some(v) => triangle_point(&v, prim, b1, b2, false),
-        None => triangle_point(&World(&scene.geometry), prim, b1, b2, false),
+        Some(v) => triangle_point(&v, prim, b1, b2),
+        None => triangle_point(&World(&scene.geometry), prim, b1, b2),
     };
     SurfaceHit {
         p,

@@ -76,13 +76,7 @@ fn transforms() -> Vec<Mat4> {
 fn rays(scene: &Scene, n: usize) -> Vec<Ray> {
     let b = scene.bounds();
     let (c, r) = (Vec3A::from(b.center()), 0.5 * b.extent().length());
-    let mut state = 0x2545_f491_4f6c_dd1du64;
-    let mut u = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 40) as f32 / (1u64 << 24) as f32
-    };
+    let mut u = common::unit_stream(0x2545_f491_4f6c_dd1d);
     (0..n)
         .map(|_| {
             let z = 2.0 * u() - 1.0;

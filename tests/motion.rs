@@ -36,13 +36,7 @@ fn moving_box(steps: usize) -> Scene {
 
 /// Rays from inside the room in every direction, deterministic.
 fn rays(n: usize) -> Vec<Ray> {
-    let mut state = 0x9e37_79b9_7f4a_7c15u64;
-    let mut u = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 40) as f32 / (1u64 << 24) as f32
-    };
+    let mut u = common::unit_stream(0x9e37_79b9_7f4a_7c15);
     (0..n)
         .map(|_| {
             let o = Vec3A::new(1.8 * u() - 0.9, 1.9 * u() + 0.05, 3.8 * u() - 0.9);

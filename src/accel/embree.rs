@@ -116,6 +116,24 @@ pub struct EmbreeOptions {
     pub high_quality: bool,
 }
 
+impl EmbreeOptions {
+    fn scene_flags(&self) -> sys::RTCSceneFlags {
+        if self.robust {
+            sys::RTC_SCENE_FLAG_ROBUST
+        } else {
+            sys::RTC_SCENE_FLAG_NONE
+        }
+    }
+
+    fn quality(&self) -> sys::RTCBuildQuality {
+        if self.high_quality {
+            sys::RTC_BUILD_QUALITY_HIGH
+        } else {
+            sys::RTC_BUILD_QUALITY_MEDIUM
+        }
+    }
+}
+
 impl Default for EmbreeOptions {
     fn default() -> Self {
         EmbreeOptions {
@@ -246,50 +264,18 @@ impl EmbreeScene {
         for g in &instanced.prototypes {
             buffers.push(TriangleBuffers::of(g)?);
         }
-        // SAFETY: the device is valid; the scene is released in Drop.
-        let scene = unsafe { sys::rtcNewScene(device.raw) };
-        // SAFETY: the id is a constant of the headers, read through the shim.
-        let invalid_id = unsafe { sys::halfway_rtc_invalid_geometry_id() };
-        let mut out = EmbreeScene {
-            device,
-            scene,
-            invalid_id,
-            _buffers: buffers,
-            children: Vec::new(),
-            moving: false,
-            _filters: Vec::new(),
-            build_time: std::time::Duration::ZERO,
-        };
-        let flags = if options.robust {
-            sys::RTC_SCENE_FLAG_ROBUST
-        } else {
-            sys::RTC_SCENE_FLAG_NONE
-        };
-        let quality = if options.high_quality {
-            sys::RTC_BUILD_QUALITY_HIGH
-        } else {
-            sys::RTC_BUILD_QUALITY_MEDIUM
-        };
+        let mut out = Self::empty(device, buffers, false, &options);
+        let (scene, flags, quality) = (out.scene, options.scene_flags(), options.quality());
         let mut filters = filters.into_iter();
-        let mut user_of = |f: Option<Arc<dyn HitFilter>>| {
-            f.map(|f| {
-                let b = Box::new(f);
-                let user: *const Arc<dyn HitFilter> = &*b;
-                out._filters.push(b);
-                user as *mut c_void
-            })
-        };
-        let world_user = user_of(filter);
+        let world_user = out.keep_filter(filter);
         let proto_users: Vec<Option<*mut c_void>> = (0..instanced.prototypes.len())
-            .map(|_| user_of(filters.next().flatten()))
+            .map(|_| out.keep_filter(filters.next().flatten()))
             .collect();
         // SAFETY: `scene` is valid. The shared buffers point into `out`'s vectors, whose
         // heap storage does not move when `out` is moved and lives until Drop releases
         // the scenes; each child scene is released by Drop too, after the top scene.
         // The transforms are read by `rtcSetGeometryTransform` during the call.
         unsafe {
-            sys::rtcSetSceneFlags(scene, flags);
-            sys::rtcSetSceneBuildQuality(scene, quality);
             attach_triangles(&out.device, scene, &out._buffers[0], quality, world_user, 0);
             for (k, user) in proto_users.into_iter().enumerate() {
                 let child = sys::rtcNewScene(out.device.raw);
@@ -336,45 +322,24 @@ impl EmbreeScene {
         options: EmbreeOptions,
     ) -> Result<EmbreeScene, EmbreeError> {
         let start = std::time::Instant::now();
-        let still = TriangleBuffers::of(geometry)?.keeping(|t| !m.moving[t]);
-        let mut moving = TriangleBuffers::of(geometry)?.keeping(|t| m.moving[t]);
-        moving.vertices = m
-            .steps
-            .iter()
-            .map(|s| vertex_buffer(&s.positions))
-            .collect::<Result<_, _>>()?;
-        // SAFETY: the device is valid; the scene is released in Drop.
-        let scene = unsafe { sys::rtcNewScene(device.raw) };
-        // SAFETY: the id is a constant of the headers, read through the shim.
-        let invalid_id = unsafe { sys::halfway_rtc_invalid_geometry_id() };
-        let mut out = EmbreeScene {
-            device,
-            scene,
-            invalid_id,
-            _buffers: vec![still, moving],
-            children: Vec::new(),
-            moving: true,
-            _filters: Vec::new(),
-            build_time: std::time::Duration::ZERO,
-        };
-        let user = filter.map(|f| {
-            let b = Box::new(f);
-            let user: *const Arc<dyn HitFilter> = &*b;
-            out._filters.push(b);
-            user as *mut c_void
-        });
-        let quality = if options.high_quality {
-            sys::RTC_BUILD_QUALITY_HIGH
-        } else {
-            sys::RTC_BUILD_QUALITY_MEDIUM
-        };
+        let still = TriangleBuffers::of(geometry)?;
+        let moving = TriangleBuffers {
+            vertices: m
+                .steps
+                .iter()
+                .map(|s| vertex_buffer(&s.positions))
+                .collect::<Result<_, _>>()?,
+            indices: still.indices.clone(),
+            count: still.count,
+        }
+        .keeping(|t| m.moving[t]);
+        let still = still.keeping(|t| !m.moving[t]);
+        let mut out = Self::empty(device, vec![still, moving], true, &options);
+        let (scene, quality) = (out.scene, options.quality());
+        let user = out.keep_filter(filter);
         // SAFETY: as in `build_instanced`: the buffers and the filter live in `out`,
         // which releases the scene in Drop before they are freed.
         unsafe {
-            if options.robust {
-                sys::rtcSetSceneFlags(scene, sys::RTC_SCENE_FLAG_ROBUST);
-            }
-            sys::rtcSetSceneBuildQuality(scene, quality);
             attach_triangles(&out.device, scene, &out._buffers[0], quality, user, 0);
             attach_triangles(&out.device, scene, &out._buffers[1], quality, user, 1);
             sys::rtcCommitScene(scene);
@@ -382,6 +347,44 @@ impl EmbreeScene {
         out.device.check()?;
         out.build_time = start.elapsed();
         Ok(out)
+    }
+
+    /// A new, empty top scene with `options`' flags and quality, owning `buffers`.
+    fn empty(
+        device: Arc<Device>,
+        buffers: Vec<TriangleBuffers>,
+        moving: bool,
+        options: &EmbreeOptions,
+    ) -> EmbreeScene {
+        // SAFETY: the device is valid; the scene is released in Drop.
+        let scene = unsafe { sys::rtcNewScene(device.raw) };
+        // SAFETY: `scene` was just created; flags and quality are the headers' values.
+        unsafe {
+            sys::rtcSetSceneFlags(scene, options.scene_flags());
+            sys::rtcSetSceneBuildQuality(scene, options.quality());
+        }
+        EmbreeScene {
+            device,
+            scene,
+            // SAFETY: the id is a constant of the headers, read through the shim.
+            invalid_id: unsafe { sys::halfway_rtc_invalid_geometry_id() },
+            _buffers: buffers,
+            children: Vec::new(),
+            moving,
+            _filters: Vec::new(),
+            build_time: std::time::Duration::ZERO,
+        }
+    }
+
+    /// Keeps `filter` for the scene's lifetime and gives the user pointer its
+    /// geometries' filter callbacks read it through.
+    fn keep_filter(&mut self, filter: Option<Arc<dyn HitFilter>>) -> Option<*mut c_void> {
+        filter.map(|f| {
+            let b = Box::new(f);
+            let user: *const Arc<dyn HitFilter> = &*b;
+            self._filters.push(b);
+            user as *mut c_void
+        })
     }
 
     /// A single triangle geometry from raw arrays, refusing what Embree cannot take.

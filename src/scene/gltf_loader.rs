@@ -973,7 +973,7 @@ impl<'a> Loader<'a> {
                         // placement; a copy, the mesh again.
                         let m = &meshes[id as usize];
                         let copy_bytes = if self.options.instancing != Instancing::Copy
-                            && !emits(m, &materials)
+                            && !m.emits(&materials)
                         {
                             PLACEMENT_BYTES
                         } else {
@@ -1960,13 +1960,6 @@ const WORLD_BYTES_PER_TRIANGLE: u64 = 17 + 64;
 
 /// A placement and its share of the top-level tree.
 const PLACEMENT_BYTES: u64 = 256;
-
-/// Whether some triangle of `mesh` has an emitting material (emitters are copied).
-fn emits(mesh: &Mesh, materials: &[Material]) -> bool {
-    mesh.triangle_material
-        .iter()
-        .any(|&k| materials.get(k as usize).is_some_and(Material::is_emissive))
-}
 
 /// The least a copy of `mesh` costs in world space (its vertices' positions, normals,
 /// tangents and texture coordinates, and its triangles).

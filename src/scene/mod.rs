@@ -185,6 +185,16 @@ impl Material {
     }
 }
 
+impl Mesh {
+    /// Whether some triangle has an emitting material (such meshes are copied, never
+    /// instanced: light sampling chooses among world triangles).
+    pub fn emits(&self, materials: &[Material]) -> bool {
+        self.triangle_material
+            .iter()
+            .any(|&k| materials.get(k as usize).is_some_and(Material::is_emissive))
+    }
+}
+
 /// One mesh in object space: the concatenation of its primitives.
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
@@ -634,13 +644,7 @@ pub fn instanced_meshes(
     meshes
         .iter()
         .zip(&count)
-        .map(|(m, &n)| {
-            let emissive = m
-                .triangle_material
-                .iter()
-                .any(|&k| materials.get(k as usize).is_some_and(Material::is_emissive));
-            policy.instances(m, n, emissive)
-        })
+        .map(|(m, &n)| policy.instances(m, n, m.emits(materials)))
         .collect()
 }
 

@@ -677,3 +677,15 @@ pub fn with_motion(scene: &mut Scene, steps: usize, moves: &[(&str, &VertexPath)
         shutter: (0.0, 1.0),
     }));
 }
+
+/// A deterministic stream of uniform numbers in [0, 1) (xorshift64, 24 bits each)
+/// from a nonzero `seed`, for the tests' ray sets.
+pub fn unit_stream(seed: u64) -> impl FnMut() -> f32 {
+    let mut state = seed;
+    move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 40) as f32 / (1u64 << 24) as f32
+    }
+}
