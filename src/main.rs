@@ -58,6 +58,8 @@ enum Command {
         integrator: IntegratorKind,
         #[arg(long, value_enum, default_value_t = Weights::Power)]
         weights: Weights,
+        #[command(flatten)]
+        estimator: cli::EstimatorArgs,
         #[arg(long, value_enum, default_value_t = SamplerKind::Stratified)]
         sampler: SamplerKind,
         /// Maximum scattering events per path (default: unlimited, Russian roulette).
@@ -166,6 +168,8 @@ enum Command {
         integrators: Vec<IntegratorKind>,
         #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Weights::Power])]
         weights: Vec<Weights>,
+        #[command(flatten)]
+        estimator: cli::EstimatorArgs,
         /// Time budgets in seconds, one run each (default 1,2,4,8).
         #[arg(long, value_delimiter = ',', value_parser = parse_seconds, conflicts_with = "spp")]
         time: Vec<f64>,
@@ -291,6 +295,7 @@ fn main() -> ExitCode {
             height,
             integrator,
             weights,
+            estimator,
             sampler,
             max_depth,
             threads,
@@ -309,8 +314,9 @@ fn main() -> ExitCode {
             part,
             samples,
         } => {
-            let split = cli::render::split_samples(part, samples, spp, &write_strategies);
-            let settings = split.map(|split| RenderSettings {
+            let split = cli::render::split_samples(part, samples, spp, &write_strategies)
+                .and_then(|split| Ok((split, estimator.estimator(&[integrator], &[weights])?)));
+            let settings = split.map(|(split, estimator)| RenderSettings {
                 spp: split
                     .count
                     .or(spp)
@@ -325,6 +331,7 @@ fn main() -> ExitCode {
                 record_strategies: write_strategies.as_ref().map(|_| strategy_depth),
                 first_sample: split.first,
                 sampler_spp: spp,
+                estimator,
             });
             let outputs = cli::render::Outputs {
                 images: output,
@@ -364,6 +371,7 @@ fn main() -> ExitCode {
             reference_spp,
             integrators,
             weights,
+            estimator,
             time,
             spp,
             repeats,
@@ -388,6 +396,13 @@ fn main() -> ExitCode {
                 [1.0, 2.0, 4.0, 8.0].map(Budget::Seconds).to_vec()
             };
             let threads: Vec<usize> = threads.iter().map(|&n| n as usize).collect();
+            let estimator = match estimator.estimator(&integrators, &weights) {
+                Ok(e) => e,
+                Err(e) => {
+                    eprintln!("halfway: error: {}", cli::error_message(&e));
+                    return ExitCode::from(1);
+                }
+            };
             let plan = Plan {
                 configs: Config::cross(&integrators, &weights, &threads),
                 budgets,
@@ -396,6 +411,7 @@ fn main() -> ExitCode {
                 threads: if threads.len() == 1 { threads[0] } else { 0 },
                 sampler,
                 max_depth,
+                estimator,
             };
             let opts = cli::bench::BenchOptions {
                 reference,

@@ -12,7 +12,10 @@ use rayon::prelude::*;
 use crate::bsdf::BrdfModel;
 use crate::camera::Camera;
 use crate::film::{AttrValue, Film, ImageInfo, StrategyFilm};
+use crate::integrator::bdpt::Pooled;
 use crate::integrator::bdpt::{self, BdptScratch, Splat, Strategies, StrategyRecord};
+use crate::integrator::mis::SampleCounts;
+use crate::integrator::pool::{Estimator, LightPool};
 use crate::integrator::{dims, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::sampler::{Sampler, SamplerKind};
 
@@ -38,6 +41,21 @@ pub struct RenderSettings {
     /// The whole render's samples per pixel, which the stratified sampler divides its
     /// strata by (None: `spp`, or 16 under a time budget alone).
     pub sampler_spp: Option<u32>,
+    /// How `bdpt` and `vcm` sample: light subpaths per pixel sample, joins per eye
+    /// vertex, the merging radius.
+    pub estimator: Estimator,
+}
+
+impl RenderSettings {
+    /// Whether the render keeps each pass's light subpaths for every eye walk of a
+    /// tile (`integrator::pool`) rather than pairing one with each eye walk.
+    pub fn pooled(&self) -> bool {
+        match self.integrator {
+            IntegratorKind::Vcm => true,
+            IntegratorKind::Bdpt => !self.estimator.is_paper(),
+            _ => false,
+        }
+    }
 }
 
 impl Default for RenderSettings {
@@ -54,6 +72,7 @@ impl Default for RenderSettings {
             record_strategies: None,
             first_sample: 0,
             sampler_spp: None,
+            estimator: Estimator::default(),
         }
     }
 }
@@ -203,6 +222,9 @@ fn render_in_pool(
     let mut done = 0u32;
     let mut interrupted = false;
     let (mut peak_splat_bytes, mut peak_scratch_bytes) = (0usize, 0usize);
+    let pooled = settings
+        .pooled()
+        .then(|| PooledPlan::new(ctx, settings, max_bounces));
     let light_walk = Strategies::needs_light_walk(
         settings.integrator,
         settings.weights,
@@ -248,88 +270,35 @@ fn render_in_pool(
             break;
         }
         let (s0, s1) = (first + done, first + done + n);
-        // Rows in parallel; each returns its splats, merged below in row order so the
-        // sums do not depend on the schedule.
-        let strategy_count = strategy_film.as_ref().map_or(0, |f| f.count);
-        let strategy_rows: Vec<&mut [[f64; 6]]> = match &mut strategy_film {
-            Some(f) => f.sum.chunks_mut(w as usize * f.count).collect(),
-            None => (0..h).map(|_| &mut [][..]).collect(),
-        };
-        let rows: Vec<RowResult> = film
-            .sum
-            .par_chunks_mut(w as usize)
-            .zip(film.sum_sq.par_chunks_mut(w as usize))
-            .zip(film.coverage.par_chunks_mut(w as usize))
-            .zip(strategy_rows)
-            .enumerate()
-            .map(|(y, (((row, row_sq), row_coverage), strategy_row))| {
-                let row_start = Instant::now();
-                crate::accel::timed::take_thread_time();
-                let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
-                let mut scratch = BdptScratch::default();
-                let mut splats = Vec::new();
-                let mut strategy_splats = Vec::new();
-                let mut stats = RayStats::default();
-                let mut rejected = 0u64;
-                let strategies = Strategies {
+        let rows = if let Some(pooled) = &pooled {
+            pooled_pass(
+                ctx,
+                settings,
+                pooled,
+                &mut film,
+                (s0, s1),
+                spp_hint,
+                max_bounces,
+            )
+        } else {
+            // Rows in parallel; each returns its splats, merged below in row order so
+            // the sums do not depend on the schedule.
+            sample_pass(
+                ctx,
+                settings,
+                &mut film,
+                &mut strategy_film,
+                (s0, s1),
+                spp_hint,
+                Strategies {
                     integrator: settings.integrator,
                     weights: settings.weights,
                     max_depth: max_bounces,
                     record_depth: settings.record_strategies,
                     light_walk,
-                };
-                for (x, ((acc, acc_sq), covered)) in row
-                    .iter_mut()
-                    .zip(row_sq.iter_mut())
-                    .zip(row_coverage.iter_mut())
-                    .enumerate()
-                {
-                    let pixel = y as u32 * w + x as u32;
-                    for i in s0..s1 {
-                        sampler.start(pixel, i);
-                        sampler.set_dimension(dims::PIXEL);
-                        let raster = Vec2::new(x as f32, y as f32) + sampler.next_2d();
-                        let l = bdpt::sample(
-                            ctx,
-                            &mut sampler,
-                            raster,
-                            strategies,
-                            &mut scratch,
-                            &mut splats,
-                            &mut stats,
-                        );
-                        if l.is_finite() {
-                            for (c, v) in l.to_array().into_iter().enumerate() {
-                                acc[c] += v as f64;
-                                acc_sq[c] += v as f64 * v as f64;
-                            }
-                        }
-                        *covered += scratch.covered as u8 as f64;
-                        if !l.is_finite() || scratch.nonfinite {
-                            rejected += 1;
-                        }
-                        for r in &scratch.records {
-                            let k = bdpt::strategy_index(r.s as usize, r.t as usize);
-                            match r.pixel {
-                                None => add6(&mut strategy_row[x * strategy_count + k], r),
-                                Some(p) => strategy_splats.push((p, k, *r)),
-                            }
-                        }
-                    }
-                }
-                let [closest_ns, any_ns] = crate::accel::timed::take_thread_time();
-                stats.closest_ns += closest_ns;
-                stats.any_ns += any_ns;
-                stats.busy_ns += row_start.elapsed().as_nanos() as u64;
-                RowResult {
-                    stats,
-                    rejected,
-                    scratch_bytes: scratch.bytes(),
-                    splats,
-                    strategy_splats,
-                }
-            })
-            .collect();
+                },
+            )
+        };
         let mut pass_rays = RayStats::default();
         let mut pass_rejected = 0;
         let pass_splat_bytes: usize = rows.iter().map(RowResult::splat_bytes).sum();
@@ -381,6 +350,352 @@ fn render_in_pool(
         peak_splat_bytes,
         peak_scratch_bytes,
     })
+}
+
+/// One pass of the paper's estimator: rows in parallel, each pixel's samples `s0..s1`
+/// one at a time, every eye walk with a light walk of its own.
+#[allow(clippy::too_many_arguments)]
+fn sample_pass(
+    ctx: &RenderContext,
+    settings: &RenderSettings,
+    film: &mut Film,
+    strategy_film: &mut Option<StrategyFilm>,
+    (s0, s1): (u32, u32),
+    spp_hint: u32,
+    strategies: Strategies,
+) -> Vec<RowResult> {
+    let (w, h) = (ctx.camera.width, ctx.camera.height);
+    let strategy_count = strategy_film.as_ref().map_or(0, |f| f.count);
+    let strategy_rows: Vec<&mut [[f64; 6]]> = match strategy_film {
+        Some(f) => f.sum.chunks_mut(w as usize * f.count).collect(),
+        None => (0..h).map(|_| &mut [][..]).collect(),
+    };
+    film.sum
+        .par_chunks_mut(w as usize)
+        .zip(film.sum_sq.par_chunks_mut(w as usize))
+        .zip(film.coverage.par_chunks_mut(w as usize))
+        .zip(strategy_rows)
+        .enumerate()
+        .map(|(y, (((row, row_sq), row_coverage), strategy_row))| {
+            let row_start = Instant::now();
+            crate::accel::timed::take_thread_time();
+            let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
+            let mut scratch = BdptScratch::default();
+            let mut splats = Vec::new();
+            let mut strategy_splats = Vec::new();
+            let mut stats = RayStats::default();
+            let mut rejected = 0u64;
+            for (x, ((acc, acc_sq), covered)) in row
+                .iter_mut()
+                .zip(row_sq.iter_mut())
+                .zip(row_coverage.iter_mut())
+                .enumerate()
+            {
+                let pixel = y as u32 * w + x as u32;
+                for i in s0..s1 {
+                    sampler.start(pixel, i);
+                    sampler.set_dimension(dims::PIXEL);
+                    let raster = Vec2::new(x as f32, y as f32) + sampler.next_2d();
+                    let l = bdpt::sample(
+                        ctx,
+                        &mut sampler,
+                        raster,
+                        strategies,
+                        &mut scratch,
+                        &mut splats,
+                        &mut stats,
+                    );
+                    if l.is_finite() {
+                        for (c, v) in l.to_array().into_iter().enumerate() {
+                            acc[c] += v as f64;
+                            acc_sq[c] += v as f64 * v as f64;
+                        }
+                    }
+                    *covered += scratch.covered as u8 as f64;
+                    if !l.is_finite() || scratch.nonfinite {
+                        rejected += 1;
+                    }
+                    for r in &scratch.records {
+                        let k = bdpt::strategy_index(r.s as usize, r.t as usize);
+                        match r.pixel {
+                            None => add6(&mut strategy_row[x * strategy_count + k], r),
+                            Some(p) => strategy_splats.push((p, k, *r)),
+                        }
+                    }
+                }
+            }
+            let [closest_ns, any_ns] = crate::accel::timed::take_thread_time();
+            stats.closest_ns += closest_ns;
+            stats.any_ns += any_ns;
+            stats.busy_ns += row_start.elapsed().as_nanos() as u64;
+            RowResult {
+                stats,
+                rejected,
+                scratch_bytes: scratch.bytes(),
+                splats,
+                strategy_splats,
+            }
+        })
+        .collect()
+}
+
+/// The most pixels whose eye walks share one pool of light subpaths: bounds the pool
+/// (a light vertex is about half a kilobyte) whatever the image size.
+const TILE_PIXELS: u32 = 1 << 16;
+
+/// Light subpaths traced by one task of a pooled pass.
+const LIGHT_CHUNK: u32 = 512;
+
+/// What a pooled render fixes once: the tiles (row ranges, with the range of light
+/// subpath indices each traces per pass), and the joinable vertices per light
+/// subpath that the counts of chosen joins assume (`pilot_joinable`).
+struct PooledPlan {
+    tiles: Vec<(u32, u32, u32, u32)>,
+    light_paths: u32,
+    joinable_per_path: f32,
+    radius0: f32,
+}
+
+impl PooledPlan {
+    fn new(ctx: &RenderContext, settings: &RenderSettings, max_bounces: u32) -> PooledPlan {
+        let (w, h) = (ctx.camera.width, ctx.camera.height);
+        let rows = (TILE_PIXELS / w).max(1);
+        let ratio = settings.estimator.light_paths as f64;
+        let mut tiles = Vec::new();
+        let mut light = 0u32;
+        let mut y = 0;
+        while y < h {
+            let y1 = (y + rows).min(h);
+            let n = ((ratio * ((y1 - y) * w) as f64).round() as u32).max(1);
+            tiles.push((y, y1, light, light + n));
+            light += n;
+            y = y1;
+        }
+        let radius0 = match settings.integrator {
+            IntegratorKind::Vcm => settings
+                .estimator
+                .merge_radius
+                .unwrap_or_else(|| crate::integrator::pool::default_radius(ctx.lights.disk.radius)),
+            _ => 0.0,
+        };
+        PooledPlan {
+            tiles,
+            light_paths: light,
+            joinable_per_path: pilot_joinable(ctx, settings, max_bounces),
+            radius0,
+        }
+    }
+}
+
+/// Light subpaths the pilot traces to estimate the joinable vertices per subpath.
+const PILOT_PATHS: u32 = 4096;
+
+/// The mean number of joinable vertices per light subpath, from subpaths of their
+/// own (sample index `u32::MAX`, never a render's): the heuristics' count of chosen
+/// joins must not depend on the pass's own subpaths, whose joins it weighs.
+fn pilot_joinable(ctx: &RenderContext, settings: &RenderSettings, max_bounces: u32) -> f32 {
+    if ctx.lights.is_empty() {
+        return 0.0;
+    }
+    let total: u64 = (0..PILOT_PATHS)
+        .into_par_iter()
+        .map(|j| {
+            let mut sampler = Sampler::new(settings.sampler, settings.seed ^ 0x51_7c_c1_b7, 16);
+            sampler.start(j, u32::MAX);
+            let mut walk = Vec::new();
+            let mut stats = RayStats::default();
+            crate::integrator::walk::light_walk(
+                ctx,
+                &mut sampler,
+                max_bounces,
+                &mut walk,
+                &mut stats,
+            );
+            walk.iter()
+                .enumerate()
+                .filter(|(k, v)| crate::integrator::pool::is_joinable(v, *k))
+                .count() as u64
+        })
+        .sum();
+    total as f32 / PILOT_PATHS as f32
+}
+
+/// One pass of a pooled estimator (`integrator::pool`): for each sample index and
+/// tile, the tile's light subpaths in parallel chunks (their camera joins splatted),
+/// then the tile's eye walks in parallel rows, joined and merged with the pool.
+fn pooled_pass(
+    ctx: &RenderContext,
+    settings: &RenderSettings,
+    plan: &PooledPlan,
+    film: &mut Film,
+    (s0, s1): (u32, u32),
+    spp_hint: u32,
+    max_bounces: u32,
+) -> Vec<RowResult> {
+    let w = ctx.camera.width;
+    let pixels = (w * ctx.camera.height) as f32;
+    let strategies = Strategies {
+        integrator: settings.integrator,
+        weights: settings.weights,
+        max_depth: max_bounces,
+        record_depth: None,
+        light_walk: true,
+    };
+    let mut out = Vec::new();
+    let mut pool = LightPool::default();
+    for i in s0..s1 {
+        let radius = if plan.radius0 > 0.0 {
+            settings.estimator.radius(plan.radius0, i)
+        } else {
+            0.0
+        };
+        for &(y0, y1, l0, l1) in &plan.tiles {
+            let paths = l1 - l0;
+            let connect = match settings.estimator.joins {
+                None => 1.0,
+                Some(n) => n as f32 / plan.joinable_per_path.max(f32::MIN_POSITIVE),
+            };
+            let area = std::f32::consts::PI * radius * radius;
+            let mut pooled = Pooled {
+                counts: SampleCounts {
+                    connect,
+                    light_trace: plan.light_paths as f32 / pixels,
+                    merge: paths as f32 * area,
+                },
+                joins: settings.estimator.joins,
+                radius,
+                splat_scale: pixels / plan.light_paths as f32,
+                join_scale: 1.0,
+                merge_scale: if radius > 0.0 {
+                    1.0 / (paths as f32 * area)
+                } else {
+                    0.0
+                },
+            };
+            // The tile's light subpaths, in chunks whose pools are joined in order.
+            let chunks: Vec<(LightPool, RowResult)> = (l0..l1)
+                .step_by(LIGHT_CHUNK as usize)
+                .collect::<Vec<_>>()
+                .into_par_iter()
+                .map(|c0| {
+                    let start = Instant::now();
+                    crate::accel::timed::take_thread_time();
+                    let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
+                    let mut scratch = BdptScratch::default();
+                    let mut part = LightPool::default();
+                    let mut splats = Vec::new();
+                    let mut stats = RayStats::default();
+                    let mut rejected = 0;
+                    for j in c0..(c0 + LIGHT_CHUNK).min(l1) {
+                        sampler.start(j, i);
+                        if !bdpt::light_subpath(
+                            ctx,
+                            &mut sampler,
+                            strategies,
+                            &pooled,
+                            &mut scratch,
+                            &mut part,
+                            &mut splats,
+                            &mut stats,
+                        ) {
+                            rejected += 1;
+                        }
+                    }
+                    let row = finish_row(stats, start, rejected, scratch.bytes(), splats);
+                    (part, row)
+                })
+                .collect();
+            pool.clear();
+            for (part, row) in chunks {
+                pool.append(&part);
+                out.push(row);
+            }
+            if radius > 0.0 {
+                pool.build_grid(radius);
+            }
+            if let Some(n) = settings.estimator.joins {
+                pooled.join_scale = pool.joinable.len() as f32 / (n as f32 * paths as f32);
+            }
+            let pool_bytes = pool.bytes();
+            let range = (y0 * w) as usize..(y1 * w) as usize;
+            let rows: Vec<RowResult> = film.sum[range.clone()]
+                .par_chunks_mut(w as usize)
+                .zip(film.sum_sq[range.clone()].par_chunks_mut(w as usize))
+                .zip(film.coverage[range].par_chunks_mut(w as usize))
+                .enumerate()
+                .map(|(dy, ((row, row_sq), row_coverage))| {
+                    let y = y0 + dy as u32;
+                    let start = Instant::now();
+                    crate::accel::timed::take_thread_time();
+                    let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
+                    let mut scratch = BdptScratch::default();
+                    let mut stats = RayStats::default();
+                    let mut rejected = 0;
+                    for (x, ((acc, acc_sq), covered)) in row
+                        .iter_mut()
+                        .zip(row_sq.iter_mut())
+                        .zip(row_coverage.iter_mut())
+                        .enumerate()
+                    {
+                        let pixel = y * w + x as u32;
+                        sampler.start(pixel, i);
+                        sampler.set_dimension(dims::PIXEL);
+                        let raster = Vec2::new(x as f32, y as f32) + sampler.next_2d();
+                        let l = bdpt::sample_pooled(
+                            ctx,
+                            &mut sampler,
+                            raster,
+                            strategies,
+                            &pooled,
+                            &pool,
+                            &mut scratch,
+                            &mut stats,
+                        );
+                        if l.is_finite() {
+                            for (c, v) in l.to_array().into_iter().enumerate() {
+                                acc[c] += v as f64;
+                                acc_sq[c] += v as f64 * v as f64;
+                            }
+                        }
+                        *covered += scratch.covered as u8 as f64;
+                        if !l.is_finite() || scratch.nonfinite {
+                            rejected += 1;
+                        }
+                    }
+                    finish_row(
+                        stats,
+                        start,
+                        rejected,
+                        scratch.bytes() + pool_bytes,
+                        Vec::new(),
+                    )
+                })
+                .collect();
+            out.extend(rows);
+        }
+    }
+    out
+}
+
+/// A task's result, its worker time and query times taken.
+fn finish_row(
+    mut stats: RayStats,
+    start: Instant,
+    rejected: u64,
+    scratch_bytes: usize,
+    splats: Vec<Splat>,
+) -> RowResult {
+    let [closest_ns, any_ns] = crate::accel::timed::take_thread_time();
+    stats.closest_ns += closest_ns;
+    stats.any_ns += any_ns;
+    stats.busy_ns += start.elapsed().as_nanos() as u64;
+    RowResult {
+        stats,
+        rejected,
+        scratch_bytes,
+        splats,
+        strategy_splats: Vec::new(),
+    }
 }
 
 /// What a row of a pass returns, merged in row order.

@@ -21,6 +21,7 @@
 mod common;
 
 use halfway::accel::Backend;
+use halfway::integrator::pool::Estimator;
 use halfway::integrator::{IntegratorKind, Weights};
 use halfway::render::RenderSettings;
 use halfway::scene::Scene;
@@ -59,8 +60,6 @@ fn check(path: &str, scene: &Scene) {
 
 /// As `check`, leaving out the configurations in `skip`.
 fn check_configs(path: &str, scene: &Scene, skip: &[(IntegratorKind, Weights)]) {
-    let (size, spp, k, block) = (SIZE, SPP, K, BLOCK);
-    let n = size as usize;
     let mut configs = vec![(IntegratorKind::Bdpt, Weights::Power)];
     for w in WEIGHTS {
         configs.push((IntegratorKind::Pt, w));
@@ -70,15 +69,28 @@ fn check_configs(path: &str, scene: &Scene, skip: &[(IntegratorKind, Weights)]) 
     }
     configs.retain(|c| !skip.contains(c));
     configs.push((IntegratorKind::Lt, Weights::Power));
+    let configs: Vec<_> = configs
+        .into_iter()
+        .map(|(i, w)| (i, w, Estimator::default()))
+        .collect();
+    check_estimators(path, scene, &configs);
+}
+
+/// The estimators of `configs` (integrator, weighting, sample counts) against the
+/// first, `bdpt/power` with the paper's estimator.
+fn check_estimators(path: &str, scene: &Scene, configs: &[(IntegratorKind, Weights, Estimator)]) {
+    let (size, spp, k, block) = (SIZE, SPP, K, BLOCK);
+    let n = size as usize;
     // Per configuration, per block·channel: the K estimates.
     let estimates: Vec<Vec<Vec<(f64, f64)>>> = configs
         .iter()
         .enumerate()
-        .map(|(ci, &(integrator, weights))| {
+        .map(|(ci, &(integrator, weights, estimator))| {
             common::block_estimates(scene, size, block, k, |i| RenderSettings {
                 spp: Some(spp),
                 integrator,
                 weights,
+                estimator,
                 seed: seed_base() + 1000 * ci as u32 + i,
                 ..Default::default()
             })
@@ -110,11 +122,12 @@ fn check_configs(path: &str, scene: &Scene, skip: &[(IntegratorKind, Weights)]) 
         }
     }
     let lt_blocks = (0..estimates[0].len()).filter(|&b| lt_usable(b)).count();
-    for (ci, &(integrator, weights)) in configs.iter().enumerate().skip(1) {
+    for (ci, &(integrator, weights, estimator)) in configs.iter().enumerate().skip(1) {
         eprintln!(
-            "{path}: {}/{} vs bdpt/power: max |t| {:.2} (limit {limit:.2})",
+            "{path}: {}/{} {} vs bdpt/power: max |t| {:.2} (limit {limit:.2})",
             integrator.name(),
             weights.name(),
+            describe(&estimator),
             worst[ci]
         );
     }
@@ -123,15 +136,53 @@ fn check_configs(path: &str, scene: &Scene, skip: &[(IntegratorKind, Weights)]) 
         estimates[0].len()
     );
     assert!(lt_blocks > 0, "no block is free of delta surfaces");
-    for (ci, &(integrator, weights)) in configs.iter().enumerate().skip(1) {
+    for (ci, &(integrator, weights, estimator)) in configs.iter().enumerate().skip(1) {
         assert!(
             worst[ci] < limit,
-            "{path}: {}/{} differs from bdpt/power by {:.2} standard errors (limit {limit:.2})",
+            "{path}: {}/{} {} differs from bdpt/power by {:.2} standard errors (limit {limit:.2})",
             integrator.name(),
             weights.name(),
+            describe(&estimator),
             worst[ci]
         );
     }
+}
+
+fn describe(e: &Estimator) -> String {
+    match e.joins {
+        Some(n) => format!("({} light paths, {n} joins)", e.light_paths),
+        None => format!("({} light paths, all joins)", e.light_paths),
+    }
+}
+
+/// The sample counts of the estimator (`--light-paths`, `--joins`): the pass's light
+/// subpaths pooled, joins chosen among their vertices, the heuristics weighted with
+/// the counts and the raw weightings without; all unbiased, so they agree with the
+/// paper's estimator.
+fn check_sample_counts(path: &str) {
+    let counts = |light_paths, joins| Estimator {
+        light_paths,
+        joins,
+        ..Default::default()
+    };
+    let configs = [
+        (IntegratorKind::Bdpt, Weights::Power, Estimator::default()),
+        (IntegratorKind::Bdpt, Weights::Power, counts(0.25, None)),
+        (IntegratorKind::Bdpt, Weights::Power, counts(1.0, Some(1))),
+        (IntegratorKind::Bdpt, Weights::Balance, counts(2.0, Some(3))),
+        (IntegratorKind::Bdpt, Weights::Paper, counts(0.5, Some(2))),
+    ];
+    check_estimators(path, &common::load(path), &configs);
+}
+
+#[test]
+fn sample_counts_are_unbiased_on_the_cornell_box() {
+    check_sample_counts("scenes/cornell-box/cornell-box.gltf");
+}
+
+#[test]
+fn sample_counts_are_unbiased_on_the_caustic_scene() {
+    check_sample_counts("scenes/caustic/caustic.gltf");
 }
 
 #[test]

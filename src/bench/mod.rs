@@ -124,6 +124,9 @@ pub struct Plan {
     pub threads: usize,
     pub sampler: SamplerKind,
     pub max_depth: Option<u32>,
+    /// How `bdpt` and `vcm` configurations sample (`--light-paths`, `--joins`,
+    /// `--merge-radius`).
+    pub estimator: crate::integrator::pool::Estimator,
 }
 
 impl Plan {
@@ -151,6 +154,7 @@ impl Plan {
             record_strategies: None,
             first_sample: 0,
             sampler_spp: None,
+            estimator: self.estimator,
         }
     }
 

@@ -187,6 +187,7 @@ fn the_json_report_parses_and_holds_every_run() {
         threads: 1,
         sampler: SamplerKind::Stratified,
         max_depth: None,
+        estimator: Default::default(),
     };
     let v: serde_json::Value =
         serde_json::from_str(&report_json(&setup("s.gltf"), &plan, &runs, &[], false)).unwrap();
@@ -210,6 +211,7 @@ fn seeds_differ_between_every_repeat_and_budget() {
         threads: 1,
         sampler: SamplerKind::Stratified,
         max_depth: None,
+        estimator: Default::default(),
     };
     let mut seeds: Vec<u32> = (0..3)
         .flat_map(|r| (0..3).map(move |b| (r, b)))

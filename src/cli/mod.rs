@@ -30,6 +30,110 @@ pub enum AccelArg {
     Embree,
 }
 
+/// How `bdpt` and `vcm` sample (docs/algorithm.md §6).
+#[derive(clap::Args, Clone, Debug)]
+pub struct EstimatorArgs {
+    /// Light subpaths per pixel sample for bdpt and vcm (default 1). Other than 1,
+    /// a pass's light subpaths are kept and shared by the eye walks of a tile.
+    #[arg(long, value_name = "RATIO", value_parser = parse_light_paths)]
+    pub light_paths: Option<f32>,
+    /// Joins per eye vertex for bdpt and vcm, each with a light vertex chosen at random
+    /// among the pass's; `all` (the default) joins every vertex of one light subpath.
+    #[arg(long, value_name = "N|all", value_parser = parse_joins)]
+    pub joins: Option<Joins>,
+    /// vcm's merging radius in the first pass, in scene units (default: 0.3% of the
+    /// radius of the scene's bounding sphere).
+    #[arg(long, value_name = "R", value_parser = parse_radius)]
+    pub merge_radius: Option<f32>,
+    /// How fast vcm's radius shrinks: pass i merges within R·(i + 1)^((α − 1)/2);
+    /// 1 keeps it fixed (biased, for measuring the bias).
+    #[arg(long, value_name = "ALPHA", default_value_t = 0.75, value_parser = parse_alpha)]
+    pub merge_alpha: f32,
+}
+
+/// `--joins`: a count, or every vertex of one light subpath.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Joins {
+    All,
+    Count(u32),
+}
+
+fn parse_joins(s: &str) -> std::result::Result<Joins, String> {
+    match s {
+        "all" => Ok(Joins::All),
+        _ => match s.parse::<u32>() {
+            Ok(n) if (1..=1024).contains(&n) => Ok(Joins::Count(n)),
+            _ => Err(format!(
+                "'{s}' is not `all` or a number of joins from 1 to 1024"
+            )),
+        },
+    }
+}
+
+fn parse_light_paths(s: &str) -> std::result::Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if (1.0 / 1024.0..=64.0).contains(&v) => Ok(v),
+        _ => Err(format!(
+            "'{s}' is not a number of light subpaths per pixel sample from 1/1024 to 64"
+        )),
+    }
+}
+
+fn parse_radius(s: &str) -> std::result::Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v > 0.0 && v.is_finite() => Ok(v),
+        _ => Err(format!("'{s}' is not a positive radius")),
+    }
+}
+
+fn parse_alpha(s: &str) -> std::result::Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v > 0.0 && v <= 1.0 => Ok(v),
+        _ => Err(format!("'{s}' is not a number above 0 and at most 1")),
+    }
+}
+
+impl EstimatorArgs {
+    /// The estimator for `integrators`: the sample counts apply to bdpt and vcm, the
+    /// merging radius to vcm, and merging needs a heuristic weighting.
+    pub fn estimator(
+        &self,
+        integrators: &[halfway::integrator::IntegratorKind],
+        weights: &[halfway::integrator::Weights],
+    ) -> Result<halfway::integrator::pool::Estimator> {
+        use halfway::integrator::{IntegratorKind, Weights};
+        let bidirectional = integrators
+            .iter()
+            .any(|i| matches!(i, IntegratorKind::Bdpt | IntegratorKind::Vcm));
+        let vcm = integrators.contains(&IntegratorKind::Vcm);
+        let counted = self.light_paths.is_some() || self.joins.is_some();
+        if counted && !bidirectional {
+            anyhow::bail!("--light-paths and --joins apply to --integrator bdpt and vcm");
+        }
+        if self.merge_radius.is_some() && !vcm {
+            anyhow::bail!("--merge-radius applies to --integrator vcm");
+        }
+        if vcm
+            && weights
+                .iter()
+                .any(|w| matches!(w, Weights::Nee | Weights::Paper))
+        {
+            anyhow::bail!(
+                "vcm weighs merges with the heuristics only: use --weights power or balance"
+            );
+        }
+        Ok(halfway::integrator::pool::Estimator {
+            light_paths: self.light_paths.unwrap_or(1.0),
+            joins: match self.joins {
+                Some(Joins::Count(n)) => Some(n),
+                _ => None,
+            },
+            merge_radius: self.merge_radius,
+            merge_alpha: self.merge_alpha,
+        })
+    }
+}
+
 #[derive(clap::Args)]
 pub struct SceneArgs {
     /// The scene: a .gltf or .glb file.

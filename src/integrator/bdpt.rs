@@ -6,7 +6,8 @@
 use glam::{Vec2, Vec3A};
 
 use super::media::{transmittance, transmittance_to_infinity};
-use super::mis::{self, JoinDensities, PartialSums, PathEnds, PathVertex};
+use super::mis::{self, JoinDensities, PartialSums, PathEnds, PathVertex, SampleCounts};
+use super::pool::LightPool;
 use super::vertex::{Vertex, VertexKind};
 use super::walk::{light_walk, pdf_towards, random_walk, WalkStart};
 use super::{dims, Background, IntegratorKind, RayStats, RenderContext, Weights};
@@ -86,6 +87,7 @@ impl Strategies {
             IntegratorKind::Pt => false,
             IntegratorKind::Lt => true,
             IntegratorKind::Bdpt => record || weights != Weights::Nee || scene.has_delta_surfaces(),
+            IntegratorKind::Vcm => true,
         }
     }
 }
@@ -494,7 +496,13 @@ pub fn sample(
                         &eye_entries[..t],
                         &light_entries[light_entries.len() - s..],
                         join,
-                        sums,
+                        mis::SumsOf {
+                            eye: sums.eye(),
+                            light: sums.light(),
+                            counts: &SampleCounts::ONE,
+                            merge: false,
+                            light_end_delta: false,
+                        },
                         ends,
                         (s, t),
                         beta,
@@ -559,6 +567,458 @@ pub fn sample(
             }
         }
     }
+    l
+}
+
+/// What the pooled estimator (`pool.rs`, docs/algorithm.md §6) adds to `Strategies`
+/// for one pass of one tile: the heuristics' sample counts, how joins are chosen, the
+/// merging radius, and the factors that make each kind of estimate unbiased.
+#[derive(Clone, Copy, Debug)]
+pub struct Pooled {
+    pub counts: SampleCounts,
+    /// Joins per eye vertex with vertices chosen among the pool's joinable ones;
+    /// None: every vertex of one light subpath chosen uniformly.
+    pub joins: Option<u32>,
+    /// This pass's merging radius (0: no merging).
+    pub radius: f32,
+    /// Light tracing's splats: pixels over the pass's light subpaths.
+    pub splat_scale: f32,
+    /// A chosen join: joinable vertices over (joins × light subpaths); 1 for a whole
+    /// subpath.
+    pub join_scale: f32,
+    /// A merge: 1 / (light subpaths · π r²).
+    pub merge_scale: f32,
+}
+
+/// One side of a pooled strategy: the vertices, their path-record entries (the
+/// light side's reversed) and their running sums.
+#[derive(Clone, Copy)]
+struct Side<'a> {
+    walk: &'a [Vertex],
+    entries: &'a [PathVertex],
+    sums: &'a [f64],
+}
+
+/// A pooled strategy's weight: the heuristics from the running sums with the
+/// pass's counts, the raw weightings from the path record (which need no counts:
+/// they sum to one over the strategies whatever each takes).
+#[allow(clippy::too_many_arguments)]
+fn weigh_pooled(
+    ctx: &RenderContext,
+    strategies: &Strategies,
+    counts: &SampleCounts,
+    (eye, light): (Side, Side),
+    (s, t): (usize, usize),
+    pdfs: JoinPdfs,
+    merge: Option<bool>,
+    path: &mut Vec<PathVertex>,
+) -> f32 {
+    let beta = match strategies.weights {
+        Weights::Power => 2,
+        Weights::Balance => 1,
+        _ => {
+            let ends = build_path(
+                ctx,
+                eye.walk,
+                light.walk,
+                (eye.entries, light.entries),
+                (s, t),
+                pdfs,
+                path,
+            );
+            return mis::weight(path, ends, s, t, strategies.weights, strategies.integrator);
+        }
+    };
+    let (join, ends) = join_densities(ctx, eye.walk, light.walk, (s, t), pdfs, JoinReads::All);
+    mis::heuristic_weight_from_sums(
+        &eye.entries[..t],
+        &light.entries[light.entries.len() - s..],
+        join,
+        mis::SumsOf {
+            eye: eye.sums,
+            light: light.sums,
+            counts,
+            merge: merge.is_some(),
+            light_end_delta: merge.unwrap_or(false),
+        },
+        ends,
+        (s, t),
+        beta,
+        strategies.integrator,
+    )
+}
+
+/// Adds a pooled strategy's estimate, after its shadow ray; false if it was not finite.
+fn score(
+    ctx: &RenderContext,
+    value: Vec3A,
+    weight: f32,
+    shadow: Option<Ray>,
+    stats: &mut RayStats,
+    l: &mut Vec3A,
+) -> bool {
+    if let Some(ray) = shadow {
+        stats.shadow += 1;
+        if ctx.accel.occluded(&ray, SHADOW_T_MAX) {
+            return true;
+        }
+    }
+    let v = value * weight;
+    if !v.is_finite() {
+        return false;
+    }
+    *l += v;
+    true
+}
+
+/// One light subpath of a pooled pass: walked from `sampler` (started on the
+/// subpath's own stream), every vertex joined to the camera (t = 1, splatted, scaled
+/// by `pooled.splat_scale`), and kept in `pool` with its entries and running sums for
+/// the eye walks. Returns false if an estimate was not finite (and dropped).
+#[allow(clippy::too_many_arguments)]
+pub fn light_subpath(
+    ctx: &RenderContext,
+    sampler: &mut Sampler,
+    strategies: Strategies,
+    pooled: &Pooled,
+    scratch: &mut BdptScratch,
+    pool: &mut LightPool,
+    splats: &mut Vec<Splat>,
+    stats: &mut RayStats,
+) -> bool {
+    let cam = ctx.camera;
+    let BdptScratch {
+        eye,
+        light,
+        path,
+        entries,
+        sums,
+        ..
+    } = scratch;
+    if ctx.scene.has_motion() {
+        draw_sample_time(sampler);
+    }
+    light.clear();
+    if !ctx.lights.is_empty() {
+        light_walk(ctx, sampler, strategies.max_depth, light, stats);
+    }
+    let paper = strategies.weights == Weights::Paper;
+    eye.clear();
+    eye.push(Vertex::camera(cam.origin, cam.forward));
+    entries.fill(eye, light, paper);
+    let ends = path_ends(ctx, light.first());
+    let beta = if strategies.weights == Weights::Power {
+        2
+    } else {
+        1
+    };
+    let mut light_sums = Vec::new();
+    mis::fill_light_sums(
+        &mut light_sums,
+        &entries.light,
+        ends.delta_light,
+        beta,
+        &pooled.counts,
+    );
+    sums.fill_eye(&entries.eye, ends.pinhole, beta, &pooled.counts);
+    let mut finite = true;
+    let mut fresh = Vertex::camera(cam.origin, cam.forward);
+    {
+        for s in 1..=light.len() {
+            if s - 1 > strategies.max_depth as usize {
+                break;
+            }
+            let Some((c, pixel)) = camera_join(ctx, sampler, light, s, &mut fresh) else {
+                continue;
+            };
+            if !c.value.is_finite() {
+                finite = false;
+                continue;
+            }
+            if c.value == Vec3A::ZERO {
+                continue;
+            }
+            let fresh_entry = [WalkEntries::entry(&fresh, false, paper)];
+            let eye_side = match c.fresh {
+                Fresh::Camera => Side {
+                    walk: std::slice::from_ref(&fresh),
+                    entries: &fresh_entry,
+                    sums: sums.eye(),
+                },
+                _ => Side {
+                    walk: eye,
+                    entries: &entries.eye,
+                    sums: sums.eye(),
+                },
+            };
+            let light_side = Side {
+                walk: light,
+                entries: &entries.light,
+                sums: &light_sums,
+            };
+            let w = weigh_pooled(
+                ctx,
+                &strategies,
+                &pooled.counts,
+                (eye_side, light_side),
+                (s, 1),
+                c.pdfs,
+                None,
+                path,
+            );
+            let mut value = Vec3A::ZERO;
+            if !score(
+                ctx,
+                c.value * pooled.splat_scale,
+                w,
+                c.shadow,
+                stats,
+                &mut value,
+            ) {
+                finite = false;
+            } else if value != Vec3A::ZERO {
+                splats.push(Splat {
+                    pixel,
+                    value: value.into(),
+                });
+            }
+        }
+    }
+    pool.push(light, &entries.light, &light_sums);
+    finite
+}
+
+/// One pixel sample of a pooled pass: the eye walk, its emitter hits and next-event
+/// estimation as in [`sample`], its joins with the pass's light subpaths (`pool`), and
+/// with `vcm` its merges with the light vertices within the pass's radius.
+#[allow(clippy::too_many_arguments)]
+pub fn sample_pooled(
+    ctx: &RenderContext,
+    sampler: &mut Sampler,
+    raster: Vec2,
+    strategies: Strategies,
+    pooled: &Pooled,
+    pool: &LightPool,
+    scratch: &mut BdptScratch,
+    stats: &mut RayStats,
+) -> Vec3A {
+    let cam = ctx.camera;
+    let max_depth = strategies.max_depth as usize;
+    let BdptScratch {
+        eye,
+        path,
+        entries,
+        sums,
+        nonfinite,
+        covered,
+        ..
+    } = scratch;
+    eye.clear();
+    *nonfinite = false;
+    if ctx.scene.has_motion() {
+        draw_sample_time(sampler);
+    }
+    let ray = camera_ray(cam, sampler, raster);
+    let mut camera = Vertex::camera(ray.origin, cam.forward);
+    camera.medium = ctx.media.camera.top();
+    camera.beyond = camera.medium;
+    eye.push(camera);
+    let start = WalkStart {
+        ray,
+        pdf_dir: cam.pdf_direction(ray.origin, ray.dir),
+        beta: Vec3A::ONE,
+        mode: TransportMode::Radiance,
+        max_bounces: strategies.max_depth,
+        reverse_pdfs: true,
+        media: ctx.media.camera,
+    };
+    random_walk(ctx, sampler, start, eye, stats);
+    *covered = eye.get(1).is_some_and(|v| v.kind == VertexKind::Surface);
+    let mut l = Vec3A::ZERO;
+    if let (false, Background::Color(c)) = (*covered, ctx.background) {
+        l += c * transmittance_to_infinity(ctx.scene, ctx.media.camera.top());
+    }
+    let paper = strategies.weights == Weights::Paper;
+    let beta = if strategies.weights == Weights::Power {
+        2
+    } else {
+        1
+    };
+    entries.fill(eye, &[], paper);
+    sums.fill_eye(&entries.eye, cam.is_perspective(), beta, &pooled.counts);
+    let eye_side = Side {
+        walk: eye,
+        entries: &entries.eye,
+        sums: sums.eye(),
+    };
+    // A whole light subpath for every eye vertex, chosen once per sample.
+    let whole = match (pooled.joins, pool.paths.len()) {
+        (None, n) if n > 0 => {
+            sampler.set_dimension(dims::LIGHT_START);
+            Some(((sampler.next_1d() * n as f32) as usize).min(n - 1))
+        }
+        _ => None,
+    };
+    let mut fresh = Vertex::camera(cam.origin, cam.forward);
+    let mut ok = true;
+    let no_light = Side {
+        walk: &[],
+        entries: &[],
+        sums: &[],
+    };
+    for t in 2..=eye.len() {
+        if t - 2 > max_depth {
+            break;
+        }
+        // s = 0: the eye walk reached an emitter.
+        if let Some(c) = emitter_hit(ctx, eye, t) {
+            if !c.value.is_finite() {
+                ok = false;
+            } else {
+                let w = weigh_pooled(
+                    ctx,
+                    &strategies,
+                    &pooled.counts,
+                    (eye_side, no_light),
+                    (0, t),
+                    c.pdfs,
+                    None,
+                    path,
+                );
+                ok &= score(ctx, c.value, w, None, stats, &mut l);
+            }
+        }
+        // s = 1: next-event estimation.
+        if t - 1 <= max_depth {
+            if let Some(c) = next_event(ctx, sampler, eye, t, &mut fresh) {
+                if !c.value.is_finite() {
+                    ok = false;
+                } else if c.value != Vec3A::ZERO {
+                    let fresh_entry = [WalkEntries::entry(&fresh, true, paper)];
+                    let light_side = Side {
+                        walk: std::slice::from_ref(&fresh),
+                        entries: &fresh_entry,
+                        sums: &[],
+                    };
+                    let w = weigh_pooled(
+                        ctx,
+                        &strategies,
+                        &pooled.counts,
+                        (eye_side, light_side),
+                        (1, t),
+                        c.pdfs,
+                        None,
+                        path,
+                    );
+                    ok &= score(ctx, c.value, w, c.shadow, stats, &mut l);
+                }
+            }
+        }
+        let ee = &eye[t - 1];
+        if ee.bsdf.is_none_or(|b| b.is_delta()) {
+            continue;
+        }
+        // s ≥ 2: joins with light vertices.
+        let mut join_with = |p: usize, j: usize, scale: f32, l: &mut Vec3A| -> bool {
+            let s = j + 1;
+            if s + t - 2 > max_depth {
+                return true;
+            }
+            let (walk, entries, sums) = pool.path(p);
+            let Some(c) = join(ctx, eye, walk, s, t) else {
+                return true;
+            };
+            if !c.value.is_finite() {
+                return false;
+            }
+            let w = weigh_pooled(
+                ctx,
+                &strategies,
+                &pooled.counts,
+                (
+                    eye_side,
+                    Side {
+                        walk,
+                        entries,
+                        sums,
+                    },
+                ),
+                (s, t),
+                c.pdfs,
+                None,
+                path,
+            );
+            score(ctx, c.value * scale, w, c.shadow, stats, l)
+        };
+        match (whole, pooled.joins) {
+            (Some(p), _) => {
+                for j in 1..pool.paths[p].1 as usize {
+                    ok &= join_with(p, j, 1.0, &mut l);
+                }
+            }
+            (None, Some(n)) if !pool.joinable.is_empty() => {
+                // Stratified over the joinable vertices: each choice uniform.
+                sampler.set_dimension(dims::light_bounce(t as u32 - 2));
+                let u = sampler.next_1d();
+                let count = pool.joinable.len();
+                for k in 0..n {
+                    let x = (u + k as f32 / n as f32).fract();
+                    let i = pool.joinable[((x * count as f32) as usize).min(count - 1)];
+                    let (p, j) = pool.locate(i);
+                    ok &= join_with(p, j, pooled.join_scale, &mut l);
+                }
+            }
+            _ => {}
+        }
+        // Merging with the light vertices near the eye vertex.
+        if pooled.radius > 0.0 && ee.kind == VertexKind::Surface {
+            let bsdf = ee.bsdf.as_ref().expect("surface vertex");
+            let wo = Vertex::towards_prev(eye, t - 1);
+            let point = |i: u32| pool.vertices[i as usize].p;
+            pool.grid.query(ee.p, point, |i| {
+                let (p, j) = pool.locate(i);
+                if t + j - 2 > max_depth {
+                    return;
+                }
+                let (walk, entries, sums) = pool.path(p);
+                let lv = &walk[j];
+                let wi = Vertex::towards_prev(walk, j);
+                let (f, towards, back) = bsdf.eval_pdfs(wo, wi, TransportMode::Radiance);
+                if f == Vec3A::ZERO {
+                    return;
+                }
+                let value = ee.beta * f * lv.beta * pooled.merge_scale;
+                if !value.is_finite() {
+                    ok = false;
+                    return;
+                }
+                // Weighted on the path of join (j, t): the merged light vertex's
+                // predecessor is its light end.
+                let w = weigh_pooled(
+                    ctx,
+                    &strategies,
+                    &pooled.counts,
+                    (
+                        eye_side,
+                        Side {
+                            walk: &walk[..j],
+                            entries: &entries[entries.len() - j..],
+                            sums,
+                        },
+                    ),
+                    (j, t),
+                    JoinPdfs {
+                        eye: Some((towards, back)),
+                        light: None,
+                    },
+                    Some(j >= 2 && walk[j - 1].delta),
+                    path,
+                );
+                ok &= score(ctx, value, w, None, stats, &mut l);
+            });
+        }
+    }
+    *nonfinite = !ok;
     l
 }
 
@@ -1081,7 +1541,13 @@ mod tests {
                             &entries.eye[..t],
                             &entries.light[entries.light.len() - s..],
                             join,
-                            sums,
+                            mis::SumsOf {
+                                eye: sums.eye(),
+                                light: sums.light(),
+                                counts: &SampleCounts::ONE,
+                                merge: false,
+                                light_end_delta: false,
+                            },
                             join_ends,
                             (s, t),
                             beta,
@@ -1104,11 +1570,18 @@ mod tests {
                         );
                         for (beta, weights) in [(1, Weights::Balance), (2, Weights::Power)] {
                             let want = mis::weight(&built, ends, s, t, weights, IntegratorKind::Pt);
+                            let sums = &sums[beta as usize - 1];
                             let got = mis::heuristic_weight_from_sums(
                                 &entries.eye[..t],
                                 &entries.light[entries.light.len() - s..],
                                 join,
-                                &sums[beta as usize - 1],
+                                mis::SumsOf {
+                                    eye: sums.eye(),
+                                    light: sums.light(),
+                                    counts: &SampleCounts::ONE,
+                                    merge: false,
+                                    light_end_delta: false,
+                                },
                                 join_ends,
                                 (s, t),
                                 beta,

@@ -31,12 +31,129 @@ pub struct PathEnds {
     pub pinhole: bool,
 }
 
+/// How many samples of each kind of strategy one eye walk's estimate takes, the
+/// counts of the multi-sample heuristics (docs/algorithm.md §6): emitter hits and
+/// next-event estimation one each; `light_trace` light subpaths splatted per pixel
+/// sample (t = 1); `connect` joins per light-walk vertex (s ≥ 2, t ≥ 2: the joins per
+/// eye vertex over the joinable light vertices per light subpath); `merge` the
+/// merging kernel's N·π·r² (0: no merging). The paper's estimator is all ones, no
+/// merging.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SampleCounts {
+    pub connect: f32,
+    pub light_trace: f32,
+    pub merge: f32,
+}
+
+impl SampleCounts {
+    /// One light subpath per eye walk, every vertex of each joined to every vertex of
+    /// the other: the paper's estimator.
+    pub const ONE: SampleCounts = SampleCounts {
+        connect: 1.0,
+        light_trace: 1.0,
+        merge: 0.0,
+    };
+
+    /// The count of join strategy (s, t).
+    #[inline]
+    pub fn of(&self, s: usize, t: usize) -> f64 {
+        if t == 1 {
+            self.light_trace as f64
+        } else if s <= 1 {
+            1.0
+        } else {
+            self.connect as f64
+        }
+    }
+
+    /// The merging term of a vertex the eye walk reaches with area density `pdf_cam`,
+    /// before the ratio products (`merge` × the density, to the power β; remapped
+    /// like every density of a ratio, so that both ways of writing a merge's density,
+    /// P(k)·p_cam(k) and P(k + 1)·p_light(k), agree).
+    #[inline]
+    fn merge_term(&self, pdf_cam: f32, beta: i32) -> f64 {
+        pow(self.merge as f64 * remap0(pdf_cam) as f64, beta)
+    }
+}
+
+#[inline]
+fn pow(x: f64, beta: i32) -> f64 {
+    if beta == 2 {
+        x * x
+    } else {
+        x
+    }
+}
+
+/// A technique of the estimator: a join (s, t), or a merge at path vertex `k` (the
+/// eye walk's vertex k and a light walk's vertex near it; 1 ≤ k ≤ n − 2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Technique {
+    Join { s: usize, t: usize },
+    Merge { k: usize },
+}
+
+/// Whether merging at path vertex `k` can produce the path: an interior vertex that
+/// does not scatter by a delta lobe (its light walk stores it, its eye walk can
+/// gather there).
+pub fn mergeable(path: &[PathVertex], k: usize) -> bool {
+    k >= 1 && k + 2 <= path.len() && !path[k].delta
+}
+
+/// The power (`beta` 2) or balance (1) heuristic weight of `tech` with sample counts
+/// for `bdpt` and `vcm` (every join exists), from the full path record in O(n): the
+/// reference that `heuristic_weight_from_sums` is tested against. Each strategy's
+/// density is its count times its path density, a merge's P(k)·p_cam(k) times the
+/// merging count (docs/algorithm.md §6).
+pub fn counted_heuristic_weight(
+    path: &[PathVertex],
+    ends: PathEnds,
+    tech: Technique,
+    counts: &SampleCounts,
+    beta: i32,
+) -> f32 {
+    let n = path.len();
+    let merging = counts.merge > 0.0;
+    let (t_ref, own) = match tech {
+        Technique::Join { s, t } => {
+            if !feasible(path, ends, s, t) {
+                return 0.0;
+            }
+            (t, pow(counts.of(s, t), beta))
+        }
+        Technique::Merge { k } => {
+            if !merging || !mergeable(path, k) {
+                return 0.0;
+            }
+            (k, counts.merge_term(path[k].pdf_cam, beta))
+        }
+    };
+    // Every strategy's density relative to join (n − t_ref, t_ref).
+    let mut rel = vec![0f64; n + 1];
+    rel[t_ref] = 1.0;
+    for_each_ratio(path, t_ref, n, |_, t2, r| rel[t2] = r);
+    let mut total = 0.0;
+    for (t2, &r) in rel.iter().enumerate().skip(1) {
+        if feasible(path, ends, n - t2, t2) {
+            total += pow(counts.of(n - t2, t2) * r, beta);
+        }
+    }
+    if merging {
+        for (k, &r) in rel.iter().enumerate().take(n - 1).skip(1) {
+            if mergeable(path, k) {
+                total += pow(r, beta) * counts.merge_term(path[k].pdf_cam, beta);
+            }
+        }
+    }
+    (own / total) as f32
+}
+
 /// Whether strategy (s, t) exists for the integrator.
 pub fn exists(integrator: IntegratorKind, s: usize, t: usize) -> bool {
     match integrator {
         IntegratorKind::Pt => s <= 1 && t >= 2,
         IntegratorKind::Lt => t == 1,
-        IntegratorKind::Bdpt => t >= 1,
+        IntegratorKind::Bdpt | IntegratorKind::Vcm => t >= 1,
     }
 }
 
@@ -287,25 +404,99 @@ impl PartialSums {
     /// reversed as `WalkEntries` keeps it (origin last). For `bdpt` only (its every
     /// strategy exists); `beta` 2 is the power heuristic, 1 the balance heuristic.
     pub fn fill(&mut self, eye: &[PathVertex], light: &[PathVertex], ends: PathEnds, beta: i32) {
+        self.fill_eye(eye, ends.pinhole, beta, &SampleCounts::ONE);
+        fill_light_sums(
+            &mut self.light,
+            light,
+            ends.delta_light,
+            beta,
+            &SampleCounts::ONE,
+        );
+    }
+
+    /// The eye walk's part alone, with sample counts.
+    pub fn fill_eye(
+        &mut self,
+        eye: &[PathVertex],
+        pinhole: bool,
+        beta: i32,
+        counts: &SampleCounts,
+    ) {
+        let merging = counts.merge > 0.0;
         self.eye.clear();
         self.eye.push(0.0);
         for m in 1..eye.len() {
             let v = &eye[m];
-            let ok = eye_join_ok(eye, m, ends.pinhole, usize::MAX);
+            let ok = eye_join_ok(eye, m, pinhole, usize::MAX);
+            let mut c = pow(
+                if m == 1 {
+                    counts.light_trace as f64
+                } else {
+                    counts.connect as f64
+                },
+                beta,
+            ) * ok as u8 as f64;
+            if merging && !v.delta {
+                c += counts.merge_term(v.pdf_cam, beta);
+            }
             let prev = self.eye[m - 1];
             self.eye
-                .push(ratio(v.pdf_light, v.pdf_cam, beta) * (prev + ok as u8 as f64));
-        }
-        self.light.clear();
-        let len = light.len();
-        for a in 0..len {
-            let v = &light[len - 1 - a];
-            let ok = light_join_ok(a, ends.delta_light, |k| light[len - 1 - k].delta);
-            let prev = if a == 0 { 0.0 } else { self.light[a - 1] };
-            self.light
-                .push(ratio(v.pdf_cam, v.pdf_light, beta) * (prev + ok as u8 as f64));
+                .push(ratio(v.pdf_light, v.pdf_cam, beta) * (prev + c));
         }
     }
+
+    /// The eye walk's sums (`fill_eye`).
+    pub fn eye(&self) -> &[f64] {
+        &self.eye
+    }
+
+    /// The light walk's sums (`fill`).
+    pub fn light(&self) -> &[f64] {
+        &self.light
+    }
+}
+
+/// A light walk's running sums into `out` (`PartialSums`), from its path-record
+/// entries reversed (origin last), with sample counts: a light subpath kept for
+/// joins with many eye walks carries its own.
+pub fn fill_light_sums(
+    out: &mut Vec<f64>,
+    light: &[PathVertex],
+    delta_light: bool,
+    beta: i32,
+    counts: &SampleCounts,
+) {
+    let merging = counts.merge > 0.0;
+    out.clear();
+    let len = light.len();
+    for a in 0..len {
+        let v = &light[len - 1 - a];
+        let ok = light_join_ok(a, delta_light, |k| light[len - 1 - k].delta);
+        let count = if a <= 1 { 1.0 } else { counts.connect as f64 };
+        let mut c = pow(count, beta) * ok as u8 as f64;
+        // Merging at the vertex before (a − 1 ≥ 1: never the origin) sits with the
+        // join on its far side.
+        if merging && a >= 2 && !light[len - a].delta {
+            c += counts.merge_term(light[len - a].pdf_cam, beta);
+        }
+        let prev = if a == 0 { 0.0 } else { out[a - 1] };
+        out.push(ratio(v.pdf_cam, v.pdf_light, beta) * (prev + c));
+    }
+}
+
+/// What `heuristic_weight_from_sums` needs of the strategy besides its path: its two
+/// walks' running sums, the sample counts they were made with, and whether the
+/// strategy is the join itself or a merge at its eye end (`Technique`): a merge of eye
+/// vertex t − 1 with a light vertex is weighted on the path of join (s, t), whose
+/// light end is that vertex's predecessor (`light_end_delta`: which may scatter by a
+/// delta lobe, unlike a join's end).
+#[derive(Clone, Copy)]
+pub struct SumsOf<'a> {
+    pub eye: &'a [f64],
+    pub light: &'a [f64],
+    pub counts: &'a SampleCounts,
+    pub merge: bool,
+    pub light_end_delta: bool,
 }
 
 /// The power (`beta` 2) or balance (1) heuristic weight of strategy (s, t), equal to
@@ -313,12 +504,13 @@ impl PartialSums {
 /// first) and `light` (its last s, light end first, origin last) with `join` make; the
 /// strategy itself must be feasible. `sums` are the walks' (`PartialSums`), read only
 /// for `bdpt`: path tracing's weights need one ratio each way, light tracing's none.
+/// With counts (`SumsOf`), it equals [`counted_heuristic_weight`]'s.
 #[allow(clippy::too_many_arguments)]
 pub fn heuristic_weight_from_sums(
     eye: &[PathVertex],
     light: &[PathVertex],
     join: JoinDensities,
-    sums: &PartialSums,
+    sums: SumsOf,
     ends: PathEnds,
     (s, t): (usize, usize),
     beta: i32,
@@ -328,30 +520,62 @@ pub fn heuristic_weight_from_sums(
     // t − 1, light walk vertex s − 1) scatter through the join, never by a delta lobe;
     // light walk vertex a is `light[s − 1 − a]`, and its origin is never delta.
     let eye_ok = |m: usize| eye_join_ok(eye, m, ends.pinhole, t - 1);
-    let light_delta = |a: usize| a != s - 1 && a != 0 && light[s - 1 - a].delta;
+    let end_delta = sums.light_end_delta;
+    let light_delta = |a: usize| {
+        a != 0
+            && (if a == s - 1 {
+                end_delta
+            } else {
+                light[s - 1 - a].delta
+            })
+    };
     let light_ok = |a: usize| light_join_ok(a, ends.delta_light, light_delta);
-    let sum = match integrator {
-        IntegratorKind::Lt => 0.0,
+    let counts = sums.counts;
+    let merging = counts.merge > 0.0;
+    let (own, sum) = match integrator {
+        IntegratorKind::Lt => (1.0, 0.0),
         IntegratorKind::Pt => {
-            if s == 0 {
+            let sum = if s == 0 {
                 // (1, t − 1), a strategy of path tracing only if t − 1 ≥ 2.
                 let ok = t >= 3 && !eye[t - 2].delta;
                 ok as u8 as f64 * ratio(join.eye_end, eye[t - 1].pdf_cam, beta)
             } else {
                 // (0, t + 1).
                 !ends.delta_light as u8 as f64 * ratio(join.light_end, light[0].pdf_light, beta)
-            }
+            };
+            (1.0, sum)
         }
-        IntegratorKind::Bdpt => {
+        IntegratorKind::Bdpt | IntegratorKind::Vcm => {
+            let n = s + t;
+            let eye_count = |m: usize| pow(counts.of(n - m, m), beta);
+            let light_count = |a: usize| pow(counts.of(a, n - a), beta);
+            // Own join term, and the merge at the eye end (the strategy itself when
+            // `sums.merge`).
+            // A merge's join (s, t) may not exist: its light end may be delta.
+            let own_join = if s >= 1 && light_delta(s - 1) {
+                0.0
+            } else {
+                pow(counts.of(s, t), beta)
+            };
+            let mut merge_end = 0.0;
             let eye_side = if t >= 2 {
                 let inner = if t >= 3 {
                     let rho = ratio(join.eye_prev, eye[t - 2].pdf_cam, beta);
                     let before = if t >= 4 { sums.eye[t - 3] } else { 0.0 };
-                    rho * (before + eye_ok(t - 2) as u8 as f64)
+                    let mut c = eye_count(t - 2) * eye_ok(t - 2) as u8 as f64;
+                    if merging && !eye[t - 2].delta {
+                        c += counts.merge_term(eye[t - 2].pdf_cam, beta);
+                    }
+                    rho * (before + c)
                 } else {
                     0.0
                 };
-                ratio(join.eye_end, eye[t - 1].pdf_cam, beta) * (inner + eye_ok(t - 1) as u8 as f64)
+                let rho = ratio(join.eye_end, eye[t - 1].pdf_cam, beta);
+                let c = eye_count(t - 1) * eye_ok(t - 1) as u8 as f64;
+                if merging && s >= 1 {
+                    merge_end = rho * counts.merge_term(eye[t - 1].pdf_cam, beta);
+                }
+                rho * (inner + c)
             } else {
                 0.0
             };
@@ -359,19 +583,39 @@ pub fn heuristic_weight_from_sums(
                 let inner = if s >= 2 {
                     let sigma = ratio(join.light_prev, light[1].pdf_light, beta);
                     let before = if s >= 3 { sums.light[s - 3] } else { 0.0 };
-                    sigma * (before + light_ok(s - 2) as u8 as f64)
+                    let mut c = light_count(s - 2) * light_ok(s - 2) as u8 as f64;
+                    if merging && s >= 4 && !light[2].delta {
+                        c += counts.merge_term(light[2].pdf_cam, beta);
+                    }
+                    sigma * (before + c)
                 } else {
                     0.0
                 };
-                ratio(join.light_end, light[0].pdf_light, beta)
-                    * (inner + light_ok(s - 1) as u8 as f64)
+                let rho = ratio(join.light_end, light[0].pdf_light, beta);
+                let mut c = light_count(s - 1) * light_ok(s - 1) as u8 as f64;
+                if merging && s >= 3 && !light_delta(s - 2) {
+                    c += counts.merge_term(join.light_prev, beta);
+                }
+                let mut side = rho * (inner + c);
+                if merging && s >= 2 && !light_delta(s - 1) {
+                    side += counts.merge_term(join.light_end, beta);
+                }
+                side
             } else {
                 0.0
             };
-            eye_side + light_side
+            if sums.merge {
+                (merge_end, own_join + (eye_side + light_side))
+            } else {
+                (own_join, eye_side + light_side + merge_end)
+            }
         }
     };
-    (1.0 / (1.0 + sum)) as f32
+    if own == 1.0 {
+        (1.0 / (1.0 + sum)) as f32
+    } else {
+        (own / (own + sum)) as f32
+    }
 }
 
 #[cfg(test)]
@@ -570,7 +814,13 @@ mod tests {
                             eye,
                             light,
                             join,
-                            &sums,
+                            SumsOf {
+                                eye: sums.eye(),
+                                light: sums.light(),
+                                counts: &SampleCounts::ONE,
+                                merge: false,
+                                light_end_delta: false,
+                            },
                             ends,
                             (s, t),
                             beta,
@@ -586,6 +836,172 @@ mod tests {
             }
         }
         assert!(checked > 500_000, "{checked}");
+    }
+
+    /// Random sample counts: joins and light tracing from a tenth to ten per eye walk,
+    /// merging off or over four decades.
+    fn random_counts(r: &mut Lcg) -> SampleCounts {
+        SampleCounts {
+            connect: 10f32.powf(r.f() * 2.0 - 1.0),
+            light_trace: 10f32.powf(r.f() * 2.0 - 1.0),
+            merge: if r.f() < 0.3 {
+                0.0
+            } else {
+                10f32.powf(r.f() * 4.0 - 2.0)
+            },
+        }
+    }
+
+    /// With sample counts and merges, every technique's weight over random full paths:
+    /// the joins' and merges' weights sum to one, infeasible ones are zero, and with
+    /// the paper's counts (all one, no merging) they are the plain heuristics'.
+    #[test]
+    fn counted_weights_sum_to_one_over_joins_and_merges() {
+        let mut r = Lcg(5);
+        let mut checked = 0;
+        for _ in 0..50_000 {
+            let path = random_path(&mut r);
+            let n = path.len();
+            let ends = PathEnds {
+                delta_light: r.f() < 0.2,
+                pinhole: r.f() < 0.9,
+            };
+            let counts = random_counts(&mut r);
+            for beta in [1, 2] {
+                let mut sum = 0.0f64;
+                let mut any = false;
+                for t in 1..=n {
+                    let w = counted_heuristic_weight(
+                        &path,
+                        ends,
+                        Technique::Join { s: n - t, t },
+                        &counts,
+                        beta,
+                    );
+                    assert!((0.0..=1.0 + 1e-6).contains(&w), "weight {w}");
+                    any |= feasible(&path, ends, n - t, t);
+                    sum += w as f64;
+                    let plain = counted_heuristic_weight(
+                        &path,
+                        ends,
+                        Technique::Join { s: n - t, t },
+                        &SampleCounts::ONE,
+                        beta,
+                    );
+                    let weights = if beta == 2 {
+                        Weights::Power
+                    } else {
+                        Weights::Balance
+                    };
+                    let want = weight(&path, ends, n - t, t, weights, IntegratorKind::Bdpt);
+                    assert!((plain - want).abs() <= 1e-6, "{plain} vs {want}");
+                }
+                for k in 0..n {
+                    let w = counted_heuristic_weight(
+                        &path,
+                        ends,
+                        Technique::Merge { k },
+                        &counts,
+                        beta,
+                    );
+                    if counts.merge > 0.0 && mergeable(&path, k) {
+                        any = true;
+                    } else {
+                        assert_eq!(w, 0.0);
+                    }
+                    sum += w as f64;
+                }
+                if any {
+                    assert!(
+                        (sum - 1.0).abs() < 1e-5,
+                        "Σw = {sum} for {path:?}, {counts:?}"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 80_000, "{checked}");
+    }
+
+    /// The running sums with counts and merges give the record's counted weights, for
+    /// joins and for merges at a join's eye end, the sums made from the walks alone.
+    #[test]
+    fn running_sums_give_the_counted_weights() {
+        let mut r = Lcg(13);
+        let (mut eye_sums, mut light_sums) = (PartialSums::default(), Vec::new());
+        let mut checked = [0usize; 2];
+        for _ in 0..30_000 {
+            let path = random_path(&mut r);
+            let n = path.len();
+            let delta_light = r.f() < 0.2;
+            let pinhole = r.f() < 0.9;
+            let counts = random_counts(&mut r);
+            for t in 1..=n {
+                let s = n - t;
+                for merge in [false, true] {
+                    if merge && !(t >= 2 && s >= 1 && mergeable(&path, t - 1)) {
+                        continue;
+                    }
+                    let mut p = path.clone();
+                    p[t - 1].delta = false;
+                    p[n - 1].delta = false;
+                    // A merge's light end is its merged vertex's predecessor, which
+                    // may scatter by a delta lobe.
+                    if s > 0 && !merge {
+                        p[t].delta = false;
+                    }
+                    let ends = PathEnds {
+                        delta_light: s > 0 && delta_light,
+                        pinhole,
+                    };
+                    let tech = if merge {
+                        if counts.merge == 0.0 {
+                            continue;
+                        }
+                        Technique::Merge { k: t - 1 }
+                    } else {
+                        if !feasible(&p, ends, s, t) {
+                            continue;
+                        }
+                        Technique::Join { s, t }
+                    };
+                    let join = JoinDensities {
+                        eye_end: p[t - 1].pdf_light,
+                        eye_prev: if t >= 2 { p[t - 2].pdf_light } else { 0.0 },
+                        light_end: if s >= 1 { p[t].pdf_cam } else { 0.0 },
+                        light_prev: if s >= 2 { p[t + 1].pdf_cam } else { 0.0 },
+                    };
+                    let (eye, light) = p.split_at(t);
+                    for beta in [1, 2] {
+                        eye_sums.fill_eye(eye, pinhole, beta, &counts);
+                        fill_light_sums(&mut light_sums, light, ends.delta_light, beta, &counts);
+                        let want = counted_heuristic_weight(&p, ends, tech, &counts, beta);
+                        let got = heuristic_weight_from_sums(
+                            eye,
+                            light,
+                            join,
+                            SumsOf {
+                                eye: eye_sums.eye(),
+                                light: &light_sums,
+                                counts: &counts,
+                                merge,
+                                light_end_delta: merge && s >= 2 && p[t].delta,
+                            },
+                            ends,
+                            (s, t),
+                            beta,
+                            IntegratorKind::Vcm,
+                        );
+                        assert!(
+                            (want - got).abs() <= 1e-5 * want.max(got) + 1e-30,
+                            "{tech:?} β={beta} of {p:?} with {counts:?}: {got} vs {want}"
+                        );
+                        checked[merge as usize] += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked[0] > 100_000 && checked[1] > 50_000, "{checked:?}");
     }
 
     #[test]

@@ -6,6 +6,7 @@
 pub mod bdpt;
 pub mod media;
 pub mod mis;
+pub mod pool;
 pub mod vertex;
 pub mod walk;
 
@@ -23,6 +24,9 @@ pub enum IntegratorKind {
     Lt,
     /// Every strategy (s, t): both walks, every vertex joined to every vertex.
     Bdpt,
+    /// Vertex connection and merging: bdpt's strategies over a pass of stored light
+    /// subpaths, and merging of eye vertices with the light vertices near them.
+    Vcm,
 }
 
 impl IntegratorKind {
@@ -31,6 +35,7 @@ impl IntegratorKind {
             IntegratorKind::Pt => "pt",
             IntegratorKind::Lt => "lt",
             IntegratorKind::Bdpt => "bdpt",
+            IntegratorKind::Vcm => "vcm",
         }
     }
 }
