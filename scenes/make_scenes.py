@@ -4,6 +4,9 @@
   caustic/caustic.gltf      a closed room, one small area light, a smooth glass sphere that
                             focuses it into a caustic on the floor (delta vertices, s = 0 and
                             t = 1 paths that path tracing can hardly find)
+  mirror-caustic/mirror-caustic.gltf
+                            the caustic behind the camera, seen only in a mirror: paths
+                            no join can make (vcm's merging finds them)
   glossy/glossy.gltf        the same room with rough metal spheres, a glossy floor, the area
                             light and a point light (no delta surfaces: every strategy can
                             sample every path but those ending on the point light)
@@ -209,6 +212,23 @@ def caustic():
     b.write(os.path.join(HERE, "caustic", "caustic.gltf"), "halfway scenes/make_scenes.py (caustic)")
 
 
+def mirror_caustic():
+    """A glass sphere's caustic on the floor behind the camera, seen only in a mirror
+    on the far wall: camera, mirror, floor, glass, light is specular-diffuse-specular,
+    a path no join can make (the mirror stops light tracing, the glass stops next-event
+    estimation), so only the eye walk's emitter hits, or merging, find it."""
+    b = Builder()
+    small_room(b)
+    ceiling_light(b, (0.0, 1.98, 0.6), 0.2, 60.0)
+    glass = b.material("glass", base=(1, 1, 1), roughness=0.0, transmission=1.0, ior=1.5)
+    b.sphere("glass sphere", (0.0, 0.62, 0.6), 0.25, glass)
+    mirror = b.material("mirror", base=(0.95, 0.95, 0.95), metallic=1.0, roughness=0.0)
+    b.quad("mirror", [-0.8, 0.05, -0.98], [1.6, 0, 0], [0, 1.85, 0], mirror)
+    b.camera((0, 1.2, 0.2), (0, 0.85, -1.0), 0.8)
+    b.write(os.path.join(HERE, "mirror-caustic", "mirror-caustic.gltf"),
+            "halfway scenes/make_scenes.py (mirror-caustic)")
+
+
 def glossy():
     b = Builder()
     floor = b.material("glossy floor", base=(0.45, 0.45, 0.45), roughness=0.35)
@@ -318,6 +338,7 @@ if __name__ == "__main__":
     env_interior()
     spot()
     caustic()
+    mirror_caustic()
     glossy()
     living_room("room-indirect", facing_down=False)
     living_room("room-direct", facing_down=True)

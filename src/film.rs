@@ -119,6 +119,8 @@ pub struct StrategyFilm {
     pub height: u32,
     pub depth: u32,
     pub count: usize,
+    /// Whether merges (`vcm`) have images of their own, after the joins'.
+    pub merges: bool,
     /// `[weighted rgb, unweighted rgb]` at `pixel · count + strategy`.
     pub sum: Vec<[f64; 6]>,
     /// Whether strategy k splats (t = 1).
@@ -126,8 +128,8 @@ pub struct StrategyFilm {
 }
 
 impl StrategyFilm {
-    pub fn new(width: u32, height: u32, depth: u32) -> StrategyFilm {
-        let count = crate::integrator::bdpt::strategy_count(depth);
+    pub fn new(width: u32, height: u32, depth: u32, merges: bool) -> StrategyFilm {
+        let count = crate::integrator::bdpt::strategy_count(depth) * (1 + merges as usize);
         let len = (width * height) as usize * count;
         let mut splats = vec![false; count];
         for n in 2..=depth as usize + 2 {
@@ -138,26 +140,33 @@ impl StrategyFilm {
             height,
             depth,
             count,
+            merges,
             sum: vec![[0.0; 6]; len],
             splats,
         }
     }
 
     /// Memory the films of a `width`×`height` image need up to `depth`.
-    pub fn bytes_needed(width: u32, height: u32, depth: u32) -> u64 {
+    pub fn bytes_needed(width: u32, height: u32, depth: u32, merges: bool) -> u64 {
         width as u64
             * height as u64
-            * crate::integrator::bdpt::strategy_count(depth) as u64
+            * (crate::integrator::bdpt::strategy_count(depth) * (1 + merges as usize)) as u64
             * std::mem::size_of::<[f64; 6]>() as u64
+    }
+
+    /// The index of a record's strategy: joins by `bdpt::strategy_index`, merges
+    /// after them in the same order.
+    pub fn index(&self, r: &crate::integrator::bdpt::StrategyRecord) -> usize {
+        r.index(self.depth)
     }
 
     /// Refuses films that would not fit in [`STRATEGY_MEMORY_LIMIT`]: they are dense,
     /// so this is checked before anything is allocated.
-    pub fn check_size(width: u32, height: u32, depth: u32) -> Result<(), SetupError> {
-        let need = StrategyFilm::bytes_needed(width, height, depth);
+    pub fn check_size(width: u32, height: u32, depth: u32, merges: bool) -> Result<(), SetupError> {
+        let need = StrategyFilm::bytes_needed(width, height, depth, merges);
         if need > STRATEGY_MEMORY_LIMIT {
             return Err(SetupError::StrategiesTooLarge {
-                strategies: crate::integrator::bdpt::strategy_count(depth),
+                strategies: crate::integrator::bdpt::strategy_count(depth) * (1 + merges as usize),
                 width,
                 height,
                 gib: gib(need),
@@ -185,6 +194,40 @@ impl StrategyFilm {
                     info.attributes.push((
                         "halfway/strategy".into(),
                         AttrValue::Text(format!("{s},{t}")),
+                    ));
+                    info.attributes.push((
+                        "halfway/weighted".into(),
+                        AttrValue::Text(weighted.to_string()),
+                    ));
+                    let pixels = self.image(k, weighted, spp);
+                    write_image(
+                        &dir.join(name),
+                        Picture::opaque(self.width, self.height, &pixels),
+                        &info,
+                        Display::default(),
+                    )?;
+                }
+            }
+        }
+        if !self.merges {
+            return Ok(());
+        }
+        // Merges at eye vertex t − 1 of the paths joins (s, t) make: s ≥ 1, t ≥ 2.
+        let joins = crate::integrator::bdpt::strategy_count(self.depth);
+        for n in 3..=self.depth as usize + 2 {
+            for t in 2..n {
+                let s = n - t;
+                let k = joins + crate::integrator::bdpt::strategy_index(s, t);
+                for weighted in [true, false] {
+                    let name = if weighted {
+                        format!("merge_s{s}_t{t}.exr")
+                    } else {
+                        format!("merge_s{s}_t{t}_unweighted.exr")
+                    };
+                    let mut info = info.clone();
+                    info.attributes.push((
+                        "halfway/strategy".into(),
+                        AttrValue::Text(format!("merge {s},{t}")),
                     ));
                     info.attributes.push((
                         "halfway/weighted".into(),

@@ -197,6 +197,10 @@ pub fn fingerprint(inputs: &FingerprintInputs) -> String {
     field("samplerSpp", &inputs.sampler_spp.to_le_bytes());
     field("seed", &s.seed.to_le_bytes());
     field("maxDepth", format!("{:?}", s.max_depth).as_bytes());
+    // Only where it is not the paper's estimator, so that its fingerprints stay.
+    if s.pooled() {
+        field("estimator", format!("{:?}", s.estimator).as_bytes());
+    }
     field("lightChoice", inputs.light_choice.as_bytes());
     field("background", format!("{:?}", inputs.background).as_bytes());
     match inputs.environment {

@@ -15,7 +15,7 @@ use crate::film::{AttrValue, Film, ImageInfo, StrategyFilm};
 use crate::integrator::bdpt::Pooled;
 use crate::integrator::bdpt::{self, BdptScratch, Splat, Strategies, StrategyRecord};
 use crate::integrator::mis::SampleCounts;
-use crate::integrator::pool::{Estimator, LightPool};
+use crate::integrator::pool::{Estimator, HashGrid, LightPart, LightPool};
 use crate::integrator::{dims, IntegratorKind, RayStats, RenderContext, Weights};
 use crate::sampler::{Sampler, SamplerKind};
 
@@ -102,6 +102,18 @@ pub struct RenderResult {
     /// worker's walks and path record took (a thread holds one at a time).
     pub peak_splat_bytes: usize,
     pub peak_scratch_bytes: usize,
+    /// What a pooled estimator (`RenderSettings::pooled`) fixed for the render.
+    pub pooled: Option<PooledSummary>,
+}
+
+/// A pooled render's light subpaths per pass, the joinable vertices per subpath its
+/// chosen joins were weighted for, and its merging radius in the first pass (0: no
+/// merging).
+#[derive(Clone, Copy, Debug)]
+pub struct PooledSummary {
+    pub light_paths: u32,
+    pub joinable_per_path: f32,
+    pub radius: f32,
 }
 
 /// What the progress callback is told after each pass.
@@ -173,6 +185,18 @@ pub fn image_info(
         "halfway/interrupted".into(),
         AttrValue::Text(result.interrupted.to_string()),
     ));
+    if let Some(p) = result.pooled {
+        let e = &settings.estimator;
+        a.push(("halfway/lightPaths".into(), AttrValue::Float(e.light_paths)));
+        a.push((
+            "halfway/joins".into(),
+            AttrValue::Text(e.joins.map_or("all".into(), |n| n.to_string())),
+        ));
+        if p.radius > 0.0 {
+            a.push(("halfway/mergeRadius".into(), AttrValue::Float(p.radius)));
+            a.push(("halfway/mergeAlpha".into(), AttrValue::Float(e.merge_alpha)));
+        }
+    }
     info
 }
 
@@ -216,7 +240,7 @@ fn render_in_pool(
     let mut film = Film::new(w, h);
     let mut strategy_film = settings
         .record_strategies
-        .map(|d| StrategyFilm::new(w, h, d));
+        .map(|d| StrategyFilm::new(w, h, d, settings.integrator == IntegratorKind::Vcm));
     let mut rays = RayStats::default();
     let mut rejected = 0u64;
     let mut done = 0u32;
@@ -276,6 +300,7 @@ fn render_in_pool(
                 settings,
                 pooled,
                 &mut film,
+                &mut strategy_film,
                 (s0, s1),
                 spp_hint,
                 max_bounces,
@@ -349,6 +374,11 @@ fn render_in_pool(
         strategies: strategy_film,
         peak_splat_bytes,
         peak_scratch_bytes,
+        pooled: pooled.as_ref().map(|p| PooledSummary {
+            light_paths: p.light_paths,
+            joinable_per_path: p.joinable_per_path,
+            radius: p.radius0,
+        }),
     })
 }
 
@@ -416,7 +446,7 @@ fn sample_pass(
                         rejected += 1;
                     }
                     for r in &scratch.records {
-                        let k = bdpt::strategy_index(r.s as usize, r.t as usize);
+                        let k = r.index(strategies.record_depth.unwrap_or(0));
                         match r.pixel {
                             None => add6(&mut strategy_row[x * strategy_count + k], r),
                             Some(p) => strategy_splats.push((p, k, *r)),
@@ -475,7 +505,7 @@ impl PooledPlan {
             IntegratorKind::Vcm => settings
                 .estimator
                 .merge_radius
-                .unwrap_or_else(|| crate::integrator::pool::default_radius(ctx.lights.disk.radius)),
+                .unwrap_or_else(|| crate::integrator::pool::default_radius(ctx)),
             _ => 0.0,
         };
         PooledPlan {
@@ -523,11 +553,13 @@ fn pilot_joinable(ctx: &RenderContext, settings: &RenderSettings, max_bounces: u
 /// One pass of a pooled estimator (`integrator::pool`): for each sample index and
 /// tile, the tile's light subpaths in parallel chunks (their camera joins splatted),
 /// then the tile's eye walks in parallel rows, joined and merged with the pool.
+#[allow(clippy::too_many_arguments)]
 fn pooled_pass(
     ctx: &RenderContext,
     settings: &RenderSettings,
     plan: &PooledPlan,
     film: &mut Film,
+    strategy_film: &mut Option<StrategyFilm>,
     (s0, s1): (u32, u32),
     spp_hint: u32,
     max_bounces: u32,
@@ -538,11 +570,13 @@ fn pooled_pass(
         integrator: settings.integrator,
         weights: settings.weights,
         max_depth: max_bounces,
-        record_depth: None,
+        record_depth: settings.record_strategies,
         light_walk: true,
     };
+    let depth = settings.record_strategies.unwrap_or(0);
     let mut out = Vec::new();
-    let mut pool = LightPool::default();
+    // The parts and grid of the last pool, reused: fresh ones cost page faults.
+    let (mut spare, mut grid) = (Vec::new(), HashGrid::default());
     for i in s0..s1 {
         let radius = if plan.radius0 > 0.0 {
             settings.estimator.radius(plan.radius0, i)
@@ -573,19 +607,21 @@ fn pooled_pass(
                 },
             };
             // The tile's light subpaths, in chunks whose pools are joined in order.
-            let chunks: Vec<(LightPool, RowResult)> = (l0..l1)
-                .step_by(LIGHT_CHUNK as usize)
-                .collect::<Vec<_>>()
+            let starts: Vec<u32> = (l0..l1).step_by(LIGHT_CHUNK as usize).collect();
+            spare.resize_with(starts.len(), LightPart::default);
+            let chunks: Vec<(LightPart, RowResult)> = std::mem::take(&mut spare)
                 .into_par_iter()
-                .map(|c0| {
+                .zip(starts)
+                .map(|(mut part, c0)| {
+                    part.clear();
                     let start = Instant::now();
                     crate::accel::timed::take_thread_time();
                     let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
                     let mut scratch = BdptScratch::default();
-                    let mut part = LightPool::default();
                     let mut splats = Vec::new();
                     let mut stats = RayStats::default();
                     let mut rejected = 0;
+                    let mut strategy_splats = Vec::new();
                     for j in c0..(c0 + LIGHT_CHUNK).min(l1) {
                         sampler.start(j, i);
                         if !bdpt::light_subpath(
@@ -600,16 +636,18 @@ fn pooled_pass(
                         ) {
                             rejected += 1;
                         }
+                        for r in &scratch.records {
+                            strategy_splats.push((r.pixel.unwrap_or(0), r.index(depth), *r));
+                        }
                     }
-                    let row = finish_row(stats, start, rejected, scratch.bytes(), splats);
+                    let mut row = finish_row(stats, start, rejected, scratch.bytes(), splats);
+                    row.strategy_splats = strategy_splats;
                     (part, row)
                 })
                 .collect();
-            pool.clear();
-            for (part, row) in chunks {
-                pool.append(&part);
-                out.push(row);
-            }
+            let (parts, rows): (Vec<LightPart>, Vec<RowResult>) = chunks.into_iter().unzip();
+            out.extend(rows);
+            let mut pool = LightPool::new(parts, std::mem::take(&mut grid));
             if radius > 0.0 {
                 pool.build_grid(radius);
             }
@@ -618,12 +656,20 @@ fn pooled_pass(
             }
             let pool_bytes = pool.bytes();
             let range = (y0 * w) as usize..(y1 * w) as usize;
+            let strategy_count = strategy_film.as_ref().map_or(0, |f| f.count);
+            let strategy_rows: Vec<&mut [[f64; 6]]> = match strategy_film {
+                Some(f) => f.sum[range.start * f.count..range.end * f.count]
+                    .chunks_mut(w as usize * f.count)
+                    .collect(),
+                None => (y0..y1).map(|_| &mut [][..]).collect(),
+            };
             let rows: Vec<RowResult> = film.sum[range.clone()]
                 .par_chunks_mut(w as usize)
                 .zip(film.sum_sq[range.clone()].par_chunks_mut(w as usize))
                 .zip(film.coverage[range].par_chunks_mut(w as usize))
+                .zip(strategy_rows)
                 .enumerate()
-                .map(|(dy, ((row, row_sq), row_coverage))| {
+                .map(|(dy, (((row, row_sq), row_coverage), strategy_row))| {
                     let y = y0 + dy as u32;
                     let start = Instant::now();
                     crate::accel::timed::take_thread_time();
@@ -661,6 +707,9 @@ fn pooled_pass(
                         if !l.is_finite() || scratch.nonfinite {
                             rejected += 1;
                         }
+                        for r in &scratch.records {
+                            add6(&mut strategy_row[x * strategy_count + r.index(depth)], r);
+                        }
                     }
                     finish_row(
                         stats,
@@ -672,6 +721,7 @@ fn pooled_pass(
                 })
                 .collect();
             out.extend(rows);
+            (spare, grid) = pool.into_parts();
         }
     }
     out

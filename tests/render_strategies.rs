@@ -7,6 +7,7 @@ mod common;
 
 use halfway::accel::Backend;
 use halfway::integrator::bdpt::strategy_index;
+use halfway::integrator::pool::Estimator;
 use halfway::integrator::{IntegratorKind, Weights};
 use halfway::render::{RenderResult, RenderSettings};
 use halfway::stats::student_t_quantile;
@@ -55,6 +56,64 @@ fn weighted_strategy_images_sum_to_the_render() {
         &settings(depth, 1, 4, Some(depth)),
         Backend::Bvh,
     );
+    check_sum(&r);
+    // Strategies beyond the recorded depth are not there, the others are.
+    let sf = r.strategies.as_ref().unwrap();
+    assert_eq!(sf.count, strategy_index(0, depth as usize + 2) + 1);
+}
+
+/// With merging (`vcm`, on the scene whose caustic only merges reach) and with
+/// chosen joins (`--joins`, a quarter light subpath per sample): the merges have
+/// images of their own after the joins', and all of them sum to the render.
+#[test]
+fn weighted_strategy_images_sum_to_the_render_with_merges_and_chosen_joins() {
+    let scene = common::load("scenes/mirror-caustic/mirror-caustic.gltf");
+    let depth = 4;
+    for (integrator, estimator) in [
+        (IntegratorKind::Vcm, Estimator::default()),
+        (
+            IntegratorKind::Bdpt,
+            Estimator {
+                light_paths: 0.25,
+                joins: Some(2),
+                ..Default::default()
+            },
+        ),
+    ] {
+        let r = common::render_scene(
+            &scene,
+            32,
+            32,
+            &RenderSettings {
+                integrator,
+                estimator,
+                ..settings(depth, 1, 4, Some(depth))
+            },
+            Backend::Bvh,
+        );
+        check_sum(&r);
+        let sf = r.strategies.as_ref().unwrap();
+        let joins = strategy_index(0, depth as usize + 2) + 1;
+        let merges = integrator == IntegratorKind::Vcm;
+        assert_eq!(sf.count, joins * (1 + merges as usize));
+        if merges {
+            // Merges carry light: the caustic in the mirror, at least.
+            let merged: f64 = (joins..sf.count)
+                .map(|k| {
+                    sf.image(k, true, r.spp)
+                        .iter()
+                        .flatten()
+                        .map(|&v| v as f64)
+                        .sum::<f64>()
+                })
+                .sum();
+            assert!(merged > 0.0, "no merge recorded");
+        }
+    }
+}
+
+/// The weighted strategy images sum to the render, pixel by pixel.
+fn check_sum(r: &RenderResult) {
     let sf = r.strategies.as_ref().unwrap();
     let images: Vec<Vec<[f32; 3]>> = (0..sf.count).map(|k| sf.image(k, true, r.spp)).collect();
     let mut worst = 0.0f64;
@@ -69,8 +128,6 @@ fn weighted_strategy_images_sum_to_the_render() {
         worst < 1e-4,
         "Σ weighted strategies differs from the image by {worst}"
     );
-    // Strategies beyond the recorded depth are not there, the others are.
-    assert_eq!(sf.count, strategy_index(0, depth as usize + 2) + 1);
 }
 
 #[test]

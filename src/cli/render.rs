@@ -120,7 +120,12 @@ pub fn run(
     let camera = super::choose_camera(&scene, view.camera, view.width, view.height, verbose)?;
     let (w, h) = (camera.width, camera.height);
     if let Some(depth) = settings.record_strategies {
-        StrategyFilm::check_size(w, h, depth)?;
+        StrategyFilm::check_size(
+            w,
+            h,
+            depth,
+            settings.integrator == halfway::integrator::IntegratorKind::Vcm,
+        )?;
     }
     let lights = args.lights(&scene, verbose)?;
     let accel = accel::build(&scene, backend)?;
@@ -271,6 +276,17 @@ fn print_summary(
         result.rejected_samples,
         names.join(", ")
     );
+    if let Some(p) = result.pooled {
+        let merging = if p.radius > 0.0 {
+            format!(", merging within {:.4} (first pass)", p.radius)
+        } else {
+            String::new()
+        };
+        eprintln!(
+            "halfway: pooled: {} light subpaths a pass, {:.2} joinable vertices each{merging}",
+            p.light_paths, p.joinable_per_path
+        );
+    }
     let samples = (result.spp as f64 * result.width as f64 * result.height as f64).max(1.0);
     eprintln!(
         "halfway: {:.2} rays per sample ({:.2} camera, {:.2} extension, {:.2} shadow)",

@@ -7,7 +7,7 @@ use glam::{Vec2, Vec3A};
 
 use super::media::{transmittance, transmittance_to_infinity};
 use super::mis::{self, JoinDensities, PartialSums, PathEnds, PathVertex, SampleCounts};
-use super::pool::LightPool;
+use super::pool::{LightPart, LightPool, PathRef};
 use super::vertex::{Vertex, VertexKind};
 use super::walk::{light_walk, pdf_towards, random_walk, WalkStart};
 use super::{dims, Background, IntegratorKind, RayStats, RenderContext, Weights};
@@ -283,10 +283,25 @@ fn path_ends(ctx: &RenderContext, origin: Option<&Vertex>) -> PathEnds {
 pub struct StrategyRecord {
     pub s: u16,
     pub t: u16,
+    /// A merge (`vcm`) at eye vertex t − 1, of the path that join (s, t) would make.
+    pub merge: bool,
     /// The pixel it lands on for t = 1; None: the sample's own pixel.
     pub pixel: Option<u32>,
     pub weighted: Vec3A,
     pub unweighted: Vec3A,
+}
+
+impl StrategyRecord {
+    /// Its strategy's index in a `StrategyFilm` of `depth`: joins by
+    /// [`strategy_index`], merges after them in the same order.
+    pub fn index(&self, depth: u32) -> usize {
+        let k = strategy_index(self.s as usize, self.t as usize);
+        if self.merge {
+            k + strategy_count(depth)
+        } else {
+            k
+        }
+    }
 }
 
 /// Index of strategy (s, t) among those of at most `depth` scattering events, ordered
@@ -552,6 +567,7 @@ pub fn sample(
                 records.push(StrategyRecord {
                     s: s as u16,
                     t: t as u16,
+                    merge: false,
                     pixel,
                     weighted,
                     unweighted: c.value,
@@ -648,27 +664,81 @@ fn weigh_pooled(
     )
 }
 
-/// Adds a pooled strategy's estimate, after its shadow ray; false if it was not finite.
+/// Where a pooled strategy's estimates go when recording (`--write-strategies`): the
+/// records, and the longest paths kept (scattering events).
+type Recorder<'a> = Option<(&'a mut Vec<StrategyRecord>, u32)>;
+
+/// Which strategy an estimate is, for its record: (s, t), whether it is a merge (on
+/// the path of join (s, t)), and the pixel of a splat.
+#[derive(Clone, Copy)]
+struct Key {
+    s: usize,
+    t: usize,
+    merge: bool,
+    pixel: Option<u32>,
+}
+
+/// A pooled strategy's weighted estimate (zero where occluded or weighted zero; None
+/// if not finite). As in `sample`, the heuristics (which never weigh a feasible
+/// strategy zero) trace the shadow ray before weighing, the raw weightings weigh
+/// first and trace only what counts, unless it is being recorded.
 fn score(
     ctx: &RenderContext,
-    value: Vec3A,
-    weight: f32,
-    shadow: Option<Ray>,
+    (value, shadow): (Vec3A, Option<Ray>),
+    key: Key,
+    heuristic: bool,
+    weigh: impl FnOnce() -> f32,
     stats: &mut RayStats,
-    l: &mut Vec3A,
-) -> bool {
-    if let Some(ray) = shadow {
-        stats.shadow += 1;
-        if ctx.accel.occluded(&ray, SHADOW_T_MAX) {
-            return true;
+    recorder: &mut Recorder,
+) -> Option<Vec3A> {
+    let n = key.s + key.t;
+    let record = recorder.as_ref().is_some_and(|(_, d)| n - 2 <= *d as usize);
+    let visible = |stats: &mut RayStats| match shadow {
+        Some(ray) => {
+            stats.shadow += 1;
+            !ctx.accel.occluded(&ray, SHADOW_T_MAX)
         }
-    }
-    let v = value * weight;
+        None => true,
+    };
+    let w = if heuristic {
+        if !visible(stats) {
+            return Some(Vec3A::ZERO);
+        }
+        weigh()
+    } else {
+        let w = weigh();
+        if (w == 0.0 && !record) || !visible(stats) {
+            return Some(Vec3A::ZERO);
+        }
+        w
+    };
+    let v = value * w;
     if !v.is_finite() {
-        return false;
+        return None;
     }
-    *l += v;
-    true
+    if let (true, Some((records, _))) = (record, recorder) {
+        records.push(StrategyRecord {
+            s: key.s as u16,
+            t: key.t as u16,
+            merge: key.merge,
+            pixel: key.pixel,
+            weighted: v,
+            unweighted: value,
+        });
+    }
+    Some(v)
+}
+
+/// Adds a scored estimate to `l`; false if it was not finite.
+#[inline]
+fn add(v: Option<Vec3A>, l: &mut Vec3A) -> bool {
+    match v {
+        Some(v) => {
+            *l += v;
+            true
+        }
+        None => false,
+    }
 }
 
 /// One light subpath of a pooled pass: walked from `sampler` (started on the
@@ -682,7 +752,7 @@ pub fn light_subpath(
     strategies: Strategies,
     pooled: &Pooled,
     scratch: &mut BdptScratch,
-    pool: &mut LightPool,
+    pool: &mut LightPart,
     splats: &mut Vec<Splat>,
     stats: &mut RayStats,
 ) -> bool {
@@ -693,16 +763,20 @@ pub fn light_subpath(
         path,
         entries,
         sums,
+        records,
         ..
     } = scratch;
     if ctx.scene.has_motion() {
         draw_sample_time(sampler);
     }
     light.clear();
+    records.clear();
+    let mut recorder: Recorder = strategies.record_depth.map(|d| (&mut *records, d));
     if !ctx.lights.is_empty() {
         light_walk(ctx, sampler, strategies.max_depth, light, stats);
     }
     let paper = strategies.weights == Weights::Paper;
+    let heuristic = matches!(strategies.weights, Weights::Power | Weights::Balance);
     eye.clear();
     eye.push(Vertex::camera(cam.origin, cam.forward));
     entries.fill(eye, light, paper);
@@ -756,31 +830,32 @@ pub fn light_subpath(
                 entries: &entries.light,
                 sums: &light_sums,
             };
-            let w = weigh_pooled(
-                ctx,
-                &strategies,
-                &pooled.counts,
-                (eye_side, light_side),
-                (s, 1),
-                c.pdfs,
-                None,
-                path,
-            );
-            let mut value = Vec3A::ZERO;
-            if !score(
-                ctx,
-                c.value * pooled.splat_scale,
-                w,
-                c.shadow,
-                stats,
-                &mut value,
-            ) {
-                finite = false;
-            } else if value != Vec3A::ZERO {
-                splats.push(Splat {
+            let weigh = || {
+                weigh_pooled(
+                    ctx,
+                    &strategies,
+                    &pooled.counts,
+                    (eye_side, light_side),
+                    (s, 1),
+                    c.pdfs,
+                    None,
+                    path,
+                )
+            };
+            let estimate = (c.value * pooled.splat_scale, c.shadow);
+            let key = Key {
+                s,
+                t: 1,
+                merge: false,
+                pixel: Some(pixel),
+            };
+            match score(ctx, estimate, key, heuristic, weigh, stats, &mut recorder) {
+                None => finite = false,
+                Some(v) if v != Vec3A::ZERO => splats.push(Splat {
                     pixel,
-                    value: value.into(),
-                });
+                    value: v.into(),
+                }),
+                Some(_) => {}
             }
         }
     }
@@ -809,11 +884,14 @@ pub fn sample_pooled(
         path,
         entries,
         sums,
+        records,
         nonfinite,
         covered,
         ..
     } = scratch;
     eye.clear();
+    records.clear();
+    let mut recorder: Recorder = strategies.record_depth.map(|d| (&mut *records, d));
     *nonfinite = false;
     if ctx.scene.has_motion() {
         draw_sample_time(sampler);
@@ -839,6 +917,7 @@ pub fn sample_pooled(
         l += c * transmittance_to_infinity(ctx.scene, ctx.media.camera.top());
     }
     let paper = strategies.weights == Weights::Paper;
+    let heuristic = matches!(strategies.weights, Weights::Power | Weights::Balance);
     let beta = if strategies.weights == Weights::Power {
         2
     } else {
@@ -852,10 +931,10 @@ pub fn sample_pooled(
         sums: sums.eye(),
     };
     // A whole light subpath for every eye vertex, chosen once per sample.
-    let whole = match (pooled.joins, pool.paths.len()) {
+    let whole = match (pooled.joins, pool.path_count()) {
         (None, n) if n > 0 => {
             sampler.set_dimension(dims::LIGHT_START);
-            Some(((sampler.next_1d() * n as f32) as usize).min(n - 1))
+            Some(pool.nth_path(((sampler.next_1d() * n as f32) as usize).min(n - 1)))
         }
         _ => None,
     };
@@ -875,17 +954,36 @@ pub fn sample_pooled(
             if !c.value.is_finite() {
                 ok = false;
             } else {
-                let w = weigh_pooled(
-                    ctx,
-                    &strategies,
-                    &pooled.counts,
-                    (eye_side, no_light),
-                    (0, t),
-                    c.pdfs,
-                    None,
-                    path,
+                let weigh = || {
+                    weigh_pooled(
+                        ctx,
+                        &strategies,
+                        &pooled.counts,
+                        (eye_side, no_light),
+                        (0, t),
+                        c.pdfs,
+                        None,
+                        path,
+                    )
+                };
+                let key = Key {
+                    s: 0,
+                    t,
+                    merge: false,
+                    pixel: None,
+                };
+                ok &= add(
+                    score(
+                        ctx,
+                        (c.value, None),
+                        key,
+                        heuristic,
+                        weigh,
+                        stats,
+                        &mut recorder,
+                    ),
+                    &mut l,
                 );
-                ok &= score(ctx, c.value, w, None, stats, &mut l);
             }
         }
         // s = 1: next-event estimation.
@@ -900,17 +998,29 @@ pub fn sample_pooled(
                         entries: &fresh_entry,
                         sums: &[],
                     };
-                    let w = weigh_pooled(
-                        ctx,
-                        &strategies,
-                        &pooled.counts,
-                        (eye_side, light_side),
-                        (1, t),
-                        c.pdfs,
-                        None,
-                        path,
+                    let weigh = || {
+                        weigh_pooled(
+                            ctx,
+                            &strategies,
+                            &pooled.counts,
+                            (eye_side, light_side),
+                            (1, t),
+                            c.pdfs,
+                            None,
+                            path,
+                        )
+                    };
+                    let key = Key {
+                        s: 1,
+                        t,
+                        merge: false,
+                        pixel: None,
+                    };
+                    let estimate = (c.value, c.shadow);
+                    ok &= add(
+                        score(ctx, estimate, key, heuristic, weigh, stats, &mut recorder),
+                        &mut l,
                     );
-                    ok &= score(ctx, c.value, w, c.shadow, stats, &mut l);
                 }
             }
         }
@@ -919,41 +1029,54 @@ pub fn sample_pooled(
             continue;
         }
         // s ≥ 2: joins with light vertices.
-        let mut join_with = |p: usize, j: usize, scale: f32, l: &mut Vec3A| -> bool {
-            let s = j + 1;
-            if s + t - 2 > max_depth {
-                return true;
-            }
-            let (walk, entries, sums) = pool.path(p);
-            let Some(c) = join(ctx, eye, walk, s, t) else {
-                return true;
+        let mut join_with =
+            |p: PathRef, j: usize, scale: f32, l: &mut Vec3A, recorder: &mut Recorder| -> bool {
+                let s = j + 1;
+                if s + t - 2 > max_depth {
+                    return true;
+                }
+                let (walk, entries, sums) = pool.path(p);
+                let Some(c) = join(ctx, eye, walk, s, t) else {
+                    return true;
+                };
+                if !c.value.is_finite() {
+                    return false;
+                }
+                let weigh = || {
+                    weigh_pooled(
+                        ctx,
+                        &strategies,
+                        &pooled.counts,
+                        (
+                            eye_side,
+                            Side {
+                                walk,
+                                entries,
+                                sums,
+                            },
+                        ),
+                        (s, t),
+                        c.pdfs,
+                        None,
+                        path,
+                    )
+                };
+                let key = Key {
+                    s,
+                    t,
+                    merge: false,
+                    pixel: None,
+                };
+                let estimate = (c.value * scale, c.shadow);
+                add(
+                    score(ctx, estimate, key, heuristic, weigh, stats, recorder),
+                    l,
+                )
             };
-            if !c.value.is_finite() {
-                return false;
-            }
-            let w = weigh_pooled(
-                ctx,
-                &strategies,
-                &pooled.counts,
-                (
-                    eye_side,
-                    Side {
-                        walk,
-                        entries,
-                        sums,
-                    },
-                ),
-                (s, t),
-                c.pdfs,
-                None,
-                path,
-            );
-            score(ctx, c.value * scale, w, c.shadow, stats, l)
-        };
         match (whole, pooled.joins) {
             (Some(p), _) => {
-                for j in 1..pool.paths[p].1 as usize {
-                    ok &= join_with(p, j, 1.0, &mut l);
+                for j in 1..pool.len_of(p) {
+                    ok &= join_with(p, j, 1.0, &mut l, &mut recorder);
                 }
             }
             (None, Some(n)) if !pool.joinable.is_empty() => {
@@ -965,7 +1088,7 @@ pub fn sample_pooled(
                     let x = (u + k as f32 / n as f32).fract();
                     let i = pool.joinable[((x * count as f32) as usize).min(count - 1)];
                     let (p, j) = pool.locate(i);
-                    ok &= join_with(p, j, pooled.join_scale, &mut l);
+                    ok &= join_with(p, j, pooled.join_scale, &mut l, &mut recorder);
                 }
             }
             _ => {}
@@ -974,8 +1097,7 @@ pub fn sample_pooled(
         if pooled.radius > 0.0 && ee.kind == VertexKind::Surface {
             let bsdf = ee.bsdf.as_ref().expect("surface vertex");
             let wo = Vertex::towards_prev(eye, t - 1);
-            let point = |i: u32| pool.vertices[i as usize].p;
-            pool.grid.query(ee.p, point, |i| {
+            pool.grid.query(ee.p, |i| {
                 let (p, j) = pool.locate(i);
                 if t + j - 2 > max_depth {
                     return;
@@ -994,27 +1116,46 @@ pub fn sample_pooled(
                 }
                 // Weighted on the path of join (j, t): the merged light vertex's
                 // predecessor is its light end.
-                let w = weigh_pooled(
-                    ctx,
-                    &strategies,
-                    &pooled.counts,
-                    (
-                        eye_side,
-                        Side {
-                            walk: &walk[..j],
-                            entries: &entries[entries.len() - j..],
-                            sums,
+                let weigh = || {
+                    weigh_pooled(
+                        ctx,
+                        &strategies,
+                        &pooled.counts,
+                        (
+                            eye_side,
+                            Side {
+                                walk: &walk[..j],
+                                entries: &entries[entries.len() - j..],
+                                sums,
+                            },
+                        ),
+                        (j, t),
+                        JoinPdfs {
+                            eye: Some((towards, back)),
+                            light: None,
                         },
+                        Some(j >= 2 && walk[j - 1].delta),
+                        path,
+                    )
+                };
+                let key = Key {
+                    s: j,
+                    t,
+                    merge: true,
+                    pixel: None,
+                };
+                ok &= add(
+                    score(
+                        ctx,
+                        (value, None),
+                        key,
+                        heuristic,
+                        weigh,
+                        stats,
+                        &mut recorder,
                     ),
-                    (j, t),
-                    JoinPdfs {
-                        eye: Some((towards, back)),
-                        light: None,
-                    },
-                    Some(j >= 2 && walk[j - 1].delta),
-                    path,
+                    &mut l,
                 );
-                ok &= score(ctx, value, w, None, stats, &mut l);
             });
         }
     }

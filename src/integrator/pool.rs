@@ -52,41 +52,49 @@ impl Estimator {
     }
 }
 
-/// The default merging radius: 0.3% of the radius of the scene's bounding sphere,
-/// SmallVCM's choice (`--merge-radius` sets another).
-pub fn default_radius(scene_radius: f32) -> f32 {
-    0.003 * scene_radius
+/// The default merging radius: the footprint of a pixel where the image centre meets
+/// the scene (what one pixel's samples spread over; a smaller radius only adds noise
+/// the film cannot resolve), or without a hit there 0.3% of the radius of the scene's
+/// bounding sphere, SmallVCM's choice. `--merge-radius` sets another.
+pub fn default_radius(ctx: &super::RenderContext) -> f32 {
+    let cam = ctx.camera;
+    let centre = glam::Vec2::new(cam.width as f32 / 2.0, cam.height as f32 / 2.0);
+    let (a, b) = (
+        cam.generate_ray(centre),
+        cam.generate_ray(centre + glam::Vec2::X),
+    );
+    let fallback = 0.003 * ctx.lights.disk.radius;
+    match ctx.accel.intersect(&a, f32::INFINITY) {
+        Some(hit) if hit.t.is_finite() => {
+            let footprint = ((b.origin + b.dir * hit.t) - (a.origin + a.dir * hit.t)).length();
+            if footprint > 0.0 && footprint.is_finite() {
+                footprint
+            } else {
+                fallback
+            }
+        }
+        _ => fallback,
+    }
 }
 
-/// One pass's light subpaths, for the pixels of one tile.
+/// Light subpaths as one task traced them: their vertices one subpath after another,
+/// their path-record entries (each subpath's reversed, origin last, at the same
+/// offsets: `WalkEntries`' order) and running sums (origin first).
 #[derive(Default)]
-pub struct LightPool {
-    /// Every subpath's vertices, one subpath after another.
-    pub vertices: Vec<Vertex>,
-    /// Their path-record entries, each subpath's reversed (origin last), at the same
-    /// offsets (`WalkEntries`' order).
-    pub entries: Vec<PathVertex>,
-    /// Each subpath's running sums (origin first), at the same offsets.
-    pub sums: Vec<f64>,
+pub struct LightPart {
+    vertices: Vec<Vertex>,
+    entries: Vec<PathVertex>,
+    sums: Vec<f64>,
     /// Each subpath's first vertex and vertex count.
-    pub paths: Vec<(u32, u32)>,
+    paths: Vec<(u32, u32)>,
     /// The subpath each vertex belongs to.
-    pub path_of: Vec<u32>,
-    /// The joinable vertices (`is_joinable`), by index into `vertices`.
-    pub joinable: Vec<u32>,
-    /// How many subpaths were traced (some leave no vertex).
-    pub traced: u32,
-    pub grid: HashGrid,
+    path_of: Vec<u32>,
+    /// The joinable vertices (`is_joinable`).
+    joinable: Vec<u32>,
 }
 
-/// Whether the light walk's vertex `j` can be the light end of a join with s ≥ 2 or
-/// be merged: a surface point after the origin that scatters diffusely or glossily.
-#[inline]
-pub fn is_joinable(v: &Vertex, j: usize) -> bool {
-    j >= 1 && v.bsdf.is_some_and(|b| !b.is_delta()) && !v.at_infinity
-}
-
-impl LightPool {
+impl LightPart {
+    /// Empties it, keeping its memory for the next pass.
     pub fn clear(&mut self) {
         self.vertices.clear();
         self.entries.clear();
@@ -94,8 +102,6 @@ impl LightPool {
         self.paths.clear();
         self.path_of.clear();
         self.joinable.clear();
-        self.traced = 0;
-        self.grid.clear();
     }
 
     /// Appends one subpath with its entries (reversed) and sums.
@@ -112,54 +118,139 @@ impl LightPool {
         self.vertices.extend_from_slice(walk);
         self.entries.extend_from_slice(entries);
         self.sums.extend_from_slice(sums);
-        self.traced += 1;
     }
 
-    /// Appends `other`'s subpaths after this pool's, in order.
-    pub fn append(&mut self, other: &LightPool) {
-        let (v0, p0) = (self.vertices.len() as u32, self.paths.len() as u32);
-        self.vertices.extend_from_slice(&other.vertices);
-        self.entries.extend_from_slice(&other.entries);
-        self.sums.extend_from_slice(&other.sums);
-        self.paths
-            .extend(other.paths.iter().map(|&(start, len)| (start + v0, len)));
-        self.path_of.extend(other.path_of.iter().map(|p| p + p0));
-        self.joinable.extend(other.joinable.iter().map(|i| i + v0));
-        self.traced += other.traced;
-    }
-
-    /// Hashes the joinable vertices for merging within `radius`.
-    pub fn build_grid(&mut self, radius: f32) {
-        let vertices = &self.vertices;
-        self.grid
-            .build(radius, &self.joinable, |i| vertices[i as usize].p);
-    }
-
-    /// Subpath `p`'s vertices, entries and sums.
-    pub fn path(&self, p: usize) -> (&[Vertex], &[PathVertex], &[f64]) {
-        let (start, len) = self.paths[p];
-        let r = start as usize..(start + len) as usize;
-        (
-            &self.vertices[r.clone()],
-            &self.entries[r.clone()],
-            &self.sums[r],
-        )
-    }
-
-    /// The subpath of vertex `i` and the vertex's index in it.
-    pub fn locate(&self, i: u32) -> (usize, usize) {
-        let p = self.path_of[i as usize] as usize;
-        (p, (i - self.paths[p].0) as usize)
-    }
-
-    /// The memory its buffers hold.
-    pub fn bytes(&self) -> usize {
+    fn bytes(&self) -> usize {
         self.vertices.capacity() * std::mem::size_of::<Vertex>()
             + self.entries.capacity() * std::mem::size_of::<PathVertex>()
             + self.sums.capacity() * 8
             + self.paths.capacity() * 8
             + (self.path_of.capacity() + self.joinable.capacity()) * 4
+    }
+}
+
+/// A subpath of a pool: its part and its index there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PathRef {
+    part: u32,
+    path: u32,
+}
+
+/// One pass's light subpaths, for the pixels of one tile: the parts its tasks traced,
+/// kept where they were made (copying them into one list cost a tenth of a pass),
+/// and indexed across them.
+#[derive(Default)]
+pub struct LightPool {
+    parts: Vec<LightPart>,
+    /// Each part's first vertex and first subpath in the pool's numbering.
+    vertex_base: Vec<u32>,
+    path_base: Vec<u32>,
+    /// The joinable vertices, numbered across the parts.
+    pub joinable: Vec<u32>,
+    pub grid: HashGrid,
+}
+
+/// Whether the light walk's vertex `j` can be the light end of a join with s ≥ 2 or
+/// be merged: a surface point after the origin that scatters diffusely or glossily.
+#[inline]
+pub fn is_joinable(v: &Vertex, j: usize) -> bool {
+    j >= 1 && v.bsdf.is_some_and(|b| !b.is_delta()) && !v.at_infinity
+}
+
+impl LightPool {
+    /// A pool of `parts`, in order, with `grid`'s memory for `build_grid`.
+    pub fn new(parts: Vec<LightPart>, grid: HashGrid) -> LightPool {
+        let (mut vertex_base, mut path_base, mut joinable) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut v0, mut p0) = (0u32, 0u32);
+        for part in &parts {
+            vertex_base.push(v0);
+            path_base.push(p0);
+            joinable.extend(part.joinable.iter().map(|i| i + v0));
+            v0 += part.vertices.len() as u32;
+            p0 += part.paths.len() as u32;
+        }
+        vertex_base.push(v0);
+        path_base.push(p0);
+        LightPool {
+            parts,
+            vertex_base,
+            path_base,
+            joinable,
+            grid,
+        }
+    }
+
+    /// Its parts and grid, for the next pass to reuse.
+    pub fn into_parts(self) -> (Vec<LightPart>, HashGrid) {
+        (self.parts, self.grid)
+    }
+
+    /// The subpaths traced, those that left no vertex included.
+    pub fn path_count(&self) -> usize {
+        self.path_base.last().copied().unwrap_or(0) as usize
+    }
+
+    /// Subpath `p` of the pool's numbering.
+    pub fn nth_path(&self, p: usize) -> PathRef {
+        let part = self.path_base.partition_point(|&b| b as usize <= p) - 1;
+        PathRef {
+            part: part as u32,
+            path: p as u32 - self.path_base[part],
+        }
+    }
+
+    /// The vertex of the pool's numbering `i`.
+    #[inline]
+    pub fn vertex(&self, i: u32) -> &Vertex {
+        let part = self.vertex_base.partition_point(|&b| b <= i) - 1;
+        &self.parts[part].vertices[(i - self.vertex_base[part]) as usize]
+    }
+
+    /// Hashes the joinable vertices for merging within `radius`.
+    pub fn build_grid(&mut self, radius: f32) {
+        let mut grid = std::mem::take(&mut self.grid);
+        grid.build(radius, &self.joinable, |i| self.vertex(i).p);
+        self.grid = grid;
+    }
+
+    /// A subpath's vertices, entries and sums.
+    pub fn path(&self, r: PathRef) -> (&[Vertex], &[PathVertex], &[f64]) {
+        let part = &self.parts[r.part as usize];
+        let (start, len) = part.paths[r.path as usize];
+        let range = start as usize..(start + len) as usize;
+        (
+            &part.vertices[range.clone()],
+            &part.entries[range.clone()],
+            &part.sums[range],
+        )
+    }
+
+    /// The subpath of vertex `i` (the pool's numbering) and the vertex's index in it.
+    pub fn locate(&self, i: u32) -> (PathRef, usize) {
+        let p = self.vertex_base.partition_point(|&b| b <= i) - 1;
+        let part = &self.parts[p];
+        let local = i - self.vertex_base[p];
+        let path = part.path_of[local as usize];
+        (
+            PathRef {
+                part: p as u32,
+                path,
+            },
+            (local - part.paths[path as usize].0) as usize,
+        )
+    }
+
+    /// The memory its buffers hold.
+    pub fn bytes(&self) -> usize {
+        self.parts.iter().map(LightPart::bytes).sum::<usize>()
+            + (self.vertex_base.capacity() + self.path_base.capacity() + self.joinable.capacity())
+                * 4
             + self.grid.bytes()
+    }
+
+    /// The vertex count of subpath `r`.
+    pub fn len_of(&self, r: PathRef) -> usize {
+        self.parts[r.part as usize].paths[r.path as usize].1 as usize
     }
 }
 
@@ -172,7 +263,8 @@ pub struct HashGrid {
     lo: Vec3A,
     /// Cell hash → start of its run in `items` (`starts[h]..starts[h + 1]`).
     starts: Vec<u32>,
-    items: Vec<u32>,
+    /// Each point's id and position, by cell.
+    items: Vec<(u32, Vec3A)>,
 }
 
 impl HashGrid {
@@ -182,7 +274,7 @@ impl HashGrid {
     }
 
     pub fn bytes(&self) -> usize {
-        (self.starts.capacity() + self.items.capacity()) * 4
+        self.starts.capacity() * 4 + self.items.capacity() * std::mem::size_of::<(u32, Vec3A)>()
     }
 
     /// Hashes `points` (with their ids) for queries within `radius`.
@@ -210,10 +302,10 @@ impl HashGrid {
             self.starts[h + 1] += self.starts[h];
         }
         let mut fill = self.starts.clone();
-        self.items.resize(ids.len(), 0);
+        self.items.resize(ids.len(), (0, Vec3A::ZERO));
         for (&i, &h) in ids.iter().zip(&cells) {
             let at = &mut fill[h as usize];
-            self.items[*at as usize] = i;
+            self.items[*at as usize] = (i, point(i));
             *at += 1;
         }
     }
@@ -232,9 +324,8 @@ impl HashGrid {
         h & (self.starts.len() as u32 - 2)
     }
 
-    /// Calls `f` with the id of every point within the radius of `p` (tested by the
-    /// caller's `point`), once each.
-    pub fn query(&self, p: Vec3A, point: impl Fn(u32) -> Vec3A, mut f: impl FnMut(u32)) {
+    /// Calls `f` with the id of every point within the radius of `p`, once each.
+    pub fn query(&self, p: Vec3A, mut f: impl FnMut(u32)) {
         if self.items.is_empty() {
             return;
         }
@@ -265,8 +356,8 @@ impl HashGrid {
             }
             seen[corner] = h;
             let run = self.starts[h as usize] as usize..self.starts[h as usize + 1] as usize;
-            for &i in &self.items[run] {
-                if (point(i) - p).length_squared() <= r2 {
+            for &(i, q) in &self.items[run] {
+                if (q - p).length_squared() <= r2 {
                     f(i);
                 }
             }
@@ -299,7 +390,7 @@ mod tests {
             for q in 0..300 {
                 let p = Vec3A::new(next(), next(), next()) * 3.5 - 1.2;
                 let mut found = Vec::new();
-                grid.query(p, |i| points[i as usize], |i| found.push(i));
+                grid.query(p, |i| found.push(i));
                 let mut want: Vec<u32> = ids
                     .iter()
                     .copied()
