@@ -178,70 +178,64 @@ impl StrategyFilm {
 
     /// Writes one EXR per strategy (s, t) into `dir`: `s{s}_t{t}.exr` weighted (they
     /// sum to the image) and `s{s}_t{t}_unweighted.exr`, each with `info` and the
-    /// strategy in its header.
+    /// strategy in its header; with merges, `merge_s{s}_t{t}.exr` and its unweighted
+    /// twin for the merge at eye vertex t − 1 of the path join (s, t) makes.
     pub fn write_images(&self, dir: &Path, spp: u32, info: &ImageInfo) -> Result<(), OutputError> {
+        let joins = crate::integrator::bdpt::strategy_count(self.depth);
         for n in 2..=self.depth as usize + 2 {
             for t in 1..=n {
                 let s = n - t;
                 let k = crate::integrator::bdpt::strategy_index(s, t);
-                for weighted in [true, false] {
-                    let name = if weighted {
-                        format!("s{s}_t{t}.exr")
-                    } else {
-                        format!("s{s}_t{t}_unweighted.exr")
-                    };
-                    let mut info = info.clone();
-                    info.attributes.push((
-                        "halfway/strategy".into(),
-                        AttrValue::Text(format!("{s},{t}")),
-                    ));
-                    info.attributes.push((
-                        "halfway/weighted".into(),
-                        AttrValue::Text(weighted.to_string()),
-                    ));
-                    let pixels = self.image(k, weighted, spp);
-                    write_image(
-                        &dir.join(name),
-                        Picture::opaque(self.width, self.height, &pixels),
-                        &info,
-                        Display::default(),
-                    )?;
+                self.write_pair(
+                    dir,
+                    &format!("s{s}_t{t}"),
+                    &format!("{s},{t}"),
+                    k,
+                    spp,
+                    info,
+                )?;
+                // Merges need a light vertex before the merged one and an eye vertex
+                // after the camera.
+                if self.merges && s >= 1 && t >= 2 {
+                    let (stem, label) = (format!("merge_s{s}_t{t}"), format!("merge {s},{t}"));
+                    self.write_pair(dir, &stem, &label, joins + k, spp, info)?;
                 }
             }
         }
-        if !self.merges {
-            return Ok(());
-        }
-        // Merges at eye vertex t − 1 of the paths joins (s, t) make: s ≥ 1, t ≥ 2.
-        let joins = crate::integrator::bdpt::strategy_count(self.depth);
-        for n in 3..=self.depth as usize + 2 {
-            for t in 2..n {
-                let s = n - t;
-                let k = joins + crate::integrator::bdpt::strategy_index(s, t);
-                for weighted in [true, false] {
-                    let name = if weighted {
-                        format!("merge_s{s}_t{t}.exr")
-                    } else {
-                        format!("merge_s{s}_t{t}_unweighted.exr")
-                    };
-                    let mut info = info.clone();
-                    info.attributes.push((
-                        "halfway/strategy".into(),
-                        AttrValue::Text(format!("merge {s},{t}")),
-                    ));
-                    info.attributes.push((
-                        "halfway/weighted".into(),
-                        AttrValue::Text(weighted.to_string()),
-                    ));
-                    let pixels = self.image(k, weighted, spp);
-                    write_image(
-                        &dir.join(name),
-                        Picture::opaque(self.width, self.height, &pixels),
-                        &info,
-                        Display::default(),
-                    )?;
-                }
-            }
+        Ok(())
+    }
+
+    /// Strategy `k`'s weighted and unweighted images, `{stem}.exr` and
+    /// `{stem}_unweighted.exr`.
+    fn write_pair(
+        &self,
+        dir: &Path,
+        stem: &str,
+        label: &str,
+        k: usize,
+        spp: u32,
+        info: &ImageInfo,
+    ) -> Result<(), OutputError> {
+        for weighted in [true, false] {
+            let name = if weighted {
+                format!("{stem}.exr")
+            } else {
+                format!("{stem}_unweighted.exr")
+            };
+            let mut info = info.clone();
+            info.attributes
+                .push(("halfway/strategy".into(), AttrValue::Text(label.into())));
+            info.attributes.push((
+                "halfway/weighted".into(),
+                AttrValue::Text(weighted.to_string()),
+            ));
+            let pixels = self.image(k, weighted, spp);
+            write_image(
+                &dir.join(name),
+                Picture::opaque(self.width, self.height, &pixels),
+                &info,
+                Display::default(),
+            )?;
         }
         Ok(())
     }

@@ -435,16 +435,7 @@ fn sample_pass(
                         &mut splats,
                         &mut stats,
                     );
-                    if l.is_finite() {
-                        for (c, v) in l.to_array().into_iter().enumerate() {
-                            acc[c] += v as f64;
-                            acc_sq[c] += v as f64 * v as f64;
-                        }
-                    }
-                    *covered += scratch.covered as u8 as f64;
-                    if !l.is_finite() || scratch.nonfinite {
-                        rejected += 1;
-                    }
+                    rejected += add_sample(l, &scratch, (acc, acc_sq, covered));
                     for r in &scratch.records {
                         let k = r.index(strategies.record_depth.unwrap_or(0));
                         match r.pixel {
@@ -697,16 +688,7 @@ fn pooled_pass(
                             &mut scratch,
                             &mut stats,
                         );
-                        if l.is_finite() {
-                            for (c, v) in l.to_array().into_iter().enumerate() {
-                                acc[c] += v as f64;
-                                acc_sq[c] += v as f64 * v as f64;
-                            }
-                        }
-                        *covered += scratch.covered as u8 as f64;
-                        if !l.is_finite() || scratch.nonfinite {
-                            rejected += 1;
-                        }
+                        rejected += add_sample(l, &scratch, (acc, acc_sq, covered));
                         for r in &scratch.records {
                             add6(&mut strategy_row[x * strategy_count + r.index(depth)], r);
                         }
@@ -725,6 +707,24 @@ fn pooled_pass(
         }
     }
     out
+}
+
+/// Adds a sample's estimate `l` to its pixel's sums and coverage; 1 if the sample
+/// was rejected (an estimate not finite, dropped at the source or here).
+#[inline]
+fn add_sample(
+    l: glam::Vec3A,
+    scratch: &BdptScratch,
+    (acc, acc_sq, covered): (&mut [f64; 3], &mut [f64; 3], &mut f64),
+) -> u64 {
+    if l.is_finite() {
+        for (c, v) in l.to_array().into_iter().enumerate() {
+            acc[c] += v as f64;
+            acc_sq[c] += v as f64 * v as f64;
+        }
+    }
+    *covered += scratch.covered as u8 as f64;
+    (!l.is_finite() || scratch.nonfinite) as u64
 }
 
 /// A task's result, its worker time and query times taken.

@@ -385,37 +385,20 @@ pub fn sample(
     if ctx.scene.has_motion() {
         draw_sample_time(sampler);
     }
-    // The eye walk, unless only light tracing exists.
-    if integrator != IntegratorKind::Lt {
-        let ray = camera_ray(cam, sampler, raster);
-        let mut camera = Vertex::camera(ray.origin, cam.forward);
-        camera.medium = ctx.media.camera.top();
-        camera.beyond = camera.medium;
-        eye.push(camera);
-        let start = WalkStart {
-            ray,
-            pdf_dir: cam.pdf_direction(ray.origin, ray.dir),
-            beta: Vec3A::ONE,
-            mode: TransportMode::Radiance,
-            max_bounces: max_depth,
-            reverse_pdfs: integrator != IntegratorKind::Pt,
-            media: ctx.media.camera,
-        };
-        random_walk(ctx, sampler, start, eye, stats);
-    } else {
-        eye.push(Vertex::camera(cam.origin, cam.forward));
-    }
-    // Where the camera ray left the scene. The environment seen there is a strategy
-    // like any other (s = 0, or (1, 1) for light tracing); any other background
-    // replaces it outside the weights. Light tracing, which has no eye walk, traces
-    // the camera ray for that alone.
+    // The eye walk, unless only light tracing exists. Where the camera ray left the
+    // scene, the environment seen there is a strategy like any other (s = 0, or (1, 1)
+    // for light tracing); any other background replaces it outside the weights. Light
+    // tracing, which has no eye walk, traces the camera ray for that alone.
     *covered = if integrator != IntegratorKind::Lt {
-        eye.get(1).is_some_and(|v| v.kind == VertexKind::Surface)
+        let reverse_pdfs = integrator != IntegratorKind::Pt;
+        eye_walk(ctx, sampler, raster, max_depth, reverse_pdfs, eye, stats)
     } else if ctx.background != Background::Environment {
+        eye.push(Vertex::camera(cam.origin, cam.forward));
         let ray = camera_ray(cam, sampler, raster);
         stats.camera += 1;
         ctx.accel.intersect(&ray, f32::INFINITY).is_some()
     } else {
+        eye.push(Vertex::camera(cam.origin, cam.forward));
         true
     };
     let mut l = Vec3A::ZERO;
@@ -507,7 +490,7 @@ pub fn sample(
                     // O(1): the walks' running sums and the join's four densities.
                     let (join, ends) =
                         join_densities(ctx, eye_side, light_side, (s, t), c.pdfs, reads);
-                    return mis::heuristic_weight_from_sums(
+                    return mis::weight_from_sums::<false>(
                         &eye_entries[..t],
                         &light_entries[light_entries.len() - s..],
                         join,
@@ -896,22 +879,7 @@ pub fn sample_pooled(
     if ctx.scene.has_motion() {
         draw_sample_time(sampler);
     }
-    let ray = camera_ray(cam, sampler, raster);
-    let mut camera = Vertex::camera(ray.origin, cam.forward);
-    camera.medium = ctx.media.camera.top();
-    camera.beyond = camera.medium;
-    eye.push(camera);
-    let start = WalkStart {
-        ray,
-        pdf_dir: cam.pdf_direction(ray.origin, ray.dir),
-        beta: Vec3A::ONE,
-        mode: TransportMode::Radiance,
-        max_bounces: strategies.max_depth,
-        reverse_pdfs: true,
-        media: ctx.media.camera,
-    };
-    random_walk(ctx, sampler, start, eye, stats);
-    *covered = eye.get(1).is_some_and(|v| v.kind == VertexKind::Surface);
+    *covered = eye_walk(ctx, sampler, raster, strategies.max_depth, true, eye, stats);
     let mut l = Vec3A::ZERO;
     if let (false, Background::Color(c)) = (*covered, ctx.background) {
         l += c * transmittance_to_infinity(ctx.scene, ctx.media.camera.top());
@@ -1163,6 +1131,37 @@ pub fn sample_pooled(
     l
 }
 
+/// The eye walk from the camera ray through `raster` into `eye` (camera first);
+/// whether that ray hit the scene (the pixel's coverage).
+#[inline(always)]
+fn eye_walk(
+    ctx: &RenderContext,
+    sampler: &mut Sampler,
+    raster: Vec2,
+    max_depth: u32,
+    reverse_pdfs: bool,
+    eye: &mut Vec<Vertex>,
+    stats: &mut RayStats,
+) -> bool {
+    let cam = ctx.camera;
+    let ray = camera_ray(cam, sampler, raster);
+    let mut camera = Vertex::camera(ray.origin, cam.forward);
+    camera.medium = ctx.media.camera.top();
+    camera.beyond = camera.medium;
+    eye.push(camera);
+    let start = WalkStart {
+        ray,
+        pdf_dir: cam.pdf_direction(ray.origin, ray.dir),
+        beta: Vec3A::ONE,
+        mode: TransportMode::Radiance,
+        max_bounces: max_depth,
+        reverse_pdfs,
+        media: ctx.media.camera,
+    };
+    random_walk(ctx, sampler, start, eye, stats);
+    eye.get(1).is_some_and(|v| v.kind == VertexKind::Surface)
+}
+
 /// The camera ray through `raster`, from a lens point where the camera has a lens.
 fn camera_ray(cam: &crate::camera::Camera, sampler: &mut Sampler, raster: Vec2) -> Ray {
     if cam.lens.is_some() {
@@ -1174,6 +1173,9 @@ fn camera_ray(cam: &crate::camera::Camera, sampler: &mut Sampler, raster: Vec2) 
 }
 
 /// s = 0: the eye walk reached an emitter at z_{t−1}.
+// Inlined into each caller: `sample` kept them inline before the pooled
+// estimator called them too, and a call costs more than the candidate it returns.
+#[inline(always)]
 fn emitter_hit(ctx: &RenderContext, eye: &[Vertex], t: usize) -> Option<Candidate> {
     let v = &eye[t - 1];
     let le = if !v.at_infinity {
@@ -1196,6 +1198,9 @@ fn emitter_hit(ctx: &RenderContext, eye: &[Vertex], t: usize) -> Option<Candidat
 }
 
 /// s = 1: a fresh point on an emitter joined to z_{t−1} (next-event estimation).
+// Inlined into each caller: `sample` kept them inline before the pooled
+// estimator called them too, and a call costs more than the candidate it returns.
+#[inline(always)]
 fn next_event(
     ctx: &RenderContext,
     sampler: &mut Sampler,
@@ -1269,6 +1274,9 @@ fn next_event(
 }
 
 /// s ≥ 2, t ≥ 2: light vertex x_{s−1} joined to eye vertex z_{t−1}.
+// Inlined into each caller: `sample` kept them inline before the pooled
+// estimator called them too, and a call costs more than the candidate it returns.
+#[inline(always)]
 fn join(
     ctx: &RenderContext,
     eye: &[Vertex],
@@ -1318,6 +1326,9 @@ fn join(
 /// t = 1: light vertex x_{s−1} joined to the camera; returns the pixel it projects to.
 /// Through a thin lens, the camera end is a point sampled on the lens (its 1/A_lens
 /// density cancels the lens's importance per area, see `camera.rs`).
+// Inlined into each caller: `sample` kept them inline before the pooled
+// estimator called them too, and a call costs more than the candidate it returns.
+#[inline(always)]
 fn camera_join(
     ctx: &RenderContext,
     sampler: &mut Sampler,

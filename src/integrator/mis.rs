@@ -404,14 +404,25 @@ impl PartialSums {
     /// reversed as `WalkEntries` keeps it (origin last). For `bdpt` only (its every
     /// strategy exists); `beta` 2 is the power heuristic, 1 the balance heuristic.
     pub fn fill(&mut self, eye: &[PathVertex], light: &[PathVertex], ends: PathEnds, beta: i32) {
-        self.fill_eye(eye, ends.pinhole, beta, &SampleCounts::ONE);
-        fill_light_sums(
-            &mut self.light,
-            light,
-            ends.delta_light,
-            beta,
-            &SampleCounts::ONE,
-        );
+        // The paper's counts: `fill_eye` and `fill_light_sums` without their arithmetic.
+        self.eye.clear();
+        self.eye.push(0.0);
+        for m in 1..eye.len() {
+            let v = &eye[m];
+            let ok = eye_join_ok(eye, m, ends.pinhole, usize::MAX);
+            let prev = self.eye[m - 1];
+            self.eye
+                .push(ratio(v.pdf_light, v.pdf_cam, beta) * (prev + ok as u8 as f64));
+        }
+        self.light.clear();
+        let len = light.len();
+        for a in 0..len {
+            let v = &light[len - 1 - a];
+            let ok = light_join_ok(a, ends.delta_light, |k| light[len - 1 - k].delta);
+            let prev = if a == 0 { 0.0 } else { self.light[a - 1] };
+            self.light
+                .push(ratio(v.pdf_cam, v.pdf_light, beta) * (prev + ok as u8 as f64));
+        }
     }
 
     /// The eye walk's part alone, with sample counts.
@@ -506,7 +517,29 @@ pub struct SumsOf<'a> {
 /// for `bdpt`: path tracing's weights need one ratio each way, light tracing's none.
 /// With counts (`SumsOf`), it equals [`counted_heuristic_weight`]'s.
 #[allow(clippy::too_many_arguments)]
+#[inline]
 pub fn heuristic_weight_from_sums(
+    eye: &[PathVertex],
+    light: &[PathVertex],
+    join: JoinDensities,
+    sums: SumsOf,
+    ends: PathEnds,
+    (s, t): (usize, usize),
+    beta: i32,
+    integrator: IntegratorKind,
+) -> f32 {
+    // The paper's counts (all one, no merging) need none of the counts' arithmetic.
+    if sums.merge || *sums.counts != SampleCounts::ONE {
+        weight_from_sums::<true>(eye, light, join, sums, ends, (s, t), beta, integrator)
+    } else {
+        weight_from_sums::<false>(eye, light, join, sums, ends, (s, t), beta, integrator)
+    }
+}
+
+/// `heuristic_weight_from_sums`, with the sample counts read only if `COUNTED`
+/// (`bdpt::sample`, whose counts are always the paper's, calls it without).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn weight_from_sums<const COUNTED: bool>(
     eye: &[PathVertex],
     light: &[PathVertex],
     join: JoinDensities,
@@ -522,16 +555,15 @@ pub fn heuristic_weight_from_sums(
     let eye_ok = |m: usize| eye_join_ok(eye, m, ends.pinhole, t - 1);
     let end_delta = sums.light_end_delta;
     let light_delta = |a: usize| {
-        a != 0
-            && (if a == s - 1 {
-                end_delta
-            } else {
-                light[s - 1 - a].delta
-            })
+        if COUNTED && a == s - 1 {
+            a != 0 && end_delta
+        } else {
+            a != s - 1 && a != 0 && light[s - 1 - a].delta
+        }
     };
     let light_ok = |a: usize| light_join_ok(a, ends.delta_light, light_delta);
     let counts = sums.counts;
-    let merging = counts.merge > 0.0;
+    let merging = COUNTED && counts.merge > 0.0;
     let (own, sum) = match integrator {
         IntegratorKind::Lt => (1.0, 0.0),
         IntegratorKind::Pt => {
@@ -547,15 +579,22 @@ pub fn heuristic_weight_from_sums(
         }
         IntegratorKind::Bdpt | IntegratorKind::Vcm => {
             let n = s + t;
-            let eye_count = |m: usize| pow(counts.of(n - m, m), beta);
-            let light_count = |a: usize| pow(counts.of(a, n - a), beta);
+            let count = |s: usize, t: usize| {
+                if COUNTED {
+                    pow(counts.of(s, t), beta)
+                } else {
+                    1.0
+                }
+            };
+            let eye_count = |m: usize| count(n - m, m);
+            let light_count = |a: usize| count(a, n - a);
             // Own join term, and the merge at the eye end (the strategy itself when
             // `sums.merge`).
             // A merge's join (s, t) may not exist: its light end may be delta.
             let own_join = if s >= 1 && light_delta(s - 1) {
                 0.0
             } else {
-                pow(counts.of(s, t), beta)
+                count(s, t)
             };
             let mut merge_end = 0.0;
             let eye_side = if t >= 2 {
@@ -604,14 +643,16 @@ pub fn heuristic_weight_from_sums(
             } else {
                 0.0
             };
-            if sums.merge {
+            if !COUNTED {
+                (1.0, eye_side + light_side)
+            } else if sums.merge {
                 (merge_end, own_join + (eye_side + light_side))
             } else {
                 (own_join, eye_side + light_side + merge_end)
             }
         }
     };
-    if own == 1.0 {
+    if !COUNTED || own == 1.0 {
         (1.0 / (1.0 + sum)) as f32
     } else {
         (own / (own + sum)) as f32
