@@ -230,6 +230,14 @@ pub fn run(
     if let Some(n) = setup.reference_noise {
         table += &format!("\nreference noise: relMSE {n:.2e} (in every figure above)\n");
     }
+    let e = &plan.estimator;
+    if !e.is_paper() || e.merge_radius.is_some() {
+        table += &format!(
+            "bdpt and vcm: {} light subpaths per pixel sample, joins {}\n",
+            e.light_paths,
+            e.joins.map_or("all".into(), |n| n.to_string())
+        );
+    }
     Ok(Outcome {
         runs,
         interrupted,
