@@ -460,9 +460,10 @@ fn sample_pass(
         .collect()
 }
 
-/// The most pixels whose eye walks share one pool of light subpaths: bounds the pool
-/// (a light vertex is about half a kilobyte) whatever the image size.
-const TILE_PIXELS: u32 = 1 << 16;
+/// About how many light subpaths one pool holds: a tile is as many rows as make this
+/// many at the render's light subpaths per pixel sample, which bounds the pool (a
+/// light vertex is about a kilobyte with its BSDF) whatever the image size and ratio.
+const TILE_PATHS: f64 = 65536.0;
 
 /// Light subpaths traced by one task of a pooled pass.
 const LIGHT_CHUNK: u32 = 512;
@@ -480,8 +481,8 @@ struct PooledPlan {
 impl PooledPlan {
     fn new(ctx: &RenderContext, settings: &RenderSettings, max_bounces: u32) -> PooledPlan {
         let (w, h) = (ctx.camera.width, ctx.camera.height);
-        let rows = (TILE_PIXELS / w).max(1);
         let ratio = settings.estimator.light_paths as f64;
+        let rows = ((TILE_PATHS / ratio / w as f64) as u32).clamp(1, h.max(1));
         let mut tiles = Vec::new();
         let mut light = 0u32;
         let mut y = 0;
@@ -492,8 +493,11 @@ impl PooledPlan {
             light += n;
             y = y1;
         }
+        // Merging is weighted by the heuristics only (`vcm` refuses the others at
+        // the command line; here it is pooled bdpt with them).
+        let heuristic = matches!(settings.weights, Weights::Power | Weights::Balance);
         let radius0 = match settings.integrator {
-            IntegratorKind::Vcm => settings
+            IntegratorKind::Vcm if heuristic => settings
                 .estimator
                 .merge_radius
                 .unwrap_or_else(|| crate::integrator::pool::default_radius(ctx)),
@@ -596,6 +600,7 @@ fn pooled_pass(
                 } else {
                     0.0
                 },
+                time: ctx.scene.has_motion().then(|| pass_time(settings.seed, i)),
             };
             // The tile's light subpaths, in chunks whose pools are joined in order.
             let starts: Vec<u32> = (l0..l1).step_by(LIGHT_CHUNK as usize).collect();
@@ -725,6 +730,14 @@ fn add_sample(
     }
     *covered += scratch.covered as u8 as f64;
     (!l.is_finite() || scratch.nonfinite) as u64
+}
+
+/// The shutter time of pooled pass `i` (uniform in [0, 1), keyed by the seed and the
+/// sample index like every other number, so split renders agree).
+fn pass_time(seed: u32, i: u32) -> f32 {
+    use crate::sampler::hash_combine;
+    let h = hash_combine(hash_combine(seed ^ 0x2c1b_3c6d, i), 0x9e37_79b9);
+    (h >> 8) as f32 / (1u32 << 24) as f32
 }
 
 /// A task's result, its worker time and query times taken.

@@ -545,13 +545,24 @@ fn estimators_agree_under_motion_blur() {
             ("box", &occluder),
         ],
     );
-    check_configs(
+    // A pooled estimator: every walk of a pass at the pass's time.
+    let pooled = Estimator {
+        light_paths: 0.5,
+        joins: Some(2),
+        ..Default::default()
+    };
+    let paper = Estimator::default();
+    check_estimators(
         "cornell-box with a moving light and occluder",
         &scene,
         &[
-            (IntegratorKind::Pt, Weights::Balance),
-            (IntegratorKind::Pt, Weights::Paper),
-            (IntegratorKind::Bdpt, Weights::Nee),
+            (IntegratorKind::Bdpt, Weights::Power, paper),
+            (IntegratorKind::Pt, Weights::Power, paper),
+            (IntegratorKind::Pt, Weights::Nee, paper),
+            (IntegratorKind::Bdpt, Weights::Balance, paper),
+            (IntegratorKind::Bdpt, Weights::Paper, paper),
+            (IntegratorKind::Bdpt, Weights::Power, pooled),
+            (IntegratorKind::Lt, Weights::Power, paper),
         ],
     );
 }

@@ -33,8 +33,21 @@ fn every_shipped_scene_renders_clean_with_every_integrator() {
                 common::render_scene(&scene, 24, 24, s, Backend::Bvh)
             }
         };
-        for integrator in [IntegratorKind::Pt, IntegratorKind::Lt, IntegratorKind::Bdpt] {
+        // Light tracing cannot see a scene the camera sees only in mirrors and
+        // through smooth glass: there it must be exactly black.
+        let only_delta = common::sees_delta_surface(&scene, 24, 24)
+            .iter()
+            .all(|&d| d);
+        for integrator in [
+            IntegratorKind::Pt,
+            IntegratorKind::Lt,
+            IntegratorKind::Bdpt,
+            IntegratorKind::Vcm,
+        ] {
             for weights in [Weights::Power, Weights::Paper] {
+                if integrator == IntegratorKind::Vcm && weights == Weights::Paper {
+                    continue; // vcm weighs with the heuristics only
+                }
                 let s = RenderSettings {
                     spp: Some(2),
                     integrator,
@@ -45,11 +58,15 @@ fn every_shipped_scene_renders_clean_with_every_integrator() {
                 let r = render(&s);
                 let mean: f32 =
                     r.pixels.iter().flatten().sum::<f32>() / (3 * r.pixels.len()) as f32;
-                assert!(
-                    mean > 0.0,
-                    "{}: {integrator:?} renders black",
-                    path.display()
-                );
+                if integrator == IntegratorKind::Lt && only_delta {
+                    assert_eq!(mean, 0.0, "{}: lt sees through a mirror", path.display());
+                } else {
+                    assert!(
+                        mean > 0.0,
+                        "{}: {integrator:?} renders black",
+                        path.display()
+                    );
+                }
             }
         }
     }

@@ -33,16 +33,16 @@ pub enum AccelArg {
 /// How `bdpt` and `vcm` sample (docs/algorithm.md §6).
 #[derive(clap::Args, Clone, Debug)]
 pub struct EstimatorArgs {
-    /// Light subpaths per pixel sample for bdpt and vcm (default 1). Other than 1,
-    /// a pass's light subpaths are kept and shared by the eye walks of a tile.
+    /// Light subpaths per pixel sample for bdpt and vcm (default 1). With this or
+    /// --joins, a pass's light subpaths are kept and shared by a tile's eye walks.
     #[arg(long, value_name = "RATIO", value_parser = parse_light_paths)]
     pub light_paths: Option<f32>,
     /// Joins per eye vertex for bdpt and vcm, each with a light vertex chosen at random
     /// among the pass's; `all` (the default) joins every vertex of one light subpath.
     #[arg(long, value_name = "N|all", value_parser = parse_joins)]
     pub joins: Option<Joins>,
-    /// vcm's merging radius in the first pass, in scene units (default: 0.3% of the
-    /// radius of the scene's bounding sphere).
+    /// vcm's merging radius in the first pass, in scene units (default: one pixel's
+    /// footprint where the image centre meets the scene).
     #[arg(long, value_name = "R", value_parser = parse_radius)]
     pub merge_radius: Option<f32>,
     /// How fast vcm's radius shrinks: pass i merges within R·(i + 1)^((α − 1)/2);

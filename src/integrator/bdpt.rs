@@ -587,6 +587,10 @@ pub struct Pooled {
     pub join_scale: f32,
     /// A merge: 1 / (light subpaths · π r²).
     pub merge_scale: f32,
+    /// Where the scene moves, the time of the pass in the shutter: every light
+    /// subpath and eye walk of a pass is at it, since any eye walk may join any of the
+    /// pass's light vertices (`scene::motion`).
+    pub time: Option<f32>,
 }
 
 /// One side of a pooled strategy: the vertices, their path-record entries (the
@@ -749,8 +753,8 @@ pub fn light_subpath(
         records,
         ..
     } = scratch;
-    if ctx.scene.has_motion() {
-        draw_sample_time(sampler);
+    if let Some(time) = pooled.time {
+        crate::scene::motion::set_sample_time(time);
     }
     light.clear();
     records.clear();
@@ -876,8 +880,8 @@ pub fn sample_pooled(
     records.clear();
     let mut recorder: Recorder = strategies.record_depth.map(|d| (&mut *records, d));
     *nonfinite = false;
-    if ctx.scene.has_motion() {
-        draw_sample_time(sampler);
+    if let Some(time) = pooled.time {
+        crate::scene::motion::set_sample_time(time);
     }
     *covered = eye_walk(ctx, sampler, raster, strategies.max_depth, true, eye, stats);
     let mut l = Vec3A::ZERO;
