@@ -423,9 +423,7 @@ fn sample_pass(
             {
                 let pixel = y as u32 * w + x as u32;
                 for i in s0..s1 {
-                    sampler.start(pixel, i);
-                    sampler.set_dimension(dims::PIXEL);
-                    let raster = Vec2::new(x as f32, y as f32) + sampler.next_2d();
+                    let raster = start_pixel_sample(&mut sampler, (x as u32, y as u32), pixel, i);
                     let l = bdpt::sample(
                         ctx,
                         &mut sampler,
@@ -569,6 +567,10 @@ fn pooled_pass(
         light_walk: true,
     };
     let depth = settings.record_strategies.unwrap_or(0);
+    let connect = match settings.estimator.joins {
+        None => 1.0,
+        Some(n) => n as f32 / plan.joinable_per_path.max(f32::MIN_POSITIVE),
+    };
     let mut out = Vec::new();
     // The parts and grid of the last pool, reused: fresh ones cost page faults.
     let (mut spare, mut grid) = (Vec::new(), HashGrid::default());
@@ -580,10 +582,6 @@ fn pooled_pass(
         };
         for &(y0, y1, l0, l1) in &plan.tiles {
             let paths = l1 - l0;
-            let connect = match settings.estimator.joins {
-                None => 1.0,
-                Some(n) => n as f32 / plan.joinable_per_path.max(f32::MIN_POSITIVE),
-            };
             let area = std::f32::consts::PI * radius * radius;
             let mut pooled = Pooled {
                 counts: SampleCounts {
@@ -680,9 +678,7 @@ fn pooled_pass(
                         .enumerate()
                     {
                         let pixel = y * w + x as u32;
-                        sampler.start(pixel, i);
-                        sampler.set_dimension(dims::PIXEL);
-                        let raster = Vec2::new(x as f32, y as f32) + sampler.next_2d();
+                        let raster = start_pixel_sample(&mut sampler, (x as u32, y), pixel, i);
                         let l = bdpt::sample_pooled(
                             ctx,
                             &mut sampler,
@@ -712,6 +708,15 @@ fn pooled_pass(
         }
     }
     out
+}
+
+/// Starts sample `i` of `pixel` (at column and row `xy`) and returns its point on
+/// the film, the pixel's corner plus the sampler's first two numbers.
+#[inline]
+fn start_pixel_sample(sampler: &mut Sampler, (x, y): (u32, u32), pixel: u32, i: u32) -> Vec2 {
+    sampler.start(pixel, i);
+    sampler.set_dimension(dims::PIXEL);
+    Vec2::new(x as f32, y as f32) + sampler.next_2d()
 }
 
 /// Adds a sample's estimate `l` to its pixel's sums and coverage; 1 if the sample

@@ -411,12 +411,8 @@ pub fn sample(
         light_walk(ctx, sampler, max_depth, light, stats);
     }
 
-    let heuristic = matches!(strategies.weights, Weights::Power | Weights::Balance);
-    let beta = if strategies.weights == Weights::Power {
-        2
-    } else {
-        1
-    };
+    let heuristic = strategies.weights.heuristic_beta().is_some();
+    let beta = strategies.weights.heuristic_beta().unwrap_or(1);
     let paper = strategies.weights == Weights::Paper;
     let reads = if integrator == IntegratorKind::Pt {
         JoinReads::PathTracing
@@ -616,21 +612,17 @@ fn weigh_pooled(
     merge: Option<bool>,
     path: &mut Vec<PathVertex>,
 ) -> f32 {
-    let beta = match strategies.weights {
-        Weights::Power => 2,
-        Weights::Balance => 1,
-        _ => {
-            let ends = build_path(
-                ctx,
-                eye.walk,
-                light.walk,
-                (eye.entries, light.entries),
-                (s, t),
-                pdfs,
-                path,
-            );
-            return mis::weight(path, ends, s, t, strategies.weights, strategies.integrator);
-        }
+    let Some(beta) = strategies.weights.heuristic_beta() else {
+        let ends = build_path(
+            ctx,
+            eye.walk,
+            light.walk,
+            (eye.entries, light.entries),
+            (s, t),
+            pdfs,
+            path,
+        );
+        return mis::weight(path, ends, s, t, strategies.weights, strategies.integrator);
     };
     let (join, ends) = join_densities(ctx, eye.walk, light.walk, (s, t), pdfs, JoinReads::All);
     mis::heuristic_weight_from_sums(
@@ -763,90 +755,78 @@ pub fn light_subpath(
         light_walk(ctx, sampler, strategies.max_depth, light, stats);
     }
     let paper = strategies.weights == Weights::Paper;
-    let heuristic = matches!(strategies.weights, Weights::Power | Weights::Balance);
+    let heuristic = strategies.weights.heuristic_beta().is_some();
     eye.clear();
     eye.push(Vertex::camera(cam.origin, cam.forward));
     entries.fill(eye, light, paper);
     let ends = path_ends(ctx, light.first());
-    let beta = if strategies.weights == Weights::Power {
-        2
-    } else {
-        1
-    };
-    let mut light_sums = Vec::new();
-    mis::fill_light_sums(
-        &mut light_sums,
-        &entries.light,
-        ends.delta_light,
-        beta,
-        &pooled.counts,
-    );
+    // The running sums' exponent; the raw weightings read the path record instead.
+    let beta = strategies.weights.heuristic_beta().unwrap_or(1);
+    sums.fill_light(&entries.light, ends.delta_light, beta, &pooled.counts);
     sums.fill_eye(&entries.eye, ends.pinhole, beta, &pooled.counts);
     let mut finite = true;
     let mut fresh = Vertex::camera(cam.origin, cam.forward);
-    {
-        for s in 1..=light.len() {
-            if s - 1 > strategies.max_depth as usize {
-                break;
-            }
-            let Some((c, pixel)) = camera_join(ctx, sampler, light, s, &mut fresh) else {
-                continue;
-            };
-            if !c.value.is_finite() {
-                finite = false;
-                continue;
-            }
-            if c.value == Vec3A::ZERO {
-                continue;
-            }
-            let fresh_entry = [WalkEntries::entry(&fresh, false, paper)];
-            let eye_side = match c.fresh {
-                Fresh::Camera => Side {
-                    walk: std::slice::from_ref(&fresh),
-                    entries: &fresh_entry,
-                    sums: sums.eye(),
-                },
-                _ => Side {
-                    walk: eye,
-                    entries: &entries.eye,
-                    sums: sums.eye(),
-                },
-            };
-            let light_side = Side {
-                walk: light,
-                entries: &entries.light,
-                sums: &light_sums,
-            };
-            let weigh = || {
-                weigh_pooled(
-                    ctx,
-                    &strategies,
-                    &pooled.counts,
-                    (eye_side, light_side),
-                    (s, 1),
-                    c.pdfs,
-                    None,
-                    path,
-                )
-            };
-            let estimate = (c.value * pooled.splat_scale, c.shadow);
-            let key = Key {
-                s,
-                t: 1,
-                merge: false,
-                pixel: Some(pixel),
-            };
-            match score(ctx, estimate, key, heuristic, weigh, stats, &mut recorder) {
-                None => finite = false,
-                Some(v) if v != Vec3A::ZERO => splats.push(Splat {
-                    pixel,
-                    value: v.into(),
-                }),
-                Some(_) => {}
-            }
+    for s in 1..=light.len() {
+        if s - 1 > strategies.max_depth as usize {
+            break;
+        }
+        let Some((c, pixel)) = camera_join(ctx, sampler, light, s, &mut fresh) else {
+            continue;
+        };
+        if !c.value.is_finite() {
+            finite = false;
+            continue;
+        }
+        if c.value == Vec3A::ZERO {
+            continue;
+        }
+        let fresh_entry = [WalkEntries::entry(&fresh, false, paper)];
+        let eye_side = match c.fresh {
+            Fresh::Camera => Side {
+                walk: std::slice::from_ref(&fresh),
+                entries: &fresh_entry,
+                sums: sums.eye(),
+            },
+            _ => Side {
+                walk: eye,
+                entries: &entries.eye,
+                sums: sums.eye(),
+            },
+        };
+        let light_side = Side {
+            walk: light,
+            entries: &entries.light,
+            sums: sums.light(),
+        };
+        let weigh = || {
+            weigh_pooled(
+                ctx,
+                &strategies,
+                &pooled.counts,
+                (eye_side, light_side),
+                (s, 1),
+                c.pdfs,
+                None,
+                path,
+            )
+        };
+        let estimate = (c.value * pooled.splat_scale, c.shadow);
+        let key = Key {
+            s,
+            t: 1,
+            merge: false,
+            pixel: Some(pixel),
+        };
+        match score(ctx, estimate, key, heuristic, weigh, stats, &mut recorder) {
+            None => finite = false,
+            Some(v) if v != Vec3A::ZERO => splats.push(Splat {
+                pixel,
+                value: v.into(),
+            }),
+            Some(_) => {}
         }
     }
-    pool.push(light, &entries.light, &light_sums);
+    pool.push(light, &entries.light, sums.light());
     finite
 }
 
@@ -889,12 +869,9 @@ pub fn sample_pooled(
         l += c * transmittance_to_infinity(ctx.scene, ctx.media.camera.top());
     }
     let paper = strategies.weights == Weights::Paper;
-    let heuristic = matches!(strategies.weights, Weights::Power | Weights::Balance);
-    let beta = if strategies.weights == Weights::Power {
-        2
-    } else {
-        1
-    };
+    let heuristic = strategies.weights.heuristic_beta().is_some();
+    // The running sums' exponent; the raw weightings read the path record instead.
+    let beta = strategies.weights.heuristic_beta().unwrap_or(1);
     entries.fill(eye, &[], paper);
     sums.fill_eye(&entries.eye, cam.is_perspective(), beta, &pooled.counts);
     let eye_side = Side {

@@ -456,6 +456,17 @@ impl PartialSums {
         }
     }
 
+    /// The light walk's part alone, with sample counts (`fill_light_sums`).
+    pub fn fill_light(
+        &mut self,
+        light: &[PathVertex],
+        delta_light: bool,
+        beta: i32,
+        counts: &SampleCounts,
+    ) {
+        fill_light_sums(&mut self.light, light, delta_light, beta, counts);
+    }
+
     /// The eye walk's sums (`fill_eye`).
     pub fn eye(&self) -> &[f64] {
         &self.eye

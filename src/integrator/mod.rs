@@ -55,6 +55,16 @@ pub enum Weights {
 }
 
 impl Weights {
+    /// The exponent β of the heuristics (2 power, 1 balance); None for the raw
+    /// weightings (`nee`, `paper`).
+    pub fn heuristic_beta(self) -> Option<i32> {
+        match self {
+            Weights::Power => Some(2),
+            Weights::Balance => Some(1),
+            Weights::Nee | Weights::Paper => None,
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             Weights::Power => "power",
