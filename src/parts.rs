@@ -198,7 +198,7 @@ pub fn fingerprint(inputs: &FingerprintInputs) -> String {
     field("seed", &s.seed.to_le_bytes());
     field("maxDepth", format!("{:?}", s.max_depth).as_bytes());
     // Only where it is not the paper's estimator, so that its fingerprints stay.
-    if s.pooled() {
+    if s.pooled() || s.integrator == crate::integrator::IntegratorKind::Auto {
         field("estimator", format!("{:?}", s.estimator).as_bytes());
     }
     field("lightChoice", inputs.light_choice.as_bytes());

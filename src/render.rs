@@ -12,8 +12,11 @@ use rayon::prelude::*;
 use crate::bsdf::BrdfModel;
 use crate::camera::Camera;
 use crate::film::{AttrValue, Film, ImageInfo, StrategyFilm};
-use crate::integrator::bdpt::Pooled;
+use crate::integrator::auto::{
+    self, Choice, Estimates, Kernel, Masks, Regions, Tallier, TallySink,
+};
 use crate::integrator::bdpt::{self, BdptScratch, Splat, Strategies, StrategyRecord};
+use crate::integrator::bdpt::{Pooled, Probe};
 use crate::integrator::mis::SampleCounts;
 use crate::integrator::pool::{Estimator, HashGrid, LightPart, LightPool};
 use crate::integrator::{dims, IntegratorKind, RayStats, RenderContext, Weights};
@@ -104,6 +107,24 @@ pub struct RenderResult {
     pub peak_scratch_bytes: usize,
     /// What a pooled estimator (`RenderSettings::pooled`) fixed for the render.
     pub pooled: Option<PooledSummary>,
+    /// What `auto` chose, and what choosing cost.
+    pub auto: Option<AutoSummary>,
+}
+
+/// `auto`'s last choice: the light subpaths per pixel sample, the regions given each
+/// technique mask (`auto::mask_name`), the kernel that rendered it, its estimated
+/// efficiency over `pt`, `bdpt` and `vcm` everywhere; and the probe passes (their
+/// samples are the image's too) with the time they and the choices took.
+#[derive(Clone, Debug)]
+pub struct AutoSummary {
+    pub light_paths: f32,
+    pub regions: [u32; auto::MASKS],
+    pub kernel: &'static str,
+    pub over_uniform: [f64; 3],
+    pub probes: u32,
+    pub probe_spp: u32,
+    pub probe_seconds: f64,
+    pub choice_seconds: f64,
 }
 
 /// A pooled render's light subpaths per pass, the joinable vertices per subpath its
@@ -114,6 +135,31 @@ pub struct PooledSummary {
     pub light_paths: u32,
     pub joinable_per_path: f32,
     pub radius: f32,
+}
+
+/// What `auto` chose, its estimated efficiency against the uniform choices, and what
+/// the probes cost (their samples are in the image).
+pub fn auto_line(a: &AutoSummary, seconds: f64) -> String {
+    let regions: Vec<String> = a
+        .regions
+        .iter()
+        .enumerate()
+        .filter(|(_, &n)| n > 0)
+        .map(|(m, n)| format!("{} {n}", auto::mask_name(m as u8)))
+        .collect();
+    format!(
+        "auto: {} light subpaths per pixel sample, regions {} ({} kernel); estimated efficiency {:.2}× pt, {:.2}× bdpt, {:.2}× vcm; {} probes of {} spp took {:.1}% of the time, choosing {:.2}%",
+        a.light_paths,
+        regions.join(", "),
+        a.kernel,
+        a.over_uniform[0],
+        a.over_uniform[1],
+        a.over_uniform[2],
+        a.probes,
+        a.probe_spp,
+        100.0 * a.probe_seconds / seconds.max(1e-9),
+        100.0 * a.choice_seconds / seconds.max(1e-9),
+    )
 }
 
 /// What the progress callback is told after each pass.
@@ -238,9 +284,13 @@ fn render_in_pool(
     let first = settings.first_sample;
     let max_bounces = settings.max_depth.unwrap_or(UNLIMITED_BOUNCES);
     let mut film = Film::new(w, h);
-    let mut strategy_film = settings
-        .record_strategies
-        .map(|d| StrategyFilm::new(w, h, d, settings.integrator == IntegratorKind::Vcm));
+    let mut strategy_film = settings.record_strategies.map(|d| {
+        let merges = matches!(
+            settings.integrator,
+            IntegratorKind::Vcm | IntegratorKind::Auto
+        );
+        StrategyFilm::new(w, h, d, merges)
+    });
     let mut rays = RayStats::default();
     let mut rejected = 0u64;
     let mut done = 0u32;
@@ -249,6 +299,8 @@ fn render_in_pool(
     let pooled = settings
         .pooled()
         .then(|| PooledPlan::new(ctx, settings, max_bounces));
+    let mut auto_run =
+        (settings.integrator == IntegratorKind::Auto).then(|| AutoRun::new(ctx, settings));
     let light_walk = Strategies::needs_light_walk(
         settings.integrator,
         settings.weights,
@@ -293,12 +345,70 @@ fn render_in_pool(
         if n == 0 {
             break;
         }
+        let probe = auto_run
+            .as_ref()
+            .is_some_and(|a| a.choice.is_none() || start.elapsed() >= a.next_probe);
+        if let (true, Some(a)) = (probe, &auto_run) {
+            n = n.min(a.probe_spp);
+        }
         let (s0, s1) = (first + done, first + done + n);
-        let rows = if let Some(pooled) = &pooled {
+        let pass_start = Instant::now();
+        let strategies = |integrator: IntegratorKind, light_walk: bool| Strategies {
+            integrator,
+            weights: settings.weights,
+            max_depth: max_bounces,
+            record_depth: settings.record_strategies,
+            light_walk,
+        };
+        let rows = if let Some(a) = &auto_run {
+            let (plan, mode) = match &a.choice {
+                Some(c) if !probe => (&a.plans[a.ratio_index(c)], PassMode::Masked(&a.masks)),
+                _ => (
+                    &a.plans[a.probe_ratio],
+                    PassMode::Probe {
+                        blocks: a.estimates.blocks,
+                        tile_paths: &a.tile_paths,
+                        masks: &a.masks,
+                    },
+                ),
+            };
+            match a.choice.as_ref().map(|c| c.kernel) {
+                Some(Kernel::Pt) if !probe => sample_pass(
+                    ctx,
+                    settings,
+                    &mut film,
+                    &mut strategy_film,
+                    (s0, s1),
+                    spp_hint,
+                    strategies(IntegratorKind::Pt, false),
+                ),
+                Some(Kernel::Bdpt) if !probe => sample_pass(
+                    ctx,
+                    settings,
+                    &mut film,
+                    &mut strategy_film,
+                    (s0, s1),
+                    spp_hint,
+                    strategies(IntegratorKind::Bdpt, true),
+                ),
+                _ => pooled_pass(
+                    ctx,
+                    settings,
+                    plan,
+                    mode,
+                    &mut film,
+                    &mut strategy_film,
+                    (s0, s1),
+                    spp_hint,
+                    max_bounces,
+                ),
+            }
+        } else if let Some(pooled) = &pooled {
             pooled_pass(
                 ctx,
                 settings,
                 pooled,
+                PassMode::Plain,
                 &mut film,
                 &mut strategy_film,
                 (s0, s1),
@@ -315,13 +425,7 @@ fn render_in_pool(
                 &mut strategy_film,
                 (s0, s1),
                 spp_hint,
-                Strategies {
-                    integrator: settings.integrator,
-                    weights: settings.weights,
-                    max_depth: max_bounces,
-                    record_depth: settings.record_strategies,
-                    light_walk,
-                },
+                strategies(settings.integrator, light_walk),
             )
         };
         let mut pass_rays = RayStats::default();
@@ -333,6 +437,9 @@ fn render_in_pool(
             .map(|r| r.scratch_bytes)
             .fold(peak_scratch_bytes, usize::max);
         for row in rows {
+            if let (Some(t), Some(a)) = (row.tally, &mut auto_run) {
+                a.estimates.absorb(t);
+            }
             pass_rays.add(&row.stats);
             pass_rejected += row.rejected;
             if let Some(f) = &mut strategy_film {
@@ -350,6 +457,16 @@ fn render_in_pool(
         rays.add(&pass_rays);
         rejected += pass_rejected;
         done += n;
+        if let Some(a) = &mut auto_run {
+            if probe {
+                a.probe_time += pass_start.elapsed();
+                a.probe_passes += n;
+                a.probed(&film, done, start.elapsed());
+            } else if let Some(c) = &a.choice {
+                a.estimates
+                    .calibrate(c, pass_rays.busy_ns as f64 / n as f64);
+            }
+        }
         let elapsed = start.elapsed();
         progress(&Progress {
             spp_done: done,
@@ -379,7 +496,156 @@ fn render_in_pool(
             joinable_per_path: p.joinable_per_path,
             radius: p.radius0,
         }),
+        auto: auto_run.as_ref().and_then(AutoRun::summary),
     })
+}
+
+/// `auto`'s state through a render: the probes' tallies, the choice made from them,
+/// a pooled plan per light subpath ratio, and when the next probe is due.
+struct AutoRun {
+    estimates: Estimates,
+    choice: Option<Choice>,
+    /// The current choice's masks (before the first, bdpt's everywhere but on the
+    /// probe pixels).
+    masks: Masks,
+    fixed: Option<crate::integrator::pool::FixedChoice>,
+    plans: Vec<PooledPlan>,
+    /// Each ratio's mean light subpaths per tile (the merging count's).
+    tile_paths: [f32; auto::RATIOS.len()],
+    probe_ratio: usize,
+    probe_spp: u32,
+    /// The render time after which the next probe pass runs.
+    next_probe: Duration,
+    probes: u32,
+    /// Samples per pixel of the probe passes.
+    probe_passes: u32,
+    probe_time: Duration,
+    choice_time: Duration,
+}
+
+/// Probe samples wanted per probe: about 2¹⁶ over the image, 1 to 8 per pixel
+/// (of which one pixel in `auto::PROBE_FRACTION` is probed).
+const PROBE_SAMPLES: u64 = 1 << 16;
+
+/// The most of a render's time the probes may take: a probe runs once the render
+/// has taken this many times the probes so far.
+const PROBE_SPACING: u32 = 20;
+
+impl AutoRun {
+    fn new(ctx: &RenderContext, settings: &RenderSettings) -> AutoRun {
+        let (w, h) = (ctx.camera.width, ctx.camera.height);
+        let radius0 = settings
+            .estimator
+            .merge_radius
+            .unwrap_or_else(|| crate::integrator::pool::default_radius(ctx));
+        let plans: Vec<PooledPlan> = auto::RATIOS
+            .iter()
+            .map(|&r| PooledPlan::with_ratio(ctx, r as f64, 0.0, radius0))
+            .collect();
+        let tile_paths = std::array::from_fn(|k| {
+            plans[k].light_paths as f32 / plans[k].tiles.len().max(1) as f32
+        });
+        let probe_ratio = auto::RATIOS
+            .iter()
+            .position(|&r| r == 1.0)
+            .expect("ratio 1");
+        let merge_scale = std::array::from_fn(|k| {
+            (tile_paths[k] / tile_paths[probe_ratio].max(f32::MIN_POSITIVE)) as f64
+        });
+        let pixels = (w as u64 * h as u64).max(1);
+        AutoRun {
+            estimates: Estimates::new(w, h, merge_scale),
+            choice: None,
+            masks: Masks {
+                regions: Regions::new(w, h),
+                mask: vec![auto::BDPT; Regions::new(w, h).count()],
+            },
+            fixed: settings.estimator.auto_fixed,
+            plans,
+            tile_paths,
+            probe_ratio,
+            probe_spp: (PROBE_SAMPLES / pixels).clamp(1, 8) as u32,
+            next_probe: Duration::ZERO,
+            probes: 0,
+            probe_passes: 0,
+            probe_time: Duration::ZERO,
+            choice_time: Duration::ZERO,
+        }
+    }
+
+    fn ratio_index(&self, c: &Choice) -> usize {
+        auto::RATIOS
+            .iter()
+            .position(|&r| r == c.ratio)
+            .unwrap_or(self.probe_ratio)
+    }
+
+    /// After a probe pass (`done` samples per pixel in the image now, `elapsed` into
+    /// the render): the choice again, from every probe so far and the image's pixel
+    /// values.
+    fn probed(&mut self, film: &Film, done: u32, elapsed: Duration) {
+        let start = Instant::now();
+        self.probes += 1;
+        let blocks = self.estimates.blocks;
+        let image = film.image(done);
+        let variance = film.variance_of_mean(done);
+        // Σ over each region's pixels of the squared value: the image's squares less
+        // their variance, the eye walks' from the film (channels taken as fully
+        // correlated) and the splats' from the probes' light tracing tallies.
+        let mut mean_sq = vec![0.0f64; blocks.count()];
+        for (p, (v, var)) in image.iter().zip(&variance).enumerate() {
+            let c = (v[0] + v[1] + v[2]) as f64 / 3.0;
+            let var = (var[0] + var[1] + var[2]) as f64 / 3.0;
+            mean_sq[blocks.of(p as u32)] += c * c - var;
+        }
+        for (r, m) in mean_sq.iter_mut().enumerate() {
+            *m = (*m - self.estimates.splat_variance(r) / done.max(1) as f64).max(0.0);
+        }
+        let weight: Vec<f64> = mean_sq
+            .iter()
+            .enumerate()
+            .map(|(b, m)| 1.0 / (m / blocks.pixels(b).max(1) as f64 + 0.01))
+            .collect();
+        let choice = self
+            .estimates
+            .choose(&mean_sq, &weight, self.fixed.as_ref());
+        self.masks.mask.clone_from(&choice.masks);
+        self.choice = Some(choice);
+        self.choice_time += start.elapsed();
+        // Re-estimated as samples accrue, the probes kept to a share of the time.
+        self.next_probe = elapsed.max((self.probe_time + self.choice_time) * PROBE_SPACING);
+    }
+
+    fn summary(&self) -> Option<AutoSummary> {
+        let c = self.choice.as_ref()?;
+        Some(AutoSummary {
+            light_paths: c.ratio,
+            regions: c.regions_by_mask(),
+            kernel: match c.kernel {
+                Kernel::Pt => "pt",
+                Kernel::Bdpt => "bdpt",
+                Kernel::Pooled => "pooled",
+            },
+            over_uniform: c.uniform.map(|u| u / c.cost),
+            probes: self.probes,
+            probe_spp: self.probe_passes,
+            probe_seconds: self.probe_time.as_secs_f64(),
+            choice_seconds: self.choice_time.as_secs_f64(),
+        })
+    }
+}
+
+/// What a pooled pass does besides rendering: nothing, render with `auto`'s masks,
+/// or probe (every technique, tallied region by region).
+#[derive(Clone, Copy)]
+enum PassMode<'a> {
+    Plain,
+    Masked(&'a Masks),
+    Probe {
+        blocks: Regions,
+        tile_paths: &'a [f32; auto::RATIOS.len()],
+        masks: &'a Masks,
+    },
 }
 
 /// One pass of the paper's estimator: rows in parallel, each pixel's samples `s0..s1`
@@ -453,6 +719,7 @@ fn sample_pass(
                 scratch_bytes: scratch.bytes(),
                 splats,
                 strategy_splats,
+                tally: None,
             }
         })
         .collect()
@@ -478,8 +745,32 @@ struct PooledPlan {
 
 impl PooledPlan {
     fn new(ctx: &RenderContext, settings: &RenderSettings, max_bounces: u32) -> PooledPlan {
+        // Merging is weighted by the heuristics only (`vcm` refuses the others at
+        // the command line; here it is pooled bdpt with them).
+        let heuristic = matches!(settings.weights, Weights::Power | Weights::Balance);
+        let radius0 = match settings.integrator {
+            IntegratorKind::Vcm if heuristic => settings
+                .estimator
+                .merge_radius
+                .unwrap_or_else(|| crate::integrator::pool::default_radius(ctx)),
+            _ => 0.0,
+        };
+        PooledPlan::with_ratio(
+            ctx,
+            settings.estimator.light_paths as f64,
+            pilot_joinable(ctx, settings, max_bounces),
+            radius0,
+        )
+    }
+
+    /// Tiles for `ratio` light subpaths per pixel sample.
+    fn with_ratio(
+        ctx: &RenderContext,
+        ratio: f64,
+        joinable_per_path: f32,
+        radius0: f32,
+    ) -> PooledPlan {
         let (w, h) = (ctx.camera.width, ctx.camera.height);
-        let ratio = settings.estimator.light_paths as f64;
         let rows = ((TILE_PATHS / ratio / w as f64) as u32).clamp(1, h.max(1));
         let mut tiles = Vec::new();
         let mut light = 0u32;
@@ -491,20 +782,10 @@ impl PooledPlan {
             light += n;
             y = y1;
         }
-        // Merging is weighted by the heuristics only (`vcm` refuses the others at
-        // the command line; here it is pooled bdpt with them).
-        let heuristic = matches!(settings.weights, Weights::Power | Weights::Balance);
-        let radius0 = match settings.integrator {
-            IntegratorKind::Vcm if heuristic => settings
-                .estimator
-                .merge_radius
-                .unwrap_or_else(|| crate::integrator::pool::default_radius(ctx)),
-            _ => 0.0,
-        };
         PooledPlan {
             tiles,
             light_paths: light,
-            joinable_per_path: pilot_joinable(ctx, settings, max_bounces),
+            joinable_per_path,
             radius0,
         }
     }
@@ -551,6 +832,7 @@ fn pooled_pass(
     ctx: &RenderContext,
     settings: &RenderSettings,
     plan: &PooledPlan,
+    mode: PassMode,
     film: &mut Film,
     strategy_film: &mut Option<StrategyFilm>,
     (s0, s1): (u32, u32),
@@ -571,11 +853,25 @@ fn pooled_pass(
         None => 1.0,
         Some(n) => n as f32 / plan.joinable_per_path.max(f32::MIN_POSITIVE),
     };
+    let masks = match mode {
+        PassMode::Masked(m) | PassMode::Probe { masks: m, .. } => Some(m),
+        PassMode::Plain => None,
+    };
+    let probe = match mode {
+        PassMode::Probe {
+            blocks, tile_paths, ..
+        } => Some((blocks, tile_paths)),
+        _ => None,
+    };
+    // No grid where no pixel merges.
+    let merging =
+        plan.radius0 > 0.0 && (probe.is_some() || masks.is_none_or(|m| m.any(auto::MERGE)));
+    let light_trace = plan.light_paths as f32 / pixels;
     let mut out = Vec::new();
     // The parts and grid of the last pool, reused: fresh ones cost page faults.
     let (mut spare, mut grid) = (Vec::new(), HashGrid::default());
     for i in s0..s1 {
-        let radius = if plan.radius0 > 0.0 {
+        let radius = if merging {
             settings.estimator.radius(plan.radius0, i)
         } else {
             0.0
@@ -583,12 +879,19 @@ fn pooled_pass(
         for &(y0, y1, l0, l1) in &plan.tiles {
             let paths = l1 - l0;
             let area = std::f32::consts::PI * radius * radius;
+            let merge = paths as f32 * area;
+            // A probe adds no merges to the image; it finds them to tally them.
+            let counts = SampleCounts {
+                connect,
+                light_trace,
+                merge: if probe.is_some() { 0.0 } else { merge },
+            };
+            let beta = settings.weights.heuristic_beta().unwrap_or(2);
+            let tallier = probe.map(|(blocks, tile_paths)| {
+                Tallier::new(blocks, tile_paths.map(|p| p * area), light_trace, beta, i)
+            });
             let mut pooled = Pooled {
-                counts: SampleCounts {
-                    connect,
-                    light_trace: plan.light_paths as f32 / pixels,
-                    merge: paths as f32 * area,
-                },
+                counts,
                 joins: settings.estimator.joins,
                 radius,
                 splat_scale: pixels / plan.light_paths as f32,
@@ -599,7 +902,17 @@ fn pooled_pass(
                     0.0
                 },
                 time: ctx.scene.has_motion().then(|| pass_time(settings.seed, i)),
+                masks,
+                mask_counts: std::array::from_fn(|m| match m {
+                    auto::MASKS => SampleCounts {
+                        merge: 0.0,
+                        ..counts
+                    },
+                    _ => auto::counts_of(m as u8, light_trace, merge),
+                }),
+                probe_index: probe.map(|_| i),
             };
+            let stride = if masks.is_some() { 3 } else { 1 };
             // The tile's light subpaths, in chunks whose pools are joined in order.
             let starts: Vec<u32> = (l0..l1).step_by(LIGHT_CHUNK as usize).collect();
             spare.resize_with(starts.len(), LightPart::default);
@@ -607,7 +920,7 @@ fn pooled_pass(
                 .into_par_iter()
                 .zip(starts)
                 .map(|(mut part, c0)| {
-                    part.clear();
+                    part.clear(stride);
                     let start = Instant::now();
                     crate::accel::timed::take_thread_time();
                     let mut sampler = Sampler::new(settings.sampler, settings.seed, spp_hint);
@@ -616,8 +929,14 @@ fn pooled_pass(
                     let mut stats = RayStats::default();
                     let mut rejected = 0;
                     let mut strategy_splats = Vec::new();
-                    for j in c0..(c0 + LIGHT_CHUNK).min(l1) {
+                    let mut sink = TallySink::default();
+                    let end = (c0 + LIGHT_CHUNK).min(l1);
+                    for j in c0..end {
                         sampler.start(j, i);
+                        let mut probe = tallier.as_ref().map(|tallier| Probe {
+                            tallier,
+                            sink: &mut sink,
+                        });
                         if !bdpt::light_subpath(
                             ctx,
                             &mut sampler,
@@ -627,6 +946,7 @@ fn pooled_pass(
                             &mut part,
                             &mut splats,
                             &mut stats,
+                            probe.as_mut(),
                         ) {
                             rejected += 1;
                         }
@@ -634,8 +954,14 @@ fn pooled_pass(
                             strategy_splats.push((r.pixel.unwrap_or(0), r.index(depth), *r));
                         }
                     }
+                    let busy = start.elapsed().as_nanos() as u64;
                     let mut row = finish_row(stats, start, rejected, scratch.bytes(), splats);
                     row.strategy_splats = strategy_splats;
+                    if tallier.is_some() {
+                        sink.light_paths = (end - c0) as u64;
+                        sink.light_ns = busy.saturating_sub(sink.take_tally_ns());
+                        row.tally = Some(sink);
+                    }
                     (part, row)
                 })
                 .collect();
@@ -643,7 +969,15 @@ fn pooled_pass(
             out.extend(rows);
             let mut pool = LightPool::new(parts, std::mem::take(&mut grid));
             if radius > 0.0 {
+                let start = Instant::now();
                 pool.build_grid(radius);
+                if tallier.is_some() {
+                    let mut row = finish_row(RayStats::default(), start, 0, 0, Vec::new());
+                    let mut sink = TallySink::default();
+                    sink.grid_ns = start.elapsed().as_nanos() as u64;
+                    row.tally = Some(sink);
+                    out.push(row);
+                }
             }
             if let Some(n) = settings.estimator.joins {
                 pooled.join_scale = pool.joinable.len() as f32 / (n as f32 * paths as f32);
@@ -671,6 +1005,7 @@ fn pooled_pass(
                     let mut scratch = BdptScratch::default();
                     let mut stats = RayStats::default();
                     let mut rejected = 0;
+                    let mut sink = TallySink::default();
                     for (x, ((acc, acc_sq), covered)) in row
                         .iter_mut()
                         .zip(row_sq.iter_mut())
@@ -679,28 +1014,44 @@ fn pooled_pass(
                     {
                         let pixel = y * w + x as u32;
                         let raster = start_pixel_sample(&mut sampler, (x as u32, y), pixel, i);
+                        let tallied = tallier.as_ref().filter(|_| pooled.is_probe_pixel(pixel));
+                        let sample_start = tallied.map(|_| Instant::now());
+                        let mut probe = tallied.map(|tallier| Probe {
+                            tallier,
+                            sink: &mut sink,
+                        });
                         let l = bdpt::sample_pooled(
                             ctx,
                             &mut sampler,
-                            raster,
+                            (raster, pixel),
                             strategies,
                             &pooled,
                             &pool,
                             &mut scratch,
                             &mut stats,
+                            probe.as_mut(),
                         );
+                        if let (Some(t), Some(tallier)) = (sample_start, &tallier) {
+                            let ns = t.elapsed().as_nanos() as u64;
+                            let half = auto::half_of(pixel, i);
+                            sink.end_walk(pixel, half, &tallier.regions, ns);
+                        }
                         rejected += add_sample(l, &scratch, (acc, acc_sq, covered));
                         for r in &scratch.records {
                             add6(&mut strategy_row[x * strategy_count + r.index(depth)], r);
                         }
                     }
-                    finish_row(
+                    let mut row = finish_row(
                         stats,
                         start,
                         rejected,
                         scratch.bytes() + pool_bytes,
                         Vec::new(),
-                    )
+                    );
+                    if tallier.is_some() {
+                        row.tally = Some(sink);
+                    }
+                    row
                 })
                 .collect();
             out.extend(rows);
@@ -763,6 +1114,7 @@ fn finish_row(
         scratch_bytes,
         splats,
         strategy_splats: Vec::new(),
+        tally: None,
     }
 }
 
@@ -773,6 +1125,8 @@ struct RowResult {
     scratch_bytes: usize,
     splats: Vec<Splat>,
     strategy_splats: Vec<(u32, usize, StrategyRecord)>,
+    /// A probe task's tallies (`auto`).
+    tally: Option<TallySink>,
 }
 
 impl RowResult {

@@ -21,7 +21,7 @@
 mod common;
 
 use halfway::accel::Backend;
-use halfway::integrator::pool::Estimator;
+use halfway::integrator::pool::{Estimator, FixedChoice};
 use halfway::integrator::{IntegratorKind, Weights};
 use halfway::render::RenderSettings;
 use halfway::scene::Scene;
@@ -149,6 +149,9 @@ fn check_estimators(path: &str, scene: &Scene, configs: &[(IntegratorKind, Weigh
 }
 
 fn describe(e: &Estimator) -> String {
+    if let Some(f) = e.auto_fixed {
+        return format!("(masks {:?} at {} light paths)", f.masks, f.light_paths);
+    }
     match e.joins {
         Some(n) => format!("({} light paths, {n} joins)", e.light_paths),
         None => format!("({} light paths, all joins)", e.light_paths),
@@ -157,13 +160,21 @@ fn describe(e: &Estimator) -> String {
 
 /// The sample counts of the estimator (`--light-paths`, `--joins`): the pass's light
 /// subpaths pooled, joins chosen among their vertices, the heuristics weighted with
-/// the counts and the raw weightings without; all unbiased, so they agree with the
-/// paper's estimator. (The caustic scene agrees too, worst |t| 2.6 against 6.9,
+/// the counts and the raw weightings without; and `auto`'s technique masks region by
+/// region and its probe passes; all unbiased, so they agree with the paper's
+/// estimator. (The caustic scene agrees too, worst |t| 2.6 against 6.9,
 /// checked by hand; CI leaves it out for time.)
 fn check_sample_counts(path: &str) {
     let counts = |light_paths, joins| Estimator {
         light_paths,
         joins,
+        ..Default::default()
+    };
+    // `auto` with its probes and a fixed mixture of technique masks after them
+    // (the image's four regions: path tracing, and with light tracing, joins or
+    // both), and with its own choice.
+    let fixed = |masks, light_paths| Estimator {
+        auto_fixed: Some(FixedChoice { masks, light_paths }),
         ..Default::default()
     };
     let configs = [
@@ -172,6 +183,17 @@ fn check_sample_counts(path: &str) {
         (IntegratorKind::Bdpt, Weights::Power, counts(1.0, Some(1))),
         (IntegratorKind::Bdpt, Weights::Balance, counts(2.0, Some(3))),
         (IntegratorKind::Bdpt, Weights::Paper, counts(0.5, Some(2))),
+        (
+            IntegratorKind::Auto,
+            Weights::Power,
+            fixed([0, 2, 1, 3], 0.25),
+        ),
+        (
+            IntegratorKind::Auto,
+            Weights::Balance,
+            fixed([3, 1, 2, 0], 2.0),
+        ),
+        (IntegratorKind::Auto, Weights::Power, Estimator::default()),
     ];
     check_estimators(path, &common::load(path), &configs);
 }

@@ -218,6 +218,8 @@ pub struct Run {
     /// The render's working memory beyond the film (`RenderResult`).
     pub peak_splat_bytes: usize,
     pub peak_scratch_bytes: usize,
+    /// What `auto` chose in this run.
+    pub auto: Option<crate::render::AutoSummary>,
 }
 
 impl Run {
@@ -292,6 +294,7 @@ pub fn run_plan(
                     rmse: rmse(&result.pixels, reference),
                     peak_splat_bytes: result.peak_splat_bytes,
                     peak_scratch_bytes: result.peak_scratch_bytes,
+                    auto: result.auto.clone(),
                 };
                 on_run(&run, &result)?;
                 runs.push(run);
@@ -602,6 +605,23 @@ pub fn report_json(
                 "efficiency": finite_or_null(r.efficiency()),
                 "peak_splat_bytes": r.peak_splat_bytes,
                 "peak_scratch_bytes_per_thread": r.peak_scratch_bytes,
+                "auto": r.auto.as_ref().map(|a| json!({
+                    "light_paths": a.light_paths,
+                    "kernel": a.kernel,
+                    "regions": (0..crate::integrator::auto::MASKS)
+                        .filter(|&m| a.regions[m] > 0)
+                        .map(|m| (crate::integrator::auto::mask_name(m as u8).to_string(), json!(a.regions[m])))
+                        .collect::<serde_json::Map<_, _>>(),
+                    "estimated_efficiency_over": {
+                        "pt": finite_or_null(a.over_uniform[0]),
+                        "bdpt": finite_or_null(a.over_uniform[1]),
+                        "vcm": finite_or_null(a.over_uniform[2]),
+                    },
+                    "probes": a.probes,
+                    "probe_spp": a.probe_spp,
+                    "probe_seconds": a.probe_seconds,
+                    "choice_seconds": a.choice_seconds,
+                })),
             })
         })
         .collect();

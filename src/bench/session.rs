@@ -157,6 +157,13 @@ pub fn run(
             run.rel_mse,
             run.efficiency()
         ));
+        if let Some(a) = &result.auto {
+            note(&format!(
+                "bench [{done}/{}] {}",
+                plan.run_count(),
+                crate::render::auto_line(a, run.seconds)
+            ));
+        }
         Ok(())
     };
     let (runs, interrupted) =

@@ -21,6 +21,7 @@ fn run(config: Config, budget_index: usize, repeat: u32, rel: f64, secs: f64) ->
         rmse: rel.sqrt(),
         peak_splat_bytes: 0,
         peak_scratch_bytes: 0,
+        auto: None,
     }
 }
 

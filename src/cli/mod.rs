@@ -106,20 +106,27 @@ impl EstimatorArgs {
             .iter()
             .any(|i| matches!(i, IntegratorKind::Bdpt | IntegratorKind::Vcm));
         let vcm = integrators.contains(&IntegratorKind::Vcm);
+        let auto = integrators.contains(&IntegratorKind::Auto);
         let counted = self.light_paths.is_some() || self.joins.is_some();
         if counted && !bidirectional {
-            anyhow::bail!("--light-paths and --joins apply to --integrator bdpt and vcm");
+            anyhow::bail!(
+                "--light-paths and --joins apply to --integrator bdpt and vcm (auto chooses its own)"
+            );
         }
-        if self.merge_radius.is_some() && !vcm {
-            anyhow::bail!("--merge-radius applies to --integrator vcm");
+        if self.merge_radius.is_some() && !vcm && !auto {
+            anyhow::bail!("--merge-radius applies to --integrator vcm and auto");
         }
-        if vcm
-            && weights
-                .iter()
-                .any(|w| matches!(w, Weights::Nee | Weights::Paper))
-        {
+        let raw = weights
+            .iter()
+            .any(|w| matches!(w, Weights::Nee | Weights::Paper));
+        if vcm && raw {
             anyhow::bail!(
                 "vcm weighs merges with the heuristics only: use --weights power or balance"
+            );
+        }
+        if auto && raw {
+            anyhow::bail!(
+                "auto estimates and weighs with the heuristics only: use --weights power or balance"
             );
         }
         Ok(halfway::integrator::pool::Estimator {
@@ -130,6 +137,7 @@ impl EstimatorArgs {
             },
             merge_radius: self.merge_radius,
             merge_alpha: self.merge_alpha,
+            auto_fixed: None,
         })
     }
 }

@@ -124,7 +124,11 @@ pub fn run(
             w,
             h,
             depth,
-            settings.integrator == halfway::integrator::IntegratorKind::Vcm,
+            matches!(
+                settings.integrator,
+                halfway::integrator::IntegratorKind::Vcm
+                    | halfway::integrator::IntegratorKind::Auto
+            ),
         )?;
     }
     let lights = args.lights(&scene, verbose)?;
@@ -285,6 +289,12 @@ fn print_summary(
         eprintln!(
             "halfway: pooled: {} light subpaths a pass, {:.2} joinable vertices each{merging}",
             p.light_paths, p.joinable_per_path
+        );
+    }
+    if let Some(a) = &result.auto {
+        eprintln!(
+            "halfway: {}",
+            halfway::render::auto_line(a, result.elapsed.as_secs_f64())
         );
     }
     let samples = (result.spp as f64 * result.width as f64 * result.height as f64).max(1.0);

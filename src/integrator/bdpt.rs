@@ -3,10 +3,13 @@
 //! `pt` and `lt` are the same code with fewer strategies; strategies the weighting
 //! gives zero are skipped before their shadow ray is traced.
 
+use std::time::Instant;
+
 use glam::{Vec2, Vec3A};
 
+use super::auto::{self, Masks, Phase, Tallier, TallySink};
 use super::media::{transmittance, transmittance_to_infinity};
-use super::mis::{self, JoinDensities, PartialSums, PathEnds, PathVertex, SampleCounts};
+use super::mis::{self, JoinDensities, PartialSums, PathEnds, PathVertex, SampleCounts, Technique};
 use super::pool::{LightPart, LightPool, PathRef};
 use super::vertex::{Vertex, VertexKind};
 use super::walk::{light_walk, pdf_towards, random_walk, WalkStart};
@@ -35,6 +38,10 @@ pub struct BdptScratch {
     entries: WalkEntries,
     /// The walks' running sums for the heuristics' weights.
     sums: PartialSums,
+    /// Under `auto`'s masks, a light subpath's sums split by count, and one
+    /// strategy's recombined.
+    split: Vec<f64>,
+    combined: Vec<f64>,
     /// The strategies' estimates of the last sample, when recording.
     pub records: Vec<StrategyRecord>,
     /// The last sample produced a NaN or infinite estimate, which was dropped.
@@ -54,6 +61,7 @@ impl BdptScratch {
                 * std::mem::size_of::<PathVertex>()
             + self.records.capacity() * std::mem::size_of::<StrategyRecord>()
             + self.sums.bytes()
+            + (self.split.capacity() + self.combined.capacity()) * std::mem::size_of::<f64>()
     }
 }
 
@@ -87,7 +95,7 @@ impl Strategies {
             IntegratorKind::Pt => false,
             IntegratorKind::Lt => true,
             IntegratorKind::Bdpt => record || weights != Weights::Nee || scene.has_delta_surfaces(),
-            IntegratorKind::Vcm => true,
+            IntegratorKind::Vcm | IntegratorKind::Auto => true,
         }
     }
 }
@@ -377,6 +385,7 @@ pub fn sample(
         records,
         nonfinite,
         covered,
+        ..
     } = scratch;
     eye.clear();
     light.clear();
@@ -569,12 +578,13 @@ pub fn sample(
 /// for one pass of one tile: the heuristics' sample counts, how joins are chosen, the
 /// merging radius, and the factors that make each kind of estimate unbiased.
 #[derive(Clone, Copy, Debug)]
-pub struct Pooled {
+pub struct Pooled<'a> {
     pub counts: SampleCounts,
     /// Joins per eye vertex with vertices chosen among the pool's joinable ones;
     /// None: every vertex of one light subpath chosen uniformly.
     pub joins: Option<u32>,
-    /// This pass's merging radius (0: no merging).
+    /// This pass's merging radius (0: no merging). Merges are added to the image
+    /// only where the counts merge; a probe (`auto`) finds them to tally them alone.
     pub radius: f32,
     /// Light tracing's splats: pixels over the pass's light subpaths.
     pub splat_scale: f32,
@@ -587,6 +597,91 @@ pub struct Pooled {
     /// subpath and eye walk of a pass is at it, since any eye walk may join any of the
     /// pass's light vertices (`scene::motion`).
     pub time: Option<f32>,
+    /// `auto`'s techniques region by region, each mask with its counts (which replace
+    /// `counts`); the light subpaths then keep their running sums split by count
+    /// (`mis::fill_light_sums_split`) and each strategy recombines them.
+    pub masks: Option<&'a Masks>,
+    /// Each mask's counts for this pass and tile, and last a probe pixel's.
+    pub mask_counts: [SampleCounts; auto::MASKS + 1],
+    /// In a probe pass, its sample index: its probe pixels (`auto::is_probe_pixel`)
+    /// render with every technique and are tallied.
+    pub probe_index: Option<u32>,
+}
+
+impl Pooled<'_> {
+    /// Whether `pixel` is tallied in this (probe) pass.
+    #[inline]
+    pub fn is_probe_pixel(&self, pixel: u32) -> bool {
+        self.probe_index
+            .is_some_and(|i| auto::is_probe_pixel(pixel, i))
+    }
+
+    /// The technique mask and counts of `pixel`'s region (without masks, every
+    /// technique with `counts`).
+    #[inline]
+    fn counts_at(&self, pixel: u32) -> (u8, &SampleCounts) {
+        if self.is_probe_pixel(pixel) {
+            return (auto::VCM, &self.mask_counts[auto::MASKS]);
+        }
+        match self.masks {
+            Some(m) => {
+                let mask = m.at(pixel);
+                (mask, &self.mask_counts[mask as usize])
+            }
+            None => (auto::VCM, &self.counts),
+        }
+    }
+}
+
+/// A probe pass's tallies (`auto`): what to tally with and where.
+pub struct Probe<'a> {
+    pub tallier: &'a Tallier,
+    pub sink: &'a mut TallySink,
+}
+
+impl Probe<'_> {
+    /// Tallies one strategy's sample on `pixel` (its unweighted contribution
+    /// `value`) from its path record, timed apart from the render's work.
+    #[allow(clippy::too_many_arguments)]
+    fn tally(
+        &mut self,
+        ctx: &RenderContext,
+        pixel: u32,
+        value: Vec3A,
+        (eye, light): (Side, Side),
+        (s, t): (usize, usize),
+        pdfs: JoinPdfs,
+        merge: bool,
+        path: &mut Vec<PathVertex>,
+    ) {
+        let start = Instant::now();
+        let ends = build_path(
+            ctx,
+            eye.walk,
+            light.walk,
+            (eye.entries, light.entries),
+            (s, t),
+            pdfs,
+            path,
+        );
+        let tech = if merge {
+            // A merge's light end (the merged vertex's predecessor) keeps its lobe.
+            if s >= 1 {
+                path[t].delta = s >= 2 && light.walk[s - 1].delta;
+            }
+            Technique::Merge { k: t - 1 }
+        } else {
+            Technique::Join { s, t }
+        };
+        let class = match tech {
+            Technique::Merge { .. } => mis::CLASS_MERGE,
+            Technique::Join { s, t } => mis::class_of(s, t),
+        };
+        let q = mis::class_ratio_sums(path, ends, tech, self.tallier.beta());
+        self.tallier.add(self.sink, pixel, value, class, &q);
+        let phase = self.sink.phase.unwrap_or(Phase::Eye) as usize;
+        self.sink.tally_ns[phase] += start.elapsed().as_nanos() as u64;
+    }
 }
 
 /// One side of a pooled strategy: the vertices, their path-record entries (the
@@ -734,6 +829,7 @@ pub fn light_subpath(
     pool: &mut LightPart,
     splats: &mut Vec<Splat>,
     stats: &mut RayStats,
+    mut probe: Option<&mut Probe>,
 ) -> bool {
     let cam = ctx.camera;
     let BdptScratch {
@@ -742,6 +838,8 @@ pub fn light_subpath(
         path,
         entries,
         sums,
+        split,
+        combined,
         records,
         ..
     } = scratch;
@@ -762,7 +860,11 @@ pub fn light_subpath(
     let ends = path_ends(ctx, light.first());
     // The running sums' exponent; the raw weightings read the path record instead.
     let beta = strategies.weights.heuristic_beta().unwrap_or(1);
-    sums.fill_light(&entries.light, ends.delta_light, beta, &pooled.counts);
+    if pooled.masks.is_some() {
+        mis::fill_light_sums_split(split, &entries.light, ends.delta_light, beta);
+    } else {
+        sums.fill_light(&entries.light, ends.delta_light, beta, &pooled.counts);
+    }
     sums.fill_eye(&entries.eye, ends.pinhole, beta, &pooled.counts);
     let mut finite = true;
     let mut fresh = Vertex::camera(cam.origin, cam.forward);
@@ -780,6 +882,20 @@ pub fn light_subpath(
         if c.value == Vec3A::ZERO {
             continue;
         }
+        // Under masks, light tracing only where the pixel's region has it, weighted
+        // with that region's counts.
+        let (mask, counts) = pooled.counts_at(pixel);
+        if mask & auto::LIGHT_TRACE == 0 {
+            continue;
+        }
+        if pooled.masks.is_some() {
+            mis::combine_light_sums(split, counts, beta, combined);
+        }
+        let light_sums = if pooled.masks.is_some() {
+            &combined[..]
+        } else {
+            sums.light()
+        };
         let fresh_entry = [WalkEntries::entry(&fresh, false, paper)];
         let eye_side = match c.fresh {
             Fresh::Camera => Side {
@@ -796,13 +912,13 @@ pub fn light_subpath(
         let light_side = Side {
             walk: light,
             entries: &entries.light,
-            sums: sums.light(),
+            sums: light_sums,
         };
         let weigh = || {
             weigh_pooled(
                 ctx,
                 &strategies,
-                &pooled.counts,
+                counts,
                 (eye_side, light_side),
                 (s, 1),
                 c.pdfs,
@@ -819,30 +935,48 @@ pub fn light_subpath(
         };
         match score(ctx, estimate, key, heuristic, weigh, stats, &mut recorder) {
             None => finite = false,
-            Some(v) if v != Vec3A::ZERO => splats.push(Splat {
-                pixel,
-                value: v.into(),
-            }),
+            Some(v) if v != Vec3A::ZERO => {
+                splats.push(Splat {
+                    pixel,
+                    value: v.into(),
+                });
+                if let (Some(p), true) = (probe.as_deref_mut(), pooled.is_probe_pixel(pixel)) {
+                    // A splat is an estimate for the whole image (the film divides
+                    // splats by its pixels): for one pixel it is worth 1/pixels of
+                    // that, as an eye walk's estimate of its own pixel is.
+                    let pixels = (cam.width * cam.height) as f32;
+                    let sides = (eye_side, light_side);
+                    let value = c.value / pixels;
+                    p.tally(ctx, pixel, value, sides, (s, 1), c.pdfs, false, path);
+                }
+            }
             Some(_) => {}
         }
     }
-    pool.push(light, &entries.light, sums.light());
+    let kept = if pooled.masks.is_some() {
+        &split[..]
+    } else {
+        sums.light()
+    };
+    pool.push(light, &entries.light, kept);
     finite
 }
 
 /// One pixel sample of a pooled pass: the eye walk, its emitter hits and next-event
 /// estimation as in [`sample`], its joins with the pass's light subpaths (`pool`), and
-/// with `vcm` its merges with the light vertices within the pass's radius.
+/// with `vcm` its merges with the light vertices within the pass's radius. `pixel`
+/// is the sample's own (its region's mask, and the probe's tallies).
 #[allow(clippy::too_many_arguments)]
 pub fn sample_pooled(
     ctx: &RenderContext,
     sampler: &mut Sampler,
-    raster: Vec2,
+    (raster, pixel): (Vec2, u32),
     strategies: Strategies,
     pooled: &Pooled,
     pool: &LightPool,
     scratch: &mut BdptScratch,
     stats: &mut RayStats,
+    mut probe: Option<&mut Probe>,
 ) -> Vec3A {
     let cam = ctx.camera;
     let max_depth = strategies.max_depth as usize;
@@ -851,6 +985,7 @@ pub fn sample_pooled(
         path,
         entries,
         sums,
+        combined,
         records,
         nonfinite,
         covered,
@@ -863,6 +998,11 @@ pub fn sample_pooled(
     if let Some(time) = pooled.time {
         crate::scene::motion::set_sample_time(time);
     }
+    let (mask, counts) = pooled.counts_at(pixel);
+    // A probe finds merges to tally them; the image merges only where counts do.
+    let merge_image = counts.merge > 0.0;
+    let merging = pooled.radius > 0.0 && mask & auto::MERGE != 0;
+    let joining = mask & auto::JOINS != 0;
     *covered = eye_walk(ctx, sampler, raster, strategies.max_depth, true, eye, stats);
     let mut l = Vec3A::ZERO;
     if let (false, Background::Color(c)) = (*covered, ctx.background) {
@@ -873,7 +1013,7 @@ pub fn sample_pooled(
     // The running sums' exponent; the raw weightings read the path record instead.
     let beta = strategies.weights.heuristic_beta().unwrap_or(1);
     entries.fill(eye, &[], paper);
-    sums.fill_eye(&entries.eye, cam.is_perspective(), beta, &pooled.counts);
+    sums.fill_eye(&entries.eye, cam.is_perspective(), beta, counts);
     let eye_side = Side {
         walk: eye,
         entries: &entries.eye,
@@ -881,12 +1021,20 @@ pub fn sample_pooled(
     };
     // A whole light subpath for every eye vertex, chosen once per sample.
     let whole = match (pooled.joins, pool.path_count()) {
-        (None, n) if n > 0 => {
+        (None, n) if n > 0 && joining => {
             sampler.set_dimension(dims::LIGHT_START);
             Some(pool.nth_path(((sampler.next_1d() * n as f32) as usize).min(n - 1)))
         }
         _ => None,
     };
+    // Under masks, the whole subpath's sums recombined with this region's counts.
+    let mut whole_sums = Vec::new();
+    if let (Some(p), true) = (whole, pooled.masks.is_some()) {
+        mis::combine_light_sums(pool.path(p).2, counts, beta, combined);
+        std::mem::swap(combined, &mut whole_sums);
+    }
+    let timer = |probe: &Option<&mut Probe>| probe.as_ref().map(|_| Instant::now());
+    let (mut join_ns, mut merge_ns) = (0u64, 0u64);
     let mut fresh = Vertex::camera(cam.origin, cam.forward);
     let mut ok = true;
     let no_light = Side {
@@ -898,6 +1046,9 @@ pub fn sample_pooled(
         if t - 2 > max_depth {
             break;
         }
+        if let Some(p) = probe.as_deref_mut() {
+            p.sink.phase = Some(Phase::Eye);
+        }
         // s = 0: the eye walk reached an emitter.
         if let Some(c) = emitter_hit(ctx, eye, t) {
             if !c.value.is_finite() {
@@ -907,7 +1058,7 @@ pub fn sample_pooled(
                     weigh_pooled(
                         ctx,
                         &strategies,
-                        &pooled.counts,
+                        counts,
                         (eye_side, no_light),
                         (0, t),
                         c.pdfs,
@@ -921,18 +1072,22 @@ pub fn sample_pooled(
                     merge: false,
                     pixel: None,
                 };
-                ok &= add(
-                    score(
-                        ctx,
-                        (c.value, None),
-                        key,
-                        heuristic,
-                        weigh,
-                        stats,
-                        &mut recorder,
-                    ),
-                    &mut l,
+                let v = score(
+                    ctx,
+                    (c.value, None),
+                    key,
+                    heuristic,
+                    weigh,
+                    stats,
+                    &mut recorder,
                 );
+                if let (Some(p), Some(v)) = (probe.as_deref_mut(), v) {
+                    if v != Vec3A::ZERO {
+                        let sides = (eye_side, no_light);
+                        p.tally(ctx, pixel, c.value, sides, (0, t), c.pdfs, false, path);
+                    }
+                }
+                ok &= add(v, &mut l);
             }
         }
         // s = 1: next-event estimation.
@@ -951,7 +1106,7 @@ pub fn sample_pooled(
                         weigh_pooled(
                             ctx,
                             &strategies,
-                            &pooled.counts,
+                            counts,
                             (eye_side, light_side),
                             (1, t),
                             c.pdfs,
@@ -966,10 +1121,14 @@ pub fn sample_pooled(
                         pixel: None,
                     };
                     let estimate = (c.value, c.shadow);
-                    ok &= add(
-                        score(ctx, estimate, key, heuristic, weigh, stats, &mut recorder),
-                        &mut l,
-                    );
+                    let v = score(ctx, estimate, key, heuristic, weigh, stats, &mut recorder);
+                    if let (Some(p), Some(v)) = (probe.as_deref_mut(), v) {
+                        if v != Vec3A::ZERO {
+                            let sides = (eye_side, light_side);
+                            p.tally(ctx, pixel, c.value, sides, (1, t), c.pdfs, false, path);
+                        }
+                    }
+                    ok &= add(v, &mut l);
                 }
             }
         }
@@ -978,57 +1137,73 @@ pub fn sample_pooled(
             continue;
         }
         // s ≥ 2: joins with light vertices.
-        let mut join_with =
-            |p: PathRef, j: usize, scale: f32, l: &mut Vec3A, recorder: &mut Recorder| -> bool {
-                let s = j + 1;
-                if s + t - 2 > max_depth {
-                    return true;
-                }
-                let (walk, entries, sums) = pool.path(p);
-                let Some(c) = join(ctx, eye, walk, s, t) else {
-                    return true;
-                };
-                if !c.value.is_finite() {
-                    return false;
-                }
-                let weigh = || {
-                    weigh_pooled(
-                        ctx,
-                        &strategies,
-                        &pooled.counts,
-                        (
-                            eye_side,
-                            Side {
-                                walk,
-                                entries,
-                                sums,
-                            },
-                        ),
-                        (s, t),
-                        c.pdfs,
-                        None,
-                        path,
-                    )
-                };
-                let key = Key {
-                    s,
-                    t,
-                    merge: false,
-                    pixel: None,
-                };
-                let estimate = (c.value * scale, c.shadow);
-                add(
-                    score(ctx, estimate, key, heuristic, weigh, stats, recorder),
-                    l,
+        let started = timer(&probe);
+        if let Some(p) = probe.as_deref_mut() {
+            p.sink.phase = Some(Phase::Join);
+        }
+        let mut join_with = |p: PathRef,
+                             j: usize,
+                             scale: f32,
+                             l: &mut Vec3A,
+                             recorder: &mut Recorder,
+                             probe: &mut Option<&mut Probe>|
+         -> bool {
+            let s = j + 1;
+            if s + t - 2 > max_depth {
+                return true;
+            }
+            let (walk, entries, sums) = pool.path(p);
+            let sums = if pooled.masks.is_some() {
+                &whole_sums[..]
+            } else {
+                sums
+            };
+            let Some(c) = join(ctx, eye, walk, s, t) else {
+                return true;
+            };
+            if !c.value.is_finite() {
+                return false;
+            }
+            let light_side = Side {
+                walk,
+                entries,
+                sums,
+            };
+            let weigh = || {
+                weigh_pooled(
+                    ctx,
+                    &strategies,
+                    counts,
+                    (eye_side, light_side),
+                    (s, t),
+                    c.pdfs,
+                    None,
+                    path,
                 )
             };
+            let key = Key {
+                s,
+                t,
+                merge: false,
+                pixel: None,
+            };
+            let estimate = (c.value * scale, c.shadow);
+            let v = score(ctx, estimate, key, heuristic, weigh, stats, recorder);
+            if let (Some(pr), Some(v)) = (probe.as_deref_mut(), v) {
+                if v != Vec3A::ZERO {
+                    let sides = (eye_side, light_side);
+                    pr.tally(ctx, pixel, c.value, sides, (s, t), c.pdfs, false, path);
+                }
+            }
+            add(v, l)
+        };
         match (whole, pooled.joins) {
             (Some(p), _) => {
                 for j in 1..pool.len_of(p) {
-                    ok &= join_with(p, j, 1.0, &mut l, &mut recorder);
+                    ok &= join_with(p, j, 1.0, &mut l, &mut recorder, &mut probe);
                 }
             }
-            (None, Some(n)) if !pool.joinable.is_empty() => {
+            (None, Some(n)) if !pool.joinable.is_empty() && joining => {
                 // Stratified over the joinable vertices: each choice uniform.
                 sampler.set_dimension(dims::light_bounce(t as u32 - 2));
                 let u = sampler.next_1d();
@@ -1037,13 +1212,20 @@ pub fn sample_pooled(
                     let x = (u + k as f32 / n as f32).fract();
                     let i = pool.joinable[((x * count as f32) as usize).min(count - 1)];
                     let (p, j) = pool.locate(i);
-                    ok &= join_with(p, j, pooled.join_scale, &mut l, &mut recorder);
+                    ok &= join_with(p, j, pooled.join_scale, &mut l, &mut recorder, &mut probe);
                 }
             }
             _ => {}
         }
+        if let Some(s) = started {
+            join_ns += s.elapsed().as_nanos() as u64;
+        }
         // Merging with the light vertices near the eye vertex.
-        if pooled.radius > 0.0 && ee.kind == VertexKind::Surface {
+        if merging && ee.kind == VertexKind::Surface {
+            let started = timer(&probe);
+            if let Some(p) = probe.as_deref_mut() {
+                p.sink.phase = Some(Phase::Merge);
+            }
             let bsdf = ee.bsdf.as_ref().expect("surface vertex");
             let wo = Vertex::towards_prev(eye, t - 1);
             pool.grid.query(ee.p, |i| {
@@ -1063,26 +1245,38 @@ pub fn sample_pooled(
                     ok = false;
                     return;
                 }
+                let sums = if pooled.masks.is_some() {
+                    mis::combine_light_sums(sums, counts, beta, combined);
+                    &combined[..]
+                } else {
+                    sums
+                };
                 // Weighted on the path of join (j, t): the merged light vertex's
                 // predecessor is its light end.
+                let light_side = Side {
+                    walk: &walk[..j],
+                    entries: &entries[entries.len() - j..],
+                    sums,
+                };
+                let pdfs = JoinPdfs {
+                    eye: Some((towards, back)),
+                    light: None,
+                };
+                if let Some(p) = probe.as_deref_mut() {
+                    let sides = (eye_side, light_side);
+                    p.tally(ctx, pixel, value, sides, (j, t), pdfs, true, path);
+                }
+                if !merge_image {
+                    return;
+                }
                 let weigh = || {
                     weigh_pooled(
                         ctx,
                         &strategies,
-                        &pooled.counts,
-                        (
-                            eye_side,
-                            Side {
-                                walk: &walk[..j],
-                                entries: &entries[entries.len() - j..],
-                                sums,
-                            },
-                        ),
+                        counts,
+                        (eye_side, light_side),
                         (j, t),
-                        JoinPdfs {
-                            eye: Some((towards, back)),
-                            light: None,
-                        },
+                        pdfs,
                         Some(j >= 2 && walk[j - 1].delta),
                         path,
                     )
@@ -1106,7 +1300,17 @@ pub fn sample_pooled(
                     &mut l,
                 );
             });
+            if let Some(s) = started {
+                merge_ns += s.elapsed().as_nanos() as u64;
+            }
         }
+    }
+    if let Some(p) = probe {
+        p.sink.phase = None;
+        p.sink.join_merge_ns = [join_ns, merge_ns];
+    }
+    if pooled.masks.is_some() {
+        std::mem::swap(combined, &mut whole_sums);
     }
     *nonfinite = !ok;
     l

@@ -148,12 +148,77 @@ pub fn counted_heuristic_weight(
     (own / total) as f32
 }
 
+/// The technique classes of the efficiency estimate (`integrator::auto`), each with
+/// one sample count: emitter hits, next-event estimation, joins (s ≥ 2, t ≥ 2), light
+/// tracing (t = 1), merges.
+pub const CLASSES: usize = 5;
+pub const CLASS_HIT: usize = 0;
+pub const CLASS_NEE: usize = 1;
+pub const CLASS_JOIN: usize = 2;
+pub const CLASS_LIGHT_TRACE: usize = 3;
+pub const CLASS_MERGE: usize = 4;
+
+/// The class of join strategy (s, t).
+#[inline]
+pub fn class_of(s: usize, t: usize) -> usize {
+    if t == 1 {
+        CLASS_LIGHT_TRACE
+    } else if s == 0 {
+        CLASS_HIT
+    } else if s == 1 {
+        CLASS_NEE
+    } else {
+        CLASS_JOIN
+    }
+}
+
+/// For a path that `tech` produced, each class's sum of density ratios
+/// (p_j / p_tech)^β over its feasible techniques (a merge's density at count one:
+/// P(k)·p_cam(k)), in O(n). With counts n_c per class the heuristic's weight of `tech`
+/// is n_own^β / Σ_c n_c^β·sums[c] (β 1 balance, 2 power) for any counts: one path
+/// record weighs the sample for every configuration of the estimator
+/// (docs/algorithm.md §7).
+pub fn class_ratio_sums(
+    path: &[PathVertex],
+    ends: PathEnds,
+    tech: Technique,
+    beta: i32,
+) -> [f64; CLASSES] {
+    let n = path.len();
+    let (t_ref, own) = match tech {
+        Technique::Join { t, .. } => (t, 1.0),
+        Technique::Merge { k } => (k, remap0(path[k].pdf_cam) as f64),
+    };
+    let mut rel = [0f64; 64];
+    let mut heap = Vec::new();
+    let rel: &mut [f64] = if n < rel.len() {
+        &mut rel[..=n]
+    } else {
+        heap.resize(n + 1, 0.0);
+        &mut heap
+    };
+    rel[t_ref] = 1.0;
+    for_each_ratio(path, t_ref, n, |_, t2, r| rel[t2] = r);
+    let mut sums = [0f64; CLASSES];
+    for (t2, &r) in rel.iter().enumerate().skip(1) {
+        if feasible(path, ends, n - t2, t2) {
+            sums[class_of(n - t2, t2)] += pow(r / own, beta);
+        }
+    }
+    for (k, &r) in rel.iter().enumerate().take(n - 1).skip(1) {
+        if mergeable(path, k) {
+            sums[CLASS_MERGE] += pow(r * remap0(path[k].pdf_cam) as f64 / own, beta);
+        }
+    }
+    sums
+}
+
 /// Whether strategy (s, t) exists for the integrator.
 pub fn exists(integrator: IntegratorKind, s: usize, t: usize) -> bool {
     match integrator {
         IntegratorKind::Pt => s <= 1 && t >= 2,
         IntegratorKind::Lt => t == 1,
-        IntegratorKind::Bdpt | IntegratorKind::Vcm => t >= 1,
+        IntegratorKind::Bdpt | IntegratorKind::Vcm | IntegratorKind::Auto => t >= 1,
     }
 }
 
@@ -506,6 +571,52 @@ pub fn fill_light_sums(
     }
 }
 
+/// A light walk's running sums split by what they are multiplied by, for a pool
+/// whose tiles weigh with different counts (`integrator::auto`'s masks): `out` holds
+/// three runs of the walk's length, the terms with count one (s ≤ 1), those that
+/// `connect`^β multiplies and those that `merge`^β does, so that
+/// `combine_light_sums` gives `fill_light_sums`' sums for any counts.
+pub fn fill_light_sums_split(
+    out: &mut Vec<f64>,
+    light: &[PathVertex],
+    delta_light: bool,
+    beta: i32,
+) {
+    let len = light.len();
+    out.clear();
+    out.resize(3 * len, 0.0);
+    let mut prev = [0f64; 3];
+    for a in 0..len {
+        let v = &light[len - 1 - a];
+        let ok = light_join_ok(a, delta_light, |k| light[len - 1 - k].delta) as u8 as f64;
+        let c = [
+            if a <= 1 { ok } else { 0.0 },
+            if a >= 2 { ok } else { 0.0 },
+            if a >= 2 && !light[len - a].delta {
+                pow(remap0(light[len - a].pdf_cam) as f64, beta)
+            } else {
+                0.0
+            },
+        ];
+        let r = ratio(v.pdf_cam, v.pdf_light, beta);
+        for k in 0..3 {
+            prev[k] = r * (prev[k] + c[k]);
+            out[k * len + a] = prev[k];
+        }
+    }
+}
+
+/// The running sums with `counts` from `fill_light_sums_split`'s.
+pub fn combine_light_sums(split: &[f64], counts: &SampleCounts, beta: i32, out: &mut Vec<f64>) {
+    let len = split.len() / 3;
+    let (connect, merge) = (
+        pow(counts.connect as f64, beta),
+        pow(counts.merge as f64, beta),
+    );
+    out.clear();
+    out.extend((0..len).map(|a| split[a] + connect * split[len + a] + merge * split[2 * len + a]));
+}
+
 /// What `heuristic_weight_from_sums` needs of the strategy besides its path: its two
 /// walks' running sums, the sample counts they were made with, and whether the
 /// strategy is the join itself or a merge at its eye end (`Technique`): a merge of eye
@@ -588,7 +699,7 @@ pub(crate) fn weight_from_sums<const COUNTED: bool>(
             };
             (1.0, sum)
         }
-        IntegratorKind::Bdpt | IntegratorKind::Vcm => {
+        IntegratorKind::Bdpt | IntegratorKind::Vcm | IntegratorKind::Auto => {
             let n = s + t;
             let count = |s: usize, t: usize| {
                 if COUNTED {
@@ -1054,6 +1165,78 @@ mod tests {
             }
         }
         assert!(checked[0] > 100_000 && checked[1] > 50_000, "{checked:?}");
+    }
+
+    /// One path record's class sums give the heuristics' counted weight of its
+    /// technique for any counts (the efficiency estimate's re-weighting).
+    #[test]
+    fn class_sums_give_the_balance_weight_for_any_counts() {
+        let mut r = Lcg(29);
+        let mut checked = 0;
+        for _ in 0..20_000 {
+            let path = random_path(&mut r);
+            let n = path.len();
+            let ends = PathEnds {
+                delta_light: r.f() < 0.2,
+                pinhole: r.f() < 0.9,
+            };
+            let counts = random_counts(&mut r);
+            let n_c = [
+                1.0,
+                1.0,
+                counts.connect as f64,
+                counts.light_trace as f64,
+                counts.merge as f64,
+            ];
+            let techs = (1..=n)
+                .map(|t| Technique::Join { s: n - t, t })
+                .chain((0..n).map(|k| Technique::Merge { k }));
+            for tech in techs.clone() {
+                let (own, ok) = match tech {
+                    Technique::Join { s, t } => (n_c[class_of(s, t)], feasible(&path, ends, s, t)),
+                    Technique::Merge { k } => (n_c[CLASS_MERGE], mergeable(&path, k)),
+                };
+                if !ok || own == 0.0 {
+                    continue;
+                }
+                for beta in [1, 2] {
+                    let q = class_ratio_sums(&path, ends, tech, beta);
+                    let total: f64 = q.iter().zip(n_c).map(|(q, c)| q * pow(c, beta)).sum();
+                    let got = (pow(own, beta) / total) as f32;
+                    let want = counted_heuristic_weight(&path, ends, tech, &counts, beta);
+                    assert!(
+                        (got - want).abs() <= 1e-5 * want.max(got) + 1e-30,
+                        "{tech:?} β={beta} of {path:?} with {counts:?}: {got} vs {want}"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 100_000, "{checked}");
+    }
+
+    /// The split light sums recombine into the light sums of any counts.
+    #[test]
+    fn split_light_sums_recombine_for_any_counts() {
+        let mut r = Lcg(31);
+        let (mut split, mut got, mut want) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..20_000 {
+            let path = random_path(&mut r);
+            let delta_light = r.f() < 0.2;
+            let counts = random_counts(&mut r);
+            for beta in [1, 2] {
+                fill_light_sums_split(&mut split, &path, delta_light, beta);
+                combine_light_sums(&split, &counts, beta, &mut got);
+                fill_light_sums(&mut want, &path, delta_light, beta, &counts);
+                assert_eq!(got.len(), want.len());
+                for (g, w) in got.iter().zip(&want) {
+                    assert!(
+                        (g - w).abs() <= 1e-9 * w.abs().max(g.abs()) + 1e-300,
+                        "{g} vs {w}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

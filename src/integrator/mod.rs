@@ -3,6 +3,7 @@
 //! are weighted by `mis.rs`. `pt`, `lt` and `bdpt` differ only in which strategies
 //! exist, and so in which walks are traced.
 
+pub mod auto;
 pub mod bdpt;
 pub mod media;
 pub mod mis;
@@ -27,6 +28,10 @@ pub enum IntegratorKind {
     /// Vertex connection and merging: bdpt's strategies over a pass of stored light
     /// subpaths, and merging of eye vertices with the light vertices near them.
     Vcm,
+    /// The efficiency-aware choice (docs/algorithm.md §7): probe passes with every
+    /// technique estimate what each configuration would cost and leave, and the
+    /// render takes the best, a light subpath ratio and a technique mask per region.
+    Auto,
 }
 
 impl IntegratorKind {
@@ -36,6 +41,7 @@ impl IntegratorKind {
             IntegratorKind::Lt => "lt",
             IntegratorKind::Bdpt => "bdpt",
             IntegratorKind::Vcm => "vcm",
+            IntegratorKind::Auto => "auto",
         }
     }
 }

@@ -26,6 +26,18 @@ pub struct Estimator {
     /// How fast the radius shrinks: pass i merges within r₀·(i + 1)^((α − 1)/2)
     /// (the VCM paper's schedule; α = 1 keeps it fixed).
     pub merge_alpha: f32,
+    /// For tests of `auto`: render this choice after the probes instead of the
+    /// estimated one.
+    pub auto_fixed: Option<FixedChoice>,
+}
+
+/// A choice for `auto` to render regardless of its estimates: region r gets
+/// `masks[r % 4]` (`integrator::auto`'s bits), at `light_paths` subpaths per pixel
+/// sample (one of `auto::RATIOS`), always in pooled passes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FixedChoice {
+    pub masks: [u8; 4],
+    pub light_paths: f32,
 }
 
 impl Default for Estimator {
@@ -35,6 +47,7 @@ impl Default for Estimator {
             joins: None,
             merge_radius: None,
             merge_alpha: 0.75,
+            auto_fixed: None,
         }
     }
 }
@@ -91,11 +104,16 @@ pub struct LightPart {
     path_of: Vec<u32>,
     /// The joinable vertices (`is_joinable`).
     joinable: Vec<u32>,
+    /// Running sums per vertex: 1, or 3 when they are kept split by count
+    /// (`mis::fill_light_sums_split`).
+    sum_stride: usize,
 }
 
 impl LightPart {
-    /// Empties it, keeping its memory for the next pass.
-    pub fn clear(&mut self) {
+    /// Empties it, keeping its memory for the next pass, for subpaths with
+    /// `sum_stride` running sums per vertex.
+    pub fn clear(&mut self, sum_stride: usize) {
+        self.sum_stride = sum_stride;
         self.vertices.clear();
         self.entries.clear();
         self.sums.clear();
@@ -115,6 +133,7 @@ impl LightPart {
             }
             self.path_of.push(index);
         }
+        debug_assert_eq!(sums.len(), walk.len() * self.sum_stride);
         self.vertices.extend_from_slice(walk);
         self.entries.extend_from_slice(entries);
         self.sums.extend_from_slice(sums);
@@ -218,10 +237,11 @@ impl LightPool {
         let part = &self.parts[r.part as usize];
         let (start, len) = part.paths[r.path as usize];
         let range = start as usize..(start + len) as usize;
+        let k = part.sum_stride;
         (
             &part.vertices[range.clone()],
             &part.entries[range.clone()],
-            &part.sums[range],
+            &part.sums[range.start * k..range.end * k],
         )
     }
 
