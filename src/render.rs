@@ -523,8 +523,8 @@ struct AutoRun {
     choice_time: Duration,
 }
 
-/// Probe samples wanted per probe: about 2¹⁶ over the image, 1 to 8 per pixel
-/// (of which one pixel in `auto::PROBE_FRACTION` is probed).
+/// Pixel samples wanted per probe pass: about 2¹⁶ over the image, 1 to 4 per pixel
+/// (of which `auto::probe_fraction` are probed).
 const PROBE_SAMPLES: u64 = 1 << 16;
 
 /// The most of a render's time the probes may take: a probe runs once the render
@@ -564,7 +564,7 @@ impl AutoRun {
             plans,
             tile_paths,
             probe_ratio,
-            probe_spp: (PROBE_SAMPLES / pixels).clamp(1, 8) as u32,
+            probe_spp: (PROBE_SAMPLES / pixels).clamp(1, 4) as u32,
             next_probe: Duration::ZERO,
             probes: 0,
             probe_passes: 0,
@@ -863,6 +863,8 @@ fn pooled_pass(
         } => Some((blocks, tile_paths)),
         _ => None,
     };
+    // One pixel in `fraction` is probed.
+    let fraction = auto::probe_fraction(pixels as u64 * (s1 - s0) as u64);
     // No grid where no pixel merges.
     let merging =
         plan.radius0 > 0.0 && (probe.is_some() || masks.is_none_or(|m| m.any(auto::MERGE)));
@@ -888,7 +890,8 @@ fn pooled_pass(
             };
             let beta = settings.weights.heuristic_beta().unwrap_or(2);
             let tallier = probe.map(|(blocks, tile_paths)| {
-                Tallier::new(blocks, tile_paths.map(|p| p * area), light_trace, beta, i)
+                let merges = tile_paths.map(|p| p * area);
+                Tallier::new(blocks, merges, light_trace, beta, (i, fraction))
             });
             let mut pooled = Pooled {
                 counts,
@@ -910,7 +913,7 @@ fn pooled_pass(
                     },
                     _ => auto::counts_of(m as u8, light_trace, merge),
                 }),
-                probe_index: probe.map(|_| i),
+                probe: probe.map(|_| (i, fraction)),
             };
             let stride = if masks.is_some() { 3 } else { 1 };
             // The tile's light subpaths, in chunks whose pools are joined in order.
@@ -1033,7 +1036,7 @@ fn pooled_pass(
                         );
                         if let (Some(t), Some(tallier)) = (sample_start, &tallier) {
                             let ns = t.elapsed().as_nanos() as u64;
-                            let half = auto::half_of(pixel, i);
+                            let half = auto::half_of(pixel, i, fraction);
                             sink.end_walk(pixel, half, &tallier.regions, ns);
                         }
                         rejected += add_sample(l, &scratch, (acc, acc_sq, covered));

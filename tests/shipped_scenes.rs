@@ -43,13 +43,21 @@ fn every_shipped_scene_renders_clean_with_every_integrator() {
             IntegratorKind::Lt,
             IntegratorKind::Bdpt,
             IntegratorKind::Vcm,
+            IntegratorKind::Auto,
         ] {
             for weights in [Weights::Power, Weights::Paper] {
-                if integrator == IntegratorKind::Vcm && weights == Weights::Paper {
-                    continue; // vcm weighs with the heuristics only
+                let heuristic_only =
+                    matches!(integrator, IntegratorKind::Vcm | IntegratorKind::Auto);
+                if heuristic_only && weights == Weights::Paper {
+                    continue; // vcm and auto weigh with the heuristics only
                 }
                 let s = RenderSettings {
-                    spp: Some(2),
+                    // auto: its probe, then its choice.
+                    spp: Some(if integrator == IntegratorKind::Auto {
+                        10
+                    } else {
+                        2
+                    }),
                     integrator,
                     weights,
                     ..Default::default()

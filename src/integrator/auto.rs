@@ -26,9 +26,9 @@ pub const MASKS: usize = 8;
 pub const BDPT: u8 = JOINS | LIGHT_TRACE;
 pub const VCM: u8 = JOINS | LIGHT_TRACE | MERGE;
 
-/// How much better the model must rate a mixture of masks than a uniform choice to
-/// render it: a mixture's pooled passes are timed by the model alone, a uniform
-/// choice's kernel by the render itself.
+/// How much better the model must rate a choice rendered in pooled passes (a mixture
+/// of masks, a ratio other than 1, or merging) than one with a kernel of its own: the
+/// pooled passes are timed by the model alone, the kernels by the render itself.
 const MIXTURE_MARGIN: f64 = 1.25;
 
 /// The light subpaths per pixel sample the choice considers.
@@ -49,16 +49,21 @@ pub const BLOCK: u32 = 8;
 /// Cornell box, 256², against a probe's figures for the same configuration).
 const KERNEL_COST: [f64; 3] = [0.7, 0.71, 1.0];
 
-/// One pixel in this many is a probe pixel in a probe pass (`is_probe_pixel`).
-pub const PROBE_FRACTION: u32 = 4;
+/// Probe walks wanted per probe pass: one pixel in `probe_fraction` is probed.
+const PROBE_WALKS: u64 = 1 << 13;
 
-/// Whether `pixel` is probed in probe pass `index`: one pixel in `PROBE_FRACTION`,
-/// a different set each pass; the others render with the current choice.
+/// One pixel in this many is a probe pixel in a probe pass of `pixel_samples`
+/// (pixels × samples per pixel): about `PROBE_WALKS` walks, one pixel in 4 to 64.
+pub fn probe_fraction(pixel_samples: u64) -> u32 {
+    (pixel_samples / PROBE_WALKS).clamp(4, 64) as u32
+}
+
+/// Whether `pixel` is probed in probe pass `index`: one pixel in `fraction`, a
+/// different set each pass; the others render with the current choice.
 #[inline]
-pub fn is_probe_pixel(pixel: u32, index: u32) -> bool {
+pub fn is_probe_pixel(pixel: u32, index: u32, fraction: u32) -> bool {
     use crate::sampler::hash_combine;
-    hash_combine(hash_combine(index ^ 0x6a09_e667, pixel), 0xbb67_ae85)
-        .is_multiple_of(PROBE_FRACTION)
+    hash_combine(hash_combine(index ^ 0x6a09_e667, pixel), 0xbb67_ae85).is_multiple_of(fraction)
 }
 
 /// The configuration index of `mask` at `RATIOS[ratio]`.
@@ -184,19 +189,20 @@ pub struct Tallier {
     powered: [[f64; CLASSES]; CONFIGS],
     beta: i32,
     probe_light_trace: f64,
-    /// The probe pass's sample index (which half each pixel's tallies go to).
+    /// The probe pass's sample index and probe fraction (which half each pixel's
+    /// tallies go to).
     index: u32,
+    fraction: u32,
     pub regions: Regions,
 }
 
 /// Which of two independent halves of the probes pixel `pixel`'s tallies join in
-/// probe pass `index`: the masks are chosen on one and judged on the other, so that
+/// probe pass `index` (of probe fraction `fraction`): the masks are chosen on one and judged on the other, so that
 /// a region's estimate that came out low by chance does not also vouch for itself.
 #[inline]
-pub fn half_of(pixel: u32, index: u32) -> usize {
+pub fn half_of(pixel: u32, index: u32, fraction: u32) -> usize {
     use crate::sampler::hash_combine;
-    ((hash_combine(hash_combine(index ^ 0x6a09_e667, pixel), 0xbb67_ae85) / PROBE_FRACTION) & 1)
-        as usize
+    ((hash_combine(hash_combine(index ^ 0x6a09_e667, pixel), 0xbb67_ae85) / fraction) & 1) as usize
 }
 
 impl Tallier {
@@ -212,7 +218,7 @@ impl Tallier {
         merge: [f32; RATIOS.len()],
         probe_light_trace: f32,
         beta: i32,
-        index: u32,
+        (index, fraction): (u32, u32),
     ) -> Tallier {
         let mut counts = [[0.0; CLASSES]; CONFIGS];
         for (ri, &ratio) in RATIOS.iter().enumerate() {
@@ -237,6 +243,7 @@ impl Tallier {
             beta,
             probe_light_trace: probe_light_trace as f64,
             index,
+            fraction,
             regions,
         }
     }
@@ -266,7 +273,7 @@ impl Tallier {
                 .regions
                 .entry(self.regions.of(pixel) as u32)
                 .or_default();
-            Some(&mut e.halves[half_of(pixel, self.index)])
+            Some(&mut e.halves[half_of(pixel, self.index, self.fraction)])
         } else {
             None
         };
@@ -653,7 +660,11 @@ impl Estimates {
         for ri in 0..RATIOS.len() {
             for m in 0..MASKS as u8 {
                 let masks = vec![m; n];
-                consider(total(&masks, ri), ri, masks);
+                let mut cost = total(&masks, ri);
+                if kernel_of(&masks, ri) == Kernel::Pooled {
+                    cost *= MIXTURE_MARGIN;
+                }
+                consider(cost, ri, masks);
             }
             // From the best uniform mask, regions changed one at a time while that
             // lowers the whole image's cost (the time is shared by all regions).

@@ -603,17 +603,17 @@ pub struct Pooled<'a> {
     pub masks: Option<&'a Masks>,
     /// Each mask's counts for this pass and tile, and last a probe pixel's.
     pub mask_counts: [SampleCounts; auto::MASKS + 1],
-    /// In a probe pass, its sample index: its probe pixels (`auto::is_probe_pixel`)
-    /// render with every technique and are tallied.
-    pub probe_index: Option<u32>,
+    /// In a probe pass, its sample index and probe fraction: its probe pixels
+    /// (`auto::is_probe_pixel`) render with every technique and are tallied.
+    pub probe: Option<(u32, u32)>,
 }
 
 impl Pooled<'_> {
     /// Whether `pixel` is tallied in this (probe) pass.
     #[inline]
     pub fn is_probe_pixel(&self, pixel: u32) -> bool {
-        self.probe_index
-            .is_some_and(|i| auto::is_probe_pixel(pixel, i))
+        self.probe
+            .is_some_and(|(i, fraction)| auto::is_probe_pixel(pixel, i, fraction))
     }
 
     /// The technique mask and counts of `pixel`'s region (without masks, every
