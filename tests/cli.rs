@@ -628,6 +628,16 @@ fn numeric_options_refuse_what_they_cannot_mean() {
             "--env",
         ),
         (bench(&["--env-color", "x"]), 2, "--env-color"),
+        (
+            render(&["--integrator", "auto", "--weights", "nee"]),
+            1,
+            "heuristics only",
+        ),
+        (
+            render(&["--integrator", "auto", "--light-paths", "2"]),
+            1,
+            "auto chooses its own",
+        ),
     ] {
         let o = halfway(&args);
         assert_eq!(o.status.code(), Some(code), "{args:?}: {}", stderr(&o));

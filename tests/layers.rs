@@ -29,7 +29,7 @@ const LAYERS: &[(&str, u32)] = &[
 
 /// The files of `integrator/`, lowest first: each uses only those before it (and the
 /// module's own `mod.rs`).
-const INTEGRATOR: &[&str] = &["media", "vertex", "walk", "mis", "pool", "bdpt"];
+const INTEGRATOR: &[&str] = &["media", "vertex", "walk", "mis", "pool", "auto", "bdpt"];
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for e in std::fs::read_dir(dir).unwrap() {

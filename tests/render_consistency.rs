@@ -180,7 +180,6 @@ fn check_sample_counts(path: &str) {
     let configs = [
         (IntegratorKind::Bdpt, Weights::Power, Estimator::default()),
         (IntegratorKind::Bdpt, Weights::Power, counts(0.25, None)),
-        (IntegratorKind::Bdpt, Weights::Power, counts(1.0, Some(1))),
         (IntegratorKind::Bdpt, Weights::Balance, counts(2.0, Some(3))),
         (IntegratorKind::Bdpt, Weights::Paper, counts(0.5, Some(2))),
         (

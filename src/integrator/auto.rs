@@ -50,7 +50,7 @@ pub const BLOCK: u32 = 8;
 const KERNEL_COST: [f64; 3] = [0.7, 0.71, 1.0];
 
 /// Probe walks wanted per probe pass: one pixel in `probe_fraction` is probed.
-const PROBE_WALKS: u64 = 1 << 13;
+const PROBE_WALKS: u64 = 1 << 15;
 
 /// One pixel in this many is a probe pixel in a probe pass of `pixel_samples`
 /// (pixels × samples per pixel): about `PROBE_WALKS` walks, one pixel in 4 to 64.
