@@ -31,6 +31,12 @@ pub const VCM: u8 = JOINS | LIGHT_TRACE | MERGE;
 /// pooled passes are timed by the model alone, the kernels by the render itself.
 const MIXTURE_MARGIN: f64 = 1.25;
 
+/// How much better the model must rate path tracing than bdpt to drop the light
+/// walk: a path that only the light walk samples well (a caustic through the rooms'
+/// glass sphere) is rare, and a probe that happened to miss it rates path tracing
+/// too well; on the shipped scenes where path tracing wins, it wins by more.
+const DROP_MARGIN: f64 = 1.25;
+
 /// The light subpaths per pixel sample the choice considers.
 pub const RATIOS: [f32; 4] = [0.25, 0.5, 1.0, 2.0];
 const CONFIGS: usize = MASKS * RATIOS.len();
@@ -703,7 +709,12 @@ impl Estimates {
                 consider(cost, ri, masks);
             }
         }
-        let (cost, mut ri, mut masks) = best.expect("a ratio");
+        let (mut cost, mut ri, mut masks) = best.expect("a ratio");
+        // Path tracing alone must beat bdpt by a margin: what it lacks is the light
+        // whose rare paths a short probe is likeliest to miss.
+        if kernel_of(&masks, ri) == Kernel::Pt && cost * DROP_MARGIN > uniform[1] {
+            (cost, ri, masks) = (uniform[1], one, vec![BDPT; n]);
+        }
         if let Some(f) = fixed {
             masks = (0..n).map(|r| f.masks[r % 4]).collect();
             ri = RATIOS
