@@ -243,6 +243,13 @@ pub fn image_info(
             a.push(("halfway/mergeAlpha".into(), AttrValue::Float(e.merge_alpha)));
         }
     }
+    if let Some(auto) = &result.auto {
+        let line = auto_line(auto, result.elapsed.as_secs_f64());
+        a.push((
+            "halfway/auto".into(),
+            AttrValue::Text(line.trim_start_matches("auto: ").into()),
+        ));
+    }
     info
 }
 

@@ -175,7 +175,7 @@ pub fn class_of(s: usize, t: usize) -> usize {
 /// For a path that `tech` produced, each class's sum of density ratios
 /// (p_j / p_tech)^β over its feasible techniques (a merge's density at count one:
 /// P(k)·p_cam(k)), in O(n). With counts n_c per class the heuristic's weight of `tech`
-/// is n_own^β / Σ_c n_c^β·sums[c] (β 1 balance, 2 power) for any counts: one path
+/// is `n_own^β / Σ_c n_c^β·sums[c]` (β 1 balance, 2 power) for any counts: one path
 /// record weighs the sample for every configuration of the estimator
 /// (docs/algorithm.md §7).
 pub fn class_ratio_sums(
