@@ -154,6 +154,42 @@ fn time_budget_renders_whole_passes() {
     );
 }
 
+/// `auto` says what it chose: on the summary line and in the EXR header.
+#[test]
+fn auto_reports_its_choice() {
+    let dir = tempfile::tempdir().unwrap();
+    let exr = dir.path().join("auto.exr");
+    let o = halfway(&[
+        "render",
+        CORNELL,
+        "-o",
+        exr.to_str().unwrap(),
+        "--spp",
+        "6",
+        "--width",
+        "48",
+        "--height",
+        "48",
+        "--integrator",
+        "auto",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let line = stderr(&o)
+        .lines()
+        .find(|l| l.starts_with("halfway: auto: "))
+        .map(str::to_string)
+        .unwrap_or_else(|| panic!("no auto line: {}", stderr(&o)));
+    assert!(
+        line.contains("light subpaths per pixel sample") && line.contains("probes"),
+        "{line}"
+    );
+    let attrs = halfway::film::read_exr_attributes(&exr).unwrap();
+    let get = |k: &str| attrs.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+    assert_eq!(get("halfway/integrator").as_deref(), Some("auto"));
+    let header = get("halfway/auto").expect("halfway/auto attribute");
+    assert_eq!(line, format!("halfway: auto: {header}"));
+}
+
 #[test]
 fn usage_errors_exit_2() {
     for args in [
