@@ -380,24 +380,23 @@ fn render_in_pool(
                 ),
             };
             match a.choice.as_ref().map(|c| c.kernel) {
-                Some(Kernel::Pt) if !probe => sample_pass(
-                    ctx,
-                    settings,
-                    &mut film,
-                    &mut strategy_film,
-                    (s0, s1),
-                    spp_hint,
-                    strategies(IntegratorKind::Pt, false),
-                ),
-                Some(Kernel::Bdpt) if !probe => sample_pass(
-                    ctx,
-                    settings,
-                    &mut film,
-                    &mut strategy_film,
-                    (s0, s1),
-                    spp_hint,
-                    strategies(IntegratorKind::Bdpt, true),
-                ),
+                Some(k @ (Kernel::Pt | Kernel::Bdpt)) if !probe => {
+                    let bdpt = k == Kernel::Bdpt;
+                    let integrator = if bdpt {
+                        IntegratorKind::Bdpt
+                    } else {
+                        IntegratorKind::Pt
+                    };
+                    sample_pass(
+                        ctx,
+                        settings,
+                        &mut film,
+                        &mut strategy_film,
+                        (s0, s1),
+                        spp_hint,
+                        strategies(integrator, bdpt),
+                    )
+                }
                 _ => pooled_pass(
                     ctx,
                     settings,

@@ -655,15 +655,7 @@ impl Probe<'_> {
         path: &mut Vec<PathVertex>,
     ) {
         let start = Instant::now();
-        let ends = build_path(
-            ctx,
-            eye.walk,
-            light.walk,
-            (eye.entries, light.entries),
-            (s, t),
-            pdfs,
-            path,
-        );
+        let ends = Side::build_path(ctx, (eye, light), (s, t), pdfs, path);
         let tech = if merge {
             // A merge's light end (the merged vertex's predecessor) keeps its lobe.
             if s >= 1 {
@@ -693,6 +685,20 @@ struct Side<'a> {
     sums: &'a [f64],
 }
 
+impl Side<'_> {
+    /// The path record of strategy (s, t) joining two sides (`build_path`).
+    fn build_path(
+        ctx: &RenderContext,
+        (eye, light): (Side, Side),
+        (s, t): (usize, usize),
+        pdfs: JoinPdfs,
+        path: &mut Vec<PathVertex>,
+    ) -> PathEnds {
+        let entries = (eye.entries, light.entries);
+        build_path(ctx, eye.walk, light.walk, entries, (s, t), pdfs, path)
+    }
+}
+
 /// A pooled strategy's weight: the heuristics from the running sums with the
 /// pass's counts, the raw weightings from the path record (which need no counts:
 /// they sum to one over the strategies whatever each takes).
@@ -708,15 +714,7 @@ fn weigh_pooled(
     path: &mut Vec<PathVertex>,
 ) -> f32 {
     let Some(beta) = strategies.weights.heuristic_beta() else {
-        let ends = build_path(
-            ctx,
-            eye.walk,
-            light.walk,
-            (eye.entries, light.entries),
-            (s, t),
-            pdfs,
-            path,
-        );
+        let ends = Side::build_path(ctx, (eye, light), (s, t), pdfs, path);
         return mis::weight(path, ends, s, t, strategies.weights, strategies.integrator);
     };
     let (join, ends) = join_densities(ctx, eye.walk, light.walk, (s, t), pdfs, JoinReads::All);
