@@ -138,7 +138,8 @@ pub struct PooledSummary {
 }
 
 /// What `auto` chose, its estimated efficiency against the uniform choices, and what
-/// the probes cost (their samples are in the image).
+/// the probes cost (their samples are in the image): the summary line's text after
+/// `auto: `, and the EXR header's `halfway/auto`.
 pub fn auto_line(a: &AutoSummary, seconds: f64) -> String {
     let regions: Vec<String> = a
         .regions
@@ -148,7 +149,7 @@ pub fn auto_line(a: &AutoSummary, seconds: f64) -> String {
         .map(|(m, n)| format!("{} {n}", auto::mask_name(m as u8)))
         .collect();
     format!(
-        "auto: {} light subpaths per pixel sample, regions {} ({} kernel); estimated efficiency {:.2}× pt, {:.2}× bdpt, {:.2}× vcm; {} probes of {} spp took {:.1}% of the time, choosing {:.2}%",
+        "{} light subpaths per pixel sample, regions {} ({} kernel); estimated efficiency {:.2}× pt, {:.2}× bdpt, {:.2}× vcm; {} probes of {} spp took {:.1}% of the time, choosing {:.2}%",
         a.light_paths,
         regions.join(", "),
         a.kernel,
@@ -245,10 +246,7 @@ pub fn image_info(
     }
     if let Some(auto) = &result.auto {
         let line = auto_line(auto, result.elapsed.as_secs_f64());
-        a.push((
-            "halfway/auto".into(),
-            AttrValue::Text(line.trim_start_matches("auto: ").into()),
-        ));
+        a.push(("halfway/auto".into(), AttrValue::Text(line)));
     }
     info
 }
@@ -369,9 +367,9 @@ fn render_in_pool(
         };
         let rows = if let Some(a) = &auto_run {
             let (plan, mode) = match &a.choice {
-                Some(c) if !probe => (&a.plans[a.ratio_index(c)], PassMode::Masked(&a.masks)),
+                Some(c) if !probe => (&a.plans[c.ratio_index], PassMode::Masked(&a.masks)),
                 _ => (
-                    &a.plans[a.probe_ratio],
+                    &a.plans[auto::ONE],
                     PassMode::Probe {
                         blocks: a.estimates.blocks,
                         tile_paths: &a.tile_paths,
@@ -518,7 +516,6 @@ struct AutoRun {
     plans: Vec<PooledPlan>,
     /// Each ratio's mean light subpaths per tile (the merging count's).
     tile_paths: [f32; auto::RATIOS.len()],
-    probe_ratio: usize,
     probe_spp: u32,
     /// The render time after which the next probe pass runs.
     next_probe: Duration,
@@ -551,12 +548,8 @@ impl AutoRun {
         let tile_paths = std::array::from_fn(|k| {
             plans[k].light_paths as f32 / plans[k].tiles.len().max(1) as f32
         });
-        let probe_ratio = auto::RATIOS
-            .iter()
-            .position(|&r| r == 1.0)
-            .expect("ratio 1");
         let merge_scale = std::array::from_fn(|k| {
-            (tile_paths[k] / tile_paths[probe_ratio].max(f32::MIN_POSITIVE)) as f64
+            (tile_paths[k] / tile_paths[auto::ONE].max(f32::MIN_POSITIVE)) as f64
         });
         let pixels = (w as u64 * h as u64).max(1);
         AutoRun {
@@ -569,7 +562,6 @@ impl AutoRun {
             fixed: settings.estimator.auto_fixed,
             plans,
             tile_paths,
-            probe_ratio,
             probe_spp: (PROBE_SAMPLES / pixels).clamp(1, 4) as u32,
             next_probe: Duration::ZERO,
             probes: 0,
@@ -577,13 +569,6 @@ impl AutoRun {
             probe_time: Duration::ZERO,
             choice_time: Duration::ZERO,
         }
-    }
-
-    fn ratio_index(&self, c: &Choice) -> usize {
-        auto::RATIOS
-            .iter()
-            .position(|&r| r == c.ratio)
-            .unwrap_or(self.probe_ratio)
     }
 
     /// After a probe pass (`done` samples per pixel in the image now, `elapsed` into
@@ -625,13 +610,9 @@ impl AutoRun {
     fn summary(&self) -> Option<AutoSummary> {
         let c = self.choice.as_ref()?;
         Some(AutoSummary {
-            light_paths: c.ratio,
+            light_paths: auto::RATIOS[c.ratio_index],
             regions: c.regions_by_mask(),
-            kernel: match c.kernel {
-                Kernel::Pt => "pt",
-                Kernel::Bdpt => "bdpt",
-                Kernel::Pooled => "pooled",
-            },
+            kernel: c.kernel.name(),
             over_uniform: c.uniform.map(|u| u / c.cost),
             probes: self.probes,
             probe_spp: self.probe_passes,
@@ -855,13 +836,16 @@ fn pooled_pass(
         light_walk: true,
     };
     let depth = settings.record_strategies.unwrap_or(0);
-    let connect = match settings.estimator.joins {
-        None => 1.0,
-        Some(n) => n as f32 / plan.joinable_per_path.max(f32::MIN_POSITIVE),
-    };
     let masks = match mode {
         PassMode::Masked(m) | PassMode::Probe { masks: m, .. } => Some(m),
         PassMode::Plain => None,
+    };
+    // `auto`'s masks join whole light subpaths (their split sums are recombined once
+    // per subpath), whatever the estimator says.
+    let joins = settings.estimator.joins.filter(|_| masks.is_none());
+    let connect = match joins {
+        None => 1.0,
+        Some(n) => n as f32 / plan.joinable_per_path.max(f32::MIN_POSITIVE),
     };
     let probe = match mode {
         PassMode::Probe {
@@ -875,6 +859,7 @@ fn pooled_pass(
     let merging =
         plan.radius0 > 0.0 && (probe.is_some() || masks.is_none_or(|m| m.any(auto::MERGE)));
     let light_trace = plan.light_paths as f32 / pixels;
+    let beta = settings.weights.heuristic_beta().unwrap_or(2);
     let mut out = Vec::new();
     // The parts and grid of the last pool, reused: fresh ones cost page faults.
     let (mut spare, mut grid) = (Vec::new(), HashGrid::default());
@@ -894,14 +879,13 @@ fn pooled_pass(
                 light_trace,
                 merge: if probe.is_some() { 0.0 } else { merge },
             };
-            let beta = settings.weights.heuristic_beta().unwrap_or(2);
             let tallier = probe.map(|(blocks, tile_paths)| {
                 let merges = tile_paths.map(|p| p * area);
                 Tallier::new(blocks, merges, light_trace, beta, (i, fraction))
             });
             let mut pooled = Pooled {
                 counts,
-                joins: settings.estimator.joins,
+                joins,
                 radius,
                 splat_scale: pixels / plan.light_paths as f32,
                 join_scale: 1.0,
@@ -988,7 +972,7 @@ fn pooled_pass(
                     out.push(row);
                 }
             }
-            if let Some(n) = settings.estimator.joins {
+            if let Some(n) = joins {
                 pooled.join_scale = pool.joinable.len() as f32 / (n as f32 * paths as f32);
             }
             let pool_bytes = pool.bytes();
@@ -1040,10 +1024,8 @@ fn pooled_pass(
                             &mut stats,
                             probe.as_mut(),
                         );
-                        if let (Some(t), Some(tallier)) = (sample_start, &tallier) {
-                            let ns = t.elapsed().as_nanos() as u64;
-                            let half = auto::half_of(pixel, i, fraction);
-                            sink.end_walk(pixel, half, &tallier.regions, ns);
+                        if let (Some(t), Some(tallier)) = (sample_start, tallied) {
+                            tallier.end_walk(&mut sink, pixel, t.elapsed().as_nanos() as u64);
                         }
                         rejected += add_sample(l, &scratch, (acc, acc_sq, covered));
                         for r in &scratch.records {

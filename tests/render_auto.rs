@@ -29,7 +29,7 @@ fn choose(path: &str, size: u32) -> AutoSummary {
     let r = common::render_scene(&scene, size, size, &settings, Backend::Bvh);
     let a = r.auto.expect("auto reports its choice");
     eprintln!(
-        "{path}: {}",
+        "{path}: auto: {}",
         halfway::render::auto_line(&a, r.elapsed.as_secs_f64())
     );
     assert!(a.probes >= 1 && a.probe_spp >= 1);

@@ -159,7 +159,7 @@ pub fn run(
         ));
         if let Some(a) = &result.auto {
             note(&format!(
-                "bench [{done}/{}] {}",
+                "bench [{done}/{}] auto: {}",
                 plan.run_count(),
                 crate::render::auto_line(a, run.seconds)
             ));

@@ -293,7 +293,7 @@ fn print_summary(
     }
     if let Some(a) = &result.auto {
         eprintln!(
-            "halfway: {}",
+            "halfway: auto: {}",
             halfway::render::auto_line(a, result.elapsed.as_secs_f64())
         );
     }

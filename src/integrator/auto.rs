@@ -1,14 +1,13 @@
 //! `--integrator auto`: the efficiency-aware choice of Grittmann, Yazici, Georgiev and
-//! Slusallek (2022), docs/algorithm.md §7. Probe passes render with every technique
-//! (pooled light subpaths at one per pixel sample, whole-subpath joins, light tracing,
-//! merges tallied but not added to the image) and tally, for each region of the image
-//! and each candidate configuration, the second moment that configuration's balance
-//! heuristic estimator would have, from the probe's own samples: a sample of technique
-//! k with unweighted contribution C and class sums Q (`mis::class_ratio_sums`) adds
-//! C² / ((Q·n)(Q·n′)), n the candidate's counts and n′ the probe's. The probes also
-//! time each region's eye walks, joins and merges and the light subpaths; the choice
-//! minimises (Σ variance) × (time per pass) over a global light subpath ratio and a
-//! technique mask per region.
+//! Slusallek (2022), docs/algorithm.md §7. On a probe pass's probe pixels every
+//! technique runs (pooled light subpaths at one per pixel sample, whole-subpath
+//! joins, light tracing, merges tallied but not added to the image), and each
+//! technique sample is weighted as every candidate configuration would weight it, from
+//! its class sums (`mis::class_ratio_sums`): the eye walk's re-weighted estimates and
+//! their squares, and light tracing's, give each candidate's variance block by block.
+//! The probes also time each region's eye walks, joins and merges and the light
+//! subpaths; the choice minimises (Σ variance) × (time per pass) over a global light
+//! subpath ratio and a technique mask per region.
 
 use std::collections::HashMap;
 
@@ -39,6 +38,10 @@ const DROP_MARGIN: f64 = 1.25;
 
 /// The light subpaths per pixel sample the choice considers.
 pub const RATIOS: [f32; 4] = [0.25, 0.5, 1.0, 2.0];
+/// The index of one light subpath per pixel sample: the probes' ratio, and the one
+/// bdpt's own kernel renders.
+pub const ONE: usize = 2;
+const _: () = assert!(RATIOS[ONE] == 1.0);
 const CONFIGS: usize = MASKS * RATIOS.len();
 
 /// A region's side in pixels: each region has a mask of its own.
@@ -64,12 +67,28 @@ pub fn probe_fraction(pixel_samples: u64) -> u32 {
     (pixel_samples / PROBE_WALKS).clamp(4, 64) as u32
 }
 
+/// A pixel's number in probe pass `index`, which picks the probe pixels and their
+/// halves.
+#[inline]
+fn probe_hash(pixel: u32, index: u32) -> u32 {
+    use crate::sampler::hash_combine;
+    hash_combine(hash_combine(index ^ 0x6a09_e667, pixel), 0xbb67_ae85)
+}
+
 /// Whether `pixel` is probed in probe pass `index`: one pixel in `fraction`, a
 /// different set each pass; the others render with the current choice.
 #[inline]
 pub fn is_probe_pixel(pixel: u32, index: u32, fraction: u32) -> bool {
-    use crate::sampler::hash_combine;
-    hash_combine(hash_combine(index ^ 0x6a09_e667, pixel), 0xbb67_ae85).is_multiple_of(fraction)
+    probe_hash(pixel, index).is_multiple_of(fraction)
+}
+
+/// Which of two independent halves of the probes pixel `pixel`'s tallies join in
+/// probe pass `index` (of probe fraction `fraction`): the masks are chosen on one and
+/// judged on the other, so that a region's estimate that came out low by chance does
+/// not also vouch for itself.
+#[inline]
+fn half_of(pixel: u32, index: u32, fraction: u32) -> usize {
+    ((probe_hash(pixel, index) / fraction) & 1) as usize
 }
 
 /// The configuration index of `mask` at `RATIOS[ratio]`.
@@ -202,15 +221,6 @@ pub struct Tallier {
     pub regions: Regions,
 }
 
-/// Which of two independent halves of the probes pixel `pixel`'s tallies join in
-/// probe pass `index` (of probe fraction `fraction`): the masks are chosen on one and judged on the other, so that
-/// a region's estimate that came out low by chance does not also vouch for itself.
-#[inline]
-pub fn half_of(pixel: u32, index: u32, fraction: u32) -> usize {
-    use crate::sampler::hash_combine;
-    ((hash_combine(hash_combine(index ^ 0x6a09_e667, pixel), 0xbb67_ae85) / fraction) & 1) as usize
-}
-
 impl Tallier {
     pub fn beta(&self) -> i32 {
         self.beta
@@ -233,12 +243,11 @@ impl Tallier {
             }
         }
         let powered = counts.map(|c| c.map(|n| if beta == 2 { n * n } else { n }));
-        let one = RATIOS.iter().position(|&r| r == 1.0).expect("ratio 1");
         let mut pool_ratio = [1.0; CONFIGS];
         for ri in 0..RATIOS.len() {
             for mask in 0..MASKS as u8 {
                 if merge[ri] > 0.0 {
-                    pool_ratio[config(mask, ri)] = (merge[one] / merge[ri]) as f64;
+                    pool_ratio[config(mask, ri)] = (merge[ONE] / merge[ri]) as f64;
                 }
             }
         }
@@ -273,53 +282,51 @@ impl Tallier {
         if c == 0.0 || !c.is_finite() {
             return;
         }
-        let light_trace = class == CLASS_LIGHT_TRACE;
-        let lt = if light_trace {
+        if class == CLASS_LIGHT_TRACE {
             let e = sink
                 .regions
                 .entry(self.regions.of(pixel) as u32)
                 .or_default();
-            Some(&mut e.halves[half_of(pixel, self.index, self.fraction)])
-        } else {
-            None
-        };
-        match lt {
-            Some(e) => {
-                for k in 0..CONFIGS {
-                    let d = dot(q, &self.powered[k]);
-                    let n = self.counts[k][class];
-                    if d <= 0.0 {
-                        // No technique of this configuration makes the path: it
-                        // would miss this light, which no variance makes up for.
-                        e.lt2[k] = f64::INFINITY;
-                    } else if n > 0.0 {
-                        let x = self.powered[k][class] / d * c;
-                        // Its render averages n light subpaths per pixel sample,
-                        // the probe's estimate this many.
-                        e.lt2[k] += x * x / (n * self.probe_light_trace);
-                        e.lt1[k] += x / self.probe_light_trace;
-                    }
+            let h = &mut e.halves[half_of(pixel, self.index, self.fraction)];
+            for k in 0..CONFIGS {
+                let d = dot(q, &self.powered[k]);
+                let n = self.counts[k][class];
+                if d <= 0.0 {
+                    // No technique of this configuration makes the path: it would
+                    // miss this light, which no variance makes up for.
+                    h.lt2[k] = f64::INFINITY;
+                } else if n > 0.0 {
+                    let x = self.powered[k][class] / d * c;
+                    // Its render averages n light subpaths per pixel sample, the
+                    // probe's estimate this many.
+                    h.lt2[k] += x * x / (n * self.probe_light_trace);
+                    h.lt1[k] += x / self.probe_light_trace;
                 }
             }
-            None => {
-                let merge = class == CLASS_MERGE;
-                for k in 0..CONFIGS {
-                    let d = dot(q, &self.powered[k]);
-                    if d <= 0.0 {
-                        sink.walk[k] = f64::INFINITY;
-                    } else if self.counts[k][class] > 0.0 {
-                        let x = self.powered[k][class] / d * c;
-                        sink.walk[k] += x;
-                        if merge {
-                            // A merge is one light subpath's share of the eye
-                            // vertex's merging: its square, over the subpaths,
-                            // scales with the pool (`end_walk`).
-                            sink.walk_merges[k] += x * x * (self.pool_ratio[k] - 1.0);
-                        }
-                    }
+            return;
+        }
+        let merge = class == CLASS_MERGE;
+        for k in 0..CONFIGS {
+            let d = dot(q, &self.powered[k]);
+            if d <= 0.0 {
+                sink.walk[k] = f64::INFINITY;
+            } else if self.counts[k][class] > 0.0 {
+                let x = self.powered[k][class] / d * c;
+                sink.walk[k] += x;
+                if merge {
+                    // A merge is one light subpath's share of the eye vertex's
+                    // merging: its square, over the subpaths, scales with the pool
+                    // (`end_walk`).
+                    sink.walk_merges[k] += x * x * (self.pool_ratio[k] - 1.0);
                 }
             }
         }
+    }
+
+    /// Ends one probe eye walk on `pixel` that took `total` ns (`TallySink::end_walk`).
+    pub fn end_walk(&self, sink: &mut TallySink, pixel: u32, total: u64) {
+        let half = half_of(pixel, self.index, self.fraction);
+        sink.end_walk(self.regions.of(pixel), half, total);
     }
 }
 
@@ -427,17 +434,17 @@ impl Default for TallySink {
 }
 
 impl TallySink {
-    /// Ends one eye walk on `pixel`: its estimates and their squares, and its times,
-    /// `total` for the sample with the parts spent joining and merging
-    /// (`join_merge_ns`) and the tallying time taken out.
-    pub fn end_walk(&mut self, pixel: u32, half: usize, regions: &Regions, total: u64) {
+    /// Ends one eye walk in block `block` and half `half`: its estimates and their
+    /// squares, and its times, `total` for the sample with the parts spent joining and
+    /// merging (`join_merge_ns`) and the tallying time taken out.
+    fn end_walk(&mut self, block: usize, half: usize, total: u64) {
         let [join, merge] = std::mem::take(&mut self.join_merge_ns);
         let [te, tj, tm] = std::mem::take(&mut self.tally_ns);
         let walk = std::mem::replace(&mut self.walk, [0.0; CONFIGS]);
         let merges = std::mem::replace(&mut self.walk_merges, [0.0; CONFIGS]);
         let join = join.saturating_sub(tj) as f64;
         let merge = merge.saturating_sub(tm) as f64;
-        let e = self.regions.entry(regions.of(pixel) as u32).or_default();
+        let e = self.regions.entry(block as u32).or_default();
         let h = &mut e.halves[half];
         h.walks += 1.0;
         for k in 0..CONFIGS {
@@ -461,10 +468,9 @@ pub struct Estimates {
     /// What the tallies are kept by (`BLOCK`).
     pub blocks: Regions,
     tallies: Vec<RegionTally>,
-    /// Probe passes tallied.
-    pub probe_passes: u32,
-    /// Each kernel's time against the model's (`KERNEL_COST`, then measured).
-    kernel_cost: [(f64, f64); 3],
+    /// Each kernel's measured time and the model's for the same passes
+    /// (`calibrate`; `KERNEL_COST` until it has any).
+    kernel_times: [(f64, f64); 3],
     light_paths: u64,
     light_ns: f64,
     grid_ns: f64,
@@ -482,10 +488,21 @@ pub enum Kernel {
     Pooled,
 }
 
+impl Kernel {
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::Pt => "pt",
+            Kernel::Bdpt => "bdpt",
+            Kernel::Pooled => "pooled",
+        }
+    }
+}
+
 /// The configuration chosen, and the estimated efficiency of the alternatives.
 #[derive(Clone, Debug)]
 pub struct Choice {
-    pub ratio: f32,
+    /// The light subpaths per pixel sample, `RATIOS[ratio_index]`.
+    pub ratio_index: usize,
     pub masks: Vec<u8>,
     pub kernel: Kernel,
     /// Estimated (Σ variance × time per pass) of the choice; lower is better.
@@ -515,8 +532,7 @@ impl Estimates {
             regions: Regions::new(width, height),
             blocks,
             tallies: vec![RegionTally::default(); blocks.count()],
-            probe_passes: 0,
-            kernel_cost: KERNEL_COST.map(|k| (k, 1.0)),
+            kernel_times: [(0.0, 0.0); 3],
             light_paths: 0,
             light_ns: 0.0,
             grid_ns: 0.0,
@@ -543,29 +559,23 @@ impl Estimates {
     /// pixels (the probe's own configuration: bdpt at one light subpath per pixel
     /// sample).
     pub fn splat_variance(&self, b: usize) -> f64 {
-        let one = RATIOS.iter().position(|&r| r == 1.0).expect("ratio 1");
         let [a, c] = &self.tallies[b].halves;
-        (a.lt2[config(BDPT, one)] + c.lt2[config(BDPT, one)]) * self.blocks.pixels(b) as f64
+        (a.lt2[config(BDPT, ONE)] + c.lt2[config(BDPT, ONE)]) * self.blocks.pixels(b) as f64
             / (a.walks + c.walks).max(1.0)
     }
 
     /// Adds a pass the render made with `choice`: the time it took (thread time,
     /// ns) against the model's for it, which scales that kernel's costs from then on.
     pub fn calibrate(&mut self, choice: &Choice, ns: f64) {
-        let k = &mut self.kernel_cost[choice.kernel as usize];
-        if k.1 == 1.0 && k.0 == KERNEL_COST[choice.kernel as usize] {
-            *k = (0.0, 0.0);
-        }
+        let k = &mut self.kernel_times[choice.kernel as usize];
         k.0 += ns;
         k.1 += choice.time_ns;
     }
 
     fn kernel_factor(&self, kernel: Kernel) -> f64 {
-        let (actual, model) = self.kernel_cost[kernel as usize];
-        if model > 0.0 {
-            actual / model
-        } else {
-            1.0
+        match self.kernel_times[kernel as usize] {
+            (actual, model) if model > 0.0 => actual / model,
+            _ => KERNEL_COST[kernel as usize],
         }
     }
 
@@ -625,11 +635,10 @@ impl Estimates {
             let l = RATIOS[ri] as f64 * pixels;
             light as u8 as f64 * l * light_per_path + merge as u8 as f64 * l * grid_per_path
         };
-        let one = RATIOS.iter().position(|&r| r == 1.0).expect("ratio 1");
         let kernel_of = |masks: &[u8], ri: usize| {
             if masks.iter().all(|&m| m == 0) {
                 Kernel::Pt
-            } else if ri == one && masks.iter().all(|&m| m == BDPT) {
+            } else if ri == ONE && masks.iter().all(|&m| m == BDPT) {
                 Kernel::Bdpt
             } else {
                 Kernel::Pooled
@@ -654,7 +663,23 @@ impl Estimates {
             v * c
         };
         let total = |masks: &[u8], ri: usize| total_with(masks, ri, 2);
-        let uniform = [0, BDPT, VCM].map(|m| total(&vec![m; n], one));
+        let uniform = [0, BDPT, VCM].map(|m| total(&vec![m; n], ONE));
+        let choice = |cost: f64, ri: usize, masks: Vec<u8>, kernel: Kernel| Choice {
+            ratio_index: ri,
+            time_ns: evaluate(&masks, ri).1 / self.kernel_factor(kernel_of(&masks, ri)),
+            masks,
+            kernel,
+            cost,
+            uniform,
+        };
+        if let Some(f) = fixed {
+            let masks: Vec<u8> = (0..n).map(|r| f.masks[r % 4]).collect();
+            let ri = RATIOS
+                .iter()
+                .position(|&r| r == f.light_paths)
+                .unwrap_or(ONE);
+            return choice(total(&masks, ri), ri, masks, Kernel::Pooled);
+        }
         // Uniform choices are judged on every probe; mixtures are made region by
         // region on the first half and judged on the second.
         let mut best: Option<(f64, usize, Vec<u8>)> = None;
@@ -713,33 +738,10 @@ impl Estimates {
         // Path tracing alone must beat bdpt by a margin: what it lacks is the light
         // whose rare paths a short probe is likeliest to miss.
         if kernel_of(&masks, ri) == Kernel::Pt && cost * DROP_MARGIN > uniform[1] {
-            (cost, ri, masks) = (uniform[1], one, vec![BDPT; n]);
-        }
-        if let Some(f) = fixed {
-            masks = (0..n).map(|r| f.masks[r % 4]).collect();
-            ri = RATIOS
-                .iter()
-                .position(|&r| r == f.light_paths)
-                .unwrap_or(one);
-            return Choice {
-                ratio: RATIOS[ri],
-                cost: total(&masks, ri),
-                time_ns: evaluate(&masks, ri).1,
-                masks,
-                kernel: Kernel::Pooled,
-                uniform,
-            };
+            (cost, ri, masks) = (uniform[1], ONE, vec![BDPT; n]);
         }
         let kernel = kernel_of(&masks, ri);
-        let time_ns = evaluate(&masks, ri).1 / self.kernel_factor(kernel);
-        Choice {
-            ratio: RATIOS[ri],
-            masks,
-            kernel,
-            cost,
-            uniform,
-            time_ns,
-        }
+        choice(cost, ri, masks, kernel)
     }
 }
 

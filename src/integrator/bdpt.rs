@@ -38,10 +38,11 @@ pub struct BdptScratch {
     entries: WalkEntries,
     /// The walks' running sums for the heuristics' weights.
     sums: PartialSums,
-    /// Under `auto`'s masks, a light subpath's sums split by count, and one
-    /// strategy's recombined.
+    /// Under `auto`'s masks, a light subpath's sums split by count, one strategy's
+    /// recombined, and the eye walk's whole subpath's recombined.
     split: Vec<f64>,
     combined: Vec<f64>,
+    whole: Vec<f64>,
     /// The strategies' estimates of the last sample, when recording.
     pub records: Vec<StrategyRecord>,
     /// The last sample produced a NaN or infinite estimate, which was dropped.
@@ -61,7 +62,8 @@ impl BdptScratch {
                 * std::mem::size_of::<PathVertex>()
             + self.records.capacity() * std::mem::size_of::<StrategyRecord>()
             + self.sums.bytes()
-            + (self.split.capacity() + self.combined.capacity()) * std::mem::size_of::<f64>()
+            + (self.split.capacity() + self.combined.capacity() + self.whole.capacity())
+                * std::mem::size_of::<f64>()
     }
 }
 
@@ -801,6 +803,13 @@ fn score(
     Some(v)
 }
 
+/// Whether a scored estimate arrived (visible, weighted and finite): what a probe
+/// tallies.
+#[inline]
+fn arrived(v: Option<Vec3A>) -> bool {
+    v.is_some_and(|v| v != Vec3A::ZERO)
+}
+
 /// Adds a scored estimate to `l`; false if it was not finite.
 #[inline]
 fn add(v: Option<Vec3A>, l: &mut Vec3A) -> bool {
@@ -984,6 +993,7 @@ pub fn sample_pooled(
         entries,
         sums,
         combined,
+        whole: whole_sums,
         records,
         nonfinite,
         covered,
@@ -1026,10 +1036,8 @@ pub fn sample_pooled(
         _ => None,
     };
     // Under masks, the whole subpath's sums recombined with this region's counts.
-    let mut whole_sums = Vec::new();
     if let (Some(p), true) = (whole, pooled.masks.is_some()) {
-        mis::combine_light_sums(pool.path(p).2, counts, beta, combined);
-        std::mem::swap(combined, &mut whole_sums);
+        mis::combine_light_sums(pool.path(p).2, counts, beta, whole_sums);
     }
     let timer = |probe: &Option<&mut Probe>| probe.as_ref().map(|_| Instant::now());
     let (mut join_ns, mut merge_ns) = (0u64, 0u64);
@@ -1079,11 +1087,9 @@ pub fn sample_pooled(
                     stats,
                     &mut recorder,
                 );
-                if let (Some(p), Some(v)) = (probe.as_deref_mut(), v) {
-                    if v != Vec3A::ZERO {
-                        let sides = (eye_side, no_light);
-                        p.tally(ctx, pixel, c.value, sides, (0, t), c.pdfs, false, path);
-                    }
+                if let (Some(p), true) = (probe.as_deref_mut(), arrived(v)) {
+                    let sides = (eye_side, no_light);
+                    p.tally(ctx, pixel, c.value, sides, (0, t), c.pdfs, false, path);
                 }
                 ok &= add(v, &mut l);
             }
@@ -1120,11 +1126,9 @@ pub fn sample_pooled(
                     };
                     let estimate = (c.value, c.shadow);
                     let v = score(ctx, estimate, key, heuristic, weigh, stats, &mut recorder);
-                    if let (Some(p), Some(v)) = (probe.as_deref_mut(), v) {
-                        if v != Vec3A::ZERO {
-                            let sides = (eye_side, light_side);
-                            p.tally(ctx, pixel, c.value, sides, (1, t), c.pdfs, false, path);
-                        }
+                    if let (Some(p), true) = (probe.as_deref_mut(), arrived(v)) {
+                        let sides = (eye_side, light_side);
+                        p.tally(ctx, pixel, c.value, sides, (1, t), c.pdfs, false, path);
                     }
                     ok &= add(v, &mut l);
                 }
@@ -1187,11 +1191,9 @@ pub fn sample_pooled(
             };
             let estimate = (c.value * scale, c.shadow);
             let v = score(ctx, estimate, key, heuristic, weigh, stats, recorder);
-            if let (Some(pr), Some(v)) = (probe.as_deref_mut(), v) {
-                if v != Vec3A::ZERO {
-                    let sides = (eye_side, light_side);
-                    pr.tally(ctx, pixel, c.value, sides, (s, t), c.pdfs, false, path);
-                }
+            if let (Some(pr), true) = (probe.as_deref_mut(), arrived(v)) {
+                let sides = (eye_side, light_side);
+                pr.tally(ctx, pixel, c.value, sides, (s, t), c.pdfs, false, path);
             }
             add(v, l)
         };
@@ -1243,15 +1245,9 @@ pub fn sample_pooled(
                     ok = false;
                     return;
                 }
-                let sums = if pooled.masks.is_some() {
-                    mis::combine_light_sums(sums, counts, beta, combined);
-                    &combined[..]
-                } else {
-                    sums
-                };
                 // Weighted on the path of join (j, t): the merged light vertex's
                 // predecessor is its light end.
-                let light_side = Side {
+                let mut light_side = Side {
                     walk: &walk[..j],
                     entries: &entries[entries.len() - j..],
                     sums,
@@ -1261,11 +1257,16 @@ pub fn sample_pooled(
                     light: None,
                 };
                 if let Some(p) = probe.as_deref_mut() {
+                    // The tally reads the path record, not the running sums.
                     let sides = (eye_side, light_side);
                     p.tally(ctx, pixel, value, sides, (j, t), pdfs, true, path);
                 }
                 if !merge_image {
                     return;
+                }
+                if pooled.masks.is_some() {
+                    mis::combine_light_sums(sums, counts, beta, combined);
+                    light_side.sums = combined;
                 }
                 let weigh = || {
                     weigh_pooled(
@@ -1306,9 +1307,6 @@ pub fn sample_pooled(
     if let Some(p) = probe {
         p.sink.phase = None;
         p.sink.join_merge_ns = [join_ns, merge_ns];
-    }
-    if pooled.masks.is_some() {
-        std::mem::swap(combined, &mut whole_sums);
     }
     *nonfinite = !ok;
     l

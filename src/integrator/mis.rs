@@ -189,7 +189,7 @@ pub fn class_ratio_sums(
         Technique::Join { t, .. } => (t, 1.0),
         Technique::Merge { k } => (k, remap0(path[k].pdf_cam) as f64),
     };
-    let mut rel = [0f64; 64];
+    let mut rel = [0f64; PREFIX_STACK];
     let mut heap = Vec::new();
     let rel: &mut [f64] = if n < rel.len() {
         &mut rel[..=n]
@@ -1170,7 +1170,7 @@ mod tests {
     /// One path record's class sums give the heuristics' counted weight of its
     /// technique for any counts (the efficiency estimate's re-weighting).
     #[test]
-    fn class_sums_give_the_balance_weight_for_any_counts() {
+    fn class_sums_give_the_heuristic_weights_for_any_counts() {
         let mut r = Lcg(29);
         let mut checked = 0;
         for _ in 0..20_000 {
