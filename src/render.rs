@@ -114,7 +114,7 @@ pub struct RenderResult {
 /// `auto`'s last choice: the light subpaths per pixel sample, the regions given each
 /// technique mask (`auto::mask_name`), the kernel that rendered it, its estimated
 /// efficiency over `pt`, `bdpt` and `vcm` everywhere; and the probe passes (their
-/// samples are the image's too) with the time they and the choices took.
+/// walks are not the image's) with the time they and the choices took.
 #[derive(Clone, Debug)]
 pub struct AutoSummary {
     pub light_paths: f32,
@@ -122,7 +122,7 @@ pub struct AutoSummary {
     pub kernel: &'static str,
     pub over_uniform: [f64; 3],
     pub probes: u32,
-    pub probe_spp: u32,
+    pub probe_walks: u64,
     pub probe_seconds: f64,
     pub choice_seconds: f64,
 }
@@ -138,7 +138,7 @@ pub struct PooledSummary {
 }
 
 /// What `auto` chose, its estimated efficiency against the uniform choices, and what
-/// the probes cost (their samples are in the image): the summary line's text after
+/// the probes cost: the summary line's text after
 /// `auto: `, and the EXR header's `halfway/auto`.
 pub fn auto_line(a: &AutoSummary, seconds: f64) -> String {
     let regions: Vec<String> = a
@@ -149,7 +149,7 @@ pub fn auto_line(a: &AutoSummary, seconds: f64) -> String {
         .map(|(m, n)| format!("{} {n}", auto::mask_name(m as u8)))
         .collect();
     format!(
-        "{} light subpaths per pixel sample, regions {} ({} kernel); estimated efficiency {:.2}× pt, {:.2}× bdpt, {:.2}× vcm; {} probes of {} spp took {:.1}% of the time, choosing {:.2}%",
+        "{} light subpaths per pixel sample, regions {} ({} kernel); estimated efficiency {:.2}× pt, {:.2}× bdpt, {:.2}× vcm; {} probes ({} walks) took {:.1}% of the time, choosing {:.2}%",
         a.light_paths,
         regions.join(", "),
         a.kernel,
@@ -157,7 +157,7 @@ pub fn auto_line(a: &AutoSummary, seconds: f64) -> String {
         a.over_uniform[1],
         a.over_uniform[2],
         a.probes,
-        a.probe_spp,
+        a.probe_walks,
         100.0 * a.probe_seconds / seconds.max(1e-9),
         100.0 * a.choice_seconds / seconds.max(1e-9),
     )
@@ -350,14 +350,15 @@ fn render_in_pool(
         if n == 0 {
             break;
         }
-        let probe = auto_run
-            .as_ref()
-            .is_some_and(|a| a.choice.is_none() || start.elapsed() >= a.next_probe);
-        if let (true, Some(a)) = (probe, &auto_run) {
-            n = n.min(a.probe_spp);
+        if let Some(a) = &mut auto_run {
+            if a.choice.is_none() || start.elapsed() >= a.next_probe {
+                // A probe adds nothing to the image: the render's own samples are
+                // rendered with the choice made before them.
+                a.probe(ctx, settings, first + done, spp_hint, max_bounces);
+                a.probed(&film, done, start.elapsed());
+            }
         }
         let (s0, s1) = (first + done, first + done + n);
-        let pass_start = Instant::now();
         let strategies = |integrator: IntegratorKind, light_walk: bool| Strategies {
             integrator,
             weights: settings.weights,
@@ -365,20 +366,12 @@ fn render_in_pool(
             record_depth: settings.record_strategies,
             light_walk,
         };
-        let rows = if let Some(a) = &auto_run {
-            let (plan, mode) = match &a.choice {
-                Some(c) if !probe => (&a.plans[c.ratio_index], PassMode::Masked(&a.masks)),
-                _ => (
-                    &a.plans[auto::ONE],
-                    PassMode::Probe {
-                        blocks: a.estimates.blocks,
-                        tile_paths: &a.tile_paths,
-                        masks: &a.masks,
-                    },
-                ),
-            };
-            match a.choice.as_ref().map(|c| c.kernel) {
-                Some(k @ (Kernel::Pt | Kernel::Bdpt)) if !probe => {
+        let rows = if let Some((a, c)) = auto_run
+            .as_ref()
+            .and_then(|a| a.choice.as_ref().map(|c| (a, c)))
+        {
+            match c.kernel {
+                k @ (Kernel::Pt | Kernel::Bdpt) => {
                     let bdpt = k == Kernel::Bdpt;
                     let integrator = if bdpt {
                         IntegratorKind::Bdpt
@@ -395,11 +388,11 @@ fn render_in_pool(
                         strategies(integrator, bdpt),
                     )
                 }
-                _ => pooled_pass(
+                Kernel::Pooled => pooled_pass(
                     ctx,
                     settings,
-                    plan,
-                    mode,
+                    &a.plans[c.ratio_index],
+                    PassMode::Masked(&a.masks),
                     &mut film,
                     &mut strategy_film,
                     (s0, s1),
@@ -441,9 +434,6 @@ fn render_in_pool(
             .map(|r| r.scratch_bytes)
             .fold(peak_scratch_bytes, usize::max);
         for row in rows {
-            if let (Some(t), Some(a)) = (row.tally, &mut auto_run) {
-                a.estimates.absorb(t);
-            }
             pass_rays.add(&row.stats);
             pass_rejected += row.rejected;
             if let Some(f) = &mut strategy_film {
@@ -462,11 +452,7 @@ fn render_in_pool(
         rejected += pass_rejected;
         done += n;
         if let Some(a) = &mut auto_run {
-            if probe {
-                a.probe_time += pass_start.elapsed();
-                a.probe_passes += n;
-                a.probed(&film, done, start.elapsed());
-            } else if let Some(c) = &a.choice {
+            if let Some(c) = &a.choice {
                 a.estimates
                     .calibrate(c, pass_rays.busy_ns as f64 / n as f64);
             }
@@ -509,30 +495,35 @@ fn render_in_pool(
 struct AutoRun {
     estimates: Estimates,
     choice: Option<Choice>,
-    /// The current choice's masks (before the first, bdpt's everywhere but on the
-    /// probe pixels).
+    /// The current choice's masks.
     masks: Masks,
     fixed: Option<crate::integrator::pool::FixedChoice>,
     plans: Vec<PooledPlan>,
+    /// The probes' plan: one light subpath per probe walk.
+    probe_plan: PooledPlan,
     /// Each ratio's mean light subpaths per tile (the merging count's).
     tile_paths: [f32; auto::RATIOS.len()],
+    /// Samples per probe pixel and the probe fraction of a probe pass
+    /// (`auto::probe_shape`).
     probe_spp: u32,
+    probe_fraction: u32,
     /// The render time after which the next probe pass runs.
     next_probe: Duration,
     probes: u32,
-    /// Samples per pixel of the probe passes.
+    /// The sample indices the probes have taken (`PROBE_INDEX` down).
     probe_passes: u32,
     probe_time: Duration,
     choice_time: Duration,
 }
 
-/// Pixel samples wanted per probe pass: about 2¹⁶ over the image, 1 to 4 per pixel
-/// (of which `auto::probe_fraction` are probed).
-const PROBE_SAMPLES: u64 = 1 << 16;
-
 /// The most of a render's time the probes may take: a probe runs once the render
 /// has taken this many times the probes so far.
-const PROBE_SPACING: u32 = 20;
+const PROBE_SPACING: u32 = 100;
+
+/// The probes' sample indices count down from here, apart from any render's (which
+/// count up from its first sample) and from the joinable vertices' pilot (`u32::MAX`):
+/// the samples a choice is made from are never the ones it renders.
+const PROBE_INDEX: u32 = u32::MAX - 1;
 
 impl AutoRun {
     fn new(ctx: &RenderContext, settings: &RenderSettings) -> AutoRun {
@@ -545,13 +536,13 @@ impl AutoRun {
             .iter()
             .map(|&r| PooledPlan::with_ratio(ctx, r as f64, 0.0, radius0))
             .collect();
-        let tile_paths = std::array::from_fn(|k| {
-            plans[k].light_paths as f32 / plans[k].tiles.len().max(1) as f32
-        });
-        let merge_scale = std::array::from_fn(|k| {
-            (tile_paths[k] / tile_paths[auto::ONE].max(f32::MIN_POSITIVE)) as f64
-        });
+        let mean_tile_paths = |p: &PooledPlan| p.light_paths as f32 / p.tiles.len().max(1) as f32;
+        let tile_paths = std::array::from_fn(|k| mean_tile_paths(&plans[k]));
         let pixels = (w as u64 * h as u64).max(1);
+        let (probe_spp, probe_fraction) = auto::probe_shape(pixels);
+        let probe_plan = PooledPlan::with_ratio(ctx, 1.0 / probe_fraction as f64, 0.0, radius0);
+        let probe_tile_paths = mean_tile_paths(&probe_plan).max(f32::MIN_POSITIVE);
+        let merge_scale = std::array::from_fn(|k| (tile_paths[k] / probe_tile_paths) as f64);
         AutoRun {
             estimates: Estimates::new(w, h, merge_scale),
             choice: None,
@@ -561,8 +552,10 @@ impl AutoRun {
             },
             fixed: settings.estimator.auto_fixed,
             plans,
+            probe_plan,
             tile_paths,
-            probe_spp: (PROBE_SAMPLES / pixels).clamp(1, 4) as u32,
+            probe_spp,
+            probe_fraction,
             next_probe: Duration::ZERO,
             probes: 0,
             probe_passes: 0,
@@ -571,26 +564,72 @@ impl AutoRun {
         }
     }
 
+    /// One probe pass, at the merging radius of the render's sample `index`: its
+    /// probe pixels' walks tallied, into an image of its own that is dropped.
+    fn probe(
+        &mut self,
+        ctx: &RenderContext,
+        settings: &RenderSettings,
+        index: u32,
+        spp_hint: u32,
+        max_bounces: u32,
+    ) {
+        let start = Instant::now();
+        let s1 = PROBE_INDEX - self.probe_passes;
+        let s0 = s1 - self.probe_spp;
+        let mut scratch = Film::new(ctx.camera.width, ctx.camera.height);
+        let rows = pooled_pass(
+            ctx,
+            settings,
+            &self.probe_plan,
+            PassMode::Probe {
+                blocks: self.estimates.blocks,
+                tile_paths: &self.tile_paths,
+                masks: &self.masks,
+                fraction: self.probe_fraction,
+                radius_index: index,
+            },
+            &mut scratch,
+            &mut None,
+            (s0, s1),
+            spp_hint,
+            max_bounces,
+        );
+        for row in rows {
+            if let Some(t) = row.tally {
+                self.estimates.absorb(t);
+            }
+        }
+        self.probe_passes += self.probe_spp;
+        self.probe_time += start.elapsed();
+    }
+
     /// After a probe pass (`done` samples per pixel in the image now, `elapsed` into
     /// the render): the choice again, from every probe so far and the image's pixel
-    /// values.
+    /// values (the probes' own before the image has any).
     fn probed(&mut self, film: &Film, done: u32, elapsed: Duration) {
         let start = Instant::now();
         self.probes += 1;
         let blocks = self.estimates.blocks;
-        let image = film.image(done);
-        let variance = film.variance_of_mean(done);
-        // Σ over each region's pixels of the squared value: the image's squares less
+        // Σ over each block's pixels of the squared value: the image's squares less
         // their variance, the eye walks' from the film (channels taken as fully
         // correlated) and the splats' from the probes' light tracing tallies.
         let mut mean_sq = vec![0.0f64; blocks.count()];
-        for (p, (v, var)) in image.iter().zip(&variance).enumerate() {
-            let c = (v[0] + v[1] + v[2]) as f64 / 3.0;
-            let var = (var[0] + var[1] + var[2]) as f64 / 3.0;
-            mean_sq[blocks.of(p as u32)] += c * c - var;
-        }
-        for (r, m) in mean_sq.iter_mut().enumerate() {
-            *m = (*m - self.estimates.splat_variance(r) / done.max(1) as f64).max(0.0);
+        if done == 0 {
+            for (b, m) in mean_sq.iter_mut().enumerate() {
+                *m = self.estimates.probe_mean_sq(b);
+            }
+        } else {
+            let image = film.image(done);
+            let variance = film.variance_of_mean(done);
+            for (p, (v, var)) in image.iter().zip(&variance).enumerate() {
+                let c = (v[0] + v[1] + v[2]) as f64 / 3.0;
+                let var = (var[0] + var[1] + var[2]) as f64 / 3.0;
+                mean_sq[blocks.of(p as u32)] += c * c - var;
+            }
+            for (r, m) in mean_sq.iter_mut().enumerate() {
+                *m = (*m - self.estimates.splat_variance(r) / done as f64).max(0.0);
+            }
         }
         let weight: Vec<f64> = mean_sq
             .iter()
@@ -615,7 +654,7 @@ impl AutoRun {
             kernel: c.kernel.name(),
             over_uniform: c.uniform.map(|u| u / c.cost),
             probes: self.probes,
-            probe_spp: self.probe_passes,
+            probe_walks: self.estimates.walks() as u64,
             probe_seconds: self.probe_time.as_secs_f64(),
             choice_seconds: self.choice_time.as_secs_f64(),
         })
@@ -628,10 +667,14 @@ impl AutoRun {
 enum PassMode<'a> {
     Plain,
     Masked(&'a Masks),
+    /// Only the probe pixels (one in `fraction`), at the merging radius of the
+    /// render's sample `radius_index`; the caller drops the image.
     Probe {
         blocks: Regions,
         tile_paths: &'a [f32; auto::RATIOS.len()],
         masks: &'a Masks,
+        fraction: u32,
+        radius_index: u32,
     },
 }
 
@@ -849,12 +892,14 @@ fn pooled_pass(
     };
     let probe = match mode {
         PassMode::Probe {
-            blocks, tile_paths, ..
-        } => Some((blocks, tile_paths)),
+            blocks,
+            tile_paths,
+            fraction,
+            radius_index,
+            ..
+        } => Some((blocks, tile_paths, fraction, radius_index)),
         _ => None,
     };
-    // One pixel in `fraction` is probed.
-    let fraction = auto::probe_fraction(pixels as u64 * (s1 - s0) as u64);
     // No grid where no pixel merges.
     let merging =
         plan.radius0 > 0.0 && (probe.is_some() || masks.is_none_or(|m| m.any(auto::MERGE)));
@@ -865,7 +910,8 @@ fn pooled_pass(
     let (mut spare, mut grid) = (Vec::new(), HashGrid::default());
     for i in s0..s1 {
         let radius = if merging {
-            settings.estimator.radius(plan.radius0, i)
+            let index = probe.map_or(i, |p| p.3);
+            settings.estimator.radius(plan.radius0, index)
         } else {
             0.0
         };
@@ -879,9 +925,9 @@ fn pooled_pass(
                 light_trace,
                 merge: if probe.is_some() { 0.0 } else { merge },
             };
-            let tallier = probe.map(|(blocks, tile_paths)| {
+            let tallier = probe.map(|(blocks, tile_paths, fraction, _)| {
                 let merges = tile_paths.map(|p| p * area);
-                Tallier::new(blocks, merges, light_trace, beta, (i, fraction))
+                Tallier::new(blocks, merges, (merge, light_trace), beta, (i, fraction))
             });
             let mut pooled = Pooled {
                 counts,
@@ -903,7 +949,7 @@ fn pooled_pass(
                     },
                     _ => auto::counts_of(m as u8, light_trace, merge),
                 }),
-                probe: probe.map(|_| (i, fraction)),
+                probe: probe.map(|p| (i, p.2)),
             };
             let stride = if masks.is_some() { 3 } else { 1 };
             // The tile's light subpaths, in chunks whose pools are joined in order.
@@ -1006,8 +1052,11 @@ fn pooled_pass(
                         .enumerate()
                     {
                         let pixel = y * w + x as u32;
-                        let raster = start_pixel_sample(&mut sampler, (x as u32, y), pixel, i);
                         let tallied = tallier.as_ref().filter(|_| pooled.is_probe_pixel(pixel));
+                        if tallier.is_some() && tallied.is_none() {
+                            continue;
+                        }
+                        let raster = start_pixel_sample(&mut sampler, (x as u32, y), pixel, i);
                         let sample_start = tallied.map(|_| Instant::now());
                         let mut probe = tallied.map(|tallier| Probe {
                             tallier,

@@ -32,7 +32,7 @@ fn choose(path: &str, size: u32) -> AutoSummary {
         "{path}: auto: {}",
         halfway::render::auto_line(&a, r.elapsed.as_secs_f64())
     );
-    assert!(a.probes >= 1 && a.probe_spp >= 1);
+    assert!(a.probes >= 1 && a.probe_walks >= 1);
     assert_eq!(
         a.regions.iter().sum::<u32>(),
         size.div_ceil(auto::REGION).pow(2)

@@ -77,7 +77,7 @@ fn check_configs(path: &str, scene: &Scene, skip: &[(IntegratorKind, Weights)]) 
 }
 
 /// The estimators of `configs` (integrator, weighting, sample counts) against the
-/// first, `bdpt/power` with the paper's estimator.
+/// first (`bdpt/power` with the paper's estimator, but for `check_auto`'s mirror).
 fn check_estimators(path: &str, scene: &Scene, configs: &[(IntegratorKind, Weights, Estimator)]) {
     let (size, spp, k, block) = (SIZE, SPP, K, BLOCK);
     let n = size as usize;
@@ -122,12 +122,13 @@ fn check_estimators(path: &str, scene: &Scene, configs: &[(IntegratorKind, Weigh
         }
     }
     let lt_blocks = (0..estimates[0].len()).filter(|&b| lt_usable(b)).count();
+    let baseline = format!("{}/{}", configs[0].0.name(), configs[0].1.name());
     for (ci, &(integrator, weights, estimator)) in configs.iter().enumerate().skip(1) {
         eprintln!(
-            "{path}: {}/{} {} vs bdpt/power: max |t| {:.2} (limit {limit:.2})",
+            "{path}: {}/{} {} vs {baseline}: max |t| {:.2} (limit {limit:.2})",
             integrator.name(),
             weights.name(),
-            describe(&estimator),
+            describe(integrator, &estimator),
             worst[ci]
         );
     }
@@ -135,22 +136,29 @@ fn check_estimators(path: &str, scene: &Scene, configs: &[(IntegratorKind, Weigh
         "{path}: lt judged on {lt_blocks} of {} block·channels",
         estimates[0].len()
     );
-    assert!(lt_blocks > 0, "no block is free of delta surfaces");
+    let has_lt = configs.iter().any(|c| c.0 == IntegratorKind::Lt);
+    assert!(
+        lt_blocks > 0 || !has_lt,
+        "no block is free of delta surfaces"
+    );
     for (ci, &(integrator, weights, estimator)) in configs.iter().enumerate().skip(1) {
         assert!(
             worst[ci] < limit,
-            "{path}: {}/{} {} differs from bdpt/power by {:.2} standard errors (limit {limit:.2})",
+            "{path}: {}/{} {} differs from {baseline} by {:.2} standard errors (limit {limit:.2})",
             integrator.name(),
             weights.name(),
-            describe(&estimator),
+            describe(integrator, &estimator),
             worst[ci]
         );
     }
 }
 
-fn describe(e: &Estimator) -> String {
+fn describe(integrator: IntegratorKind, e: &Estimator) -> String {
     if let Some(f) = e.auto_fixed {
         return format!("(masks {:?} at {} light paths)", f.masks, f.light_paths);
+    }
+    if integrator == IntegratorKind::Auto {
+        return "(its own choice)".into();
     }
     match e.joins {
         Some(n) => format!("({} light paths, {n} joins)", e.light_paths),
@@ -195,6 +203,81 @@ fn check_sample_counts(path: &str) {
         (IntegratorKind::Auto, Weights::Power, Estimator::default()),
     ];
     check_estimators(path, &common::load(path), &configs);
+}
+
+/// `auto` with its own probes and choice on shipped scene `name`, against bdpt/power
+/// (against vcm on the mirror caustic, whose caustic only merging converges on at this
+/// budget; where `auto` merges it is consistent as vcm is, with the same radii). A
+/// scene without lights is lit by the studio, as `render` lights it.
+fn check_auto(name: &str) {
+    let path = format!("scenes/{name}/{name}.gltf");
+    let scene = common::load(&path);
+    let baseline = if name == "mirror-caustic" {
+        IntegratorKind::Vcm
+    } else {
+        IntegratorKind::Bdpt
+    };
+    let configs = [
+        (baseline, Weights::Power, Estimator::default()),
+        (IntegratorKind::Auto, Weights::Power, Estimator::default()),
+    ];
+    if halfway::lights::Lights::build(&scene).is_empty() {
+        common::with_environment(halfway::environment::Environment::studio(), || {
+            check_estimators(&path, &scene, &configs)
+        });
+    } else {
+        check_estimators(&path, &scene, &configs);
+    }
+}
+
+#[test]
+fn auto_is_unbiased_on_the_spot_scene() {
+    check_auto("spot");
+}
+
+#[test]
+fn auto_is_unbiased_on_the_glossy_scene() {
+    check_auto("glossy");
+}
+
+#[test]
+fn auto_is_unbiased_on_the_caustic_scene() {
+    check_auto("caustic");
+}
+
+#[test]
+fn auto_is_consistent_on_the_mirror_caustic() {
+    check_auto("mirror-caustic");
+}
+
+#[test]
+fn auto_is_unbiased_in_the_furnace() {
+    check_auto("furnace");
+}
+
+#[test]
+fn auto_is_unbiased_in_the_directly_lit_room() {
+    check_auto("room-direct");
+}
+
+#[test]
+fn auto_is_unbiased_in_the_indirectly_lit_room() {
+    check_auto("room-indirect");
+}
+
+#[test]
+fn auto_is_unbiased_in_the_environment_furnace() {
+    check_auto("env-furnace");
+}
+
+#[test]
+fn auto_is_unbiased_on_the_environment_object() {
+    check_auto("env-object");
+}
+
+#[test]
+fn auto_is_unbiased_in_the_environment_interior() {
+    check_auto("env-interior");
 }
 
 #[test]

@@ -618,7 +618,7 @@ pub fn report_json(
                         "vcm": finite_or_null(a.over_uniform[2]),
                     },
                     "probes": a.probes,
-                    "probe_spp": a.probe_spp,
+                    "probe_walks": a.probe_walks,
                     "probe_seconds": a.probe_seconds,
                     "choice_seconds": a.choice_seconds,
                 })),

@@ -1,7 +1,7 @@
 //! `--integrator auto`: the efficiency-aware choice of Grittmann, Yazici, Georgiev and
-//! Slusallek (2022), docs/algorithm.md §7. On a probe pass's probe pixels every
-//! technique runs (pooled light subpaths at one per pixel sample, whole-subpath
-//! joins, light tracing, merges tallied but not added to the image), and each
+//! Slusallek (2022), docs/algorithm.md §7. A probe pass renders only its probe
+//! pixels, into no image, with every technique (a pool of light subpaths, one per
+//! probe walk, whole-subpath joins, light tracing, merges), and each
 //! technique sample is weighted as every candidate configuration would weight it, from
 //! its class sums (`mis::class_ratio_sums`): the eye walk's re-weighted estimates and
 //! their squares, and light tracing's, give each candidate's variance block by block.
@@ -25,10 +25,20 @@ pub const MASKS: usize = 8;
 pub const BDPT: u8 = JOINS | LIGHT_TRACE;
 pub const VCM: u8 = JOINS | LIGHT_TRACE | MERGE;
 
-/// How much better the model must rate a choice rendered in pooled passes (a mixture
-/// of masks, a ratio other than 1, or merging) than one with a kernel of its own: the
-/// pooled passes are timed by the model alone, the kernels by the render itself.
-const MIXTURE_MARGIN: f64 = 1.25;
+/// How much better the model must rate a choice rendered in pooled passes (a ratio
+/// other than 1, or merging) than one with a kernel of its own, on each half of the
+/// probes: the pooled passes are timed by the model alone, the kernels by the render
+/// itself, and the model's error on the shipped scenes reaches 1.5–2× (the caustic
+/// scene's merging, rated 1.07× above bdpt with a margin of 1.25, rendered at 0.65×
+/// of it).
+const POOLED_MARGIN: f64 = 1.5;
+
+/// The same for a mixture of masks (chosen on one half of the probes, judged on the
+/// other): its regions' estimates come from a few hundred probe walks each, and a
+/// rare path missed in one region makes a cheap mask there look better than it
+/// renders (the caustic scene's mixtures rated 1.1× above bdpt rendered at 0.6× of it
+/// with a margin of 1.25).
+const MIXTURE_MARGIN: f64 = 1.5;
 
 /// How much better the model must rate path tracing than bdpt to drop the light
 /// walk: a path that only the light walk samples well (a caustic through the rooms'
@@ -58,13 +68,15 @@ pub const BLOCK: u32 = 8;
 /// Cornell box, 256², against a probe's figures for the same configuration).
 const KERNEL_COST: [f64; 3] = [0.7, 0.71, 1.0];
 
-/// Probe walks wanted per probe pass: one pixel in `probe_fraction` is probed.
-const PROBE_WALKS: u64 = 1 << 15;
+/// Probe walks wanted per probe pass.
+const PROBE_WALKS: u64 = 1 << 14;
 
-/// One pixel in this many is a probe pixel in a probe pass of `pixel_samples`
-/// (pixels × samples per pixel): about `PROBE_WALKS` walks, one pixel in 4 to 64.
-pub fn probe_fraction(pixel_samples: u64) -> u32 {
-    (pixel_samples / PROBE_WALKS).clamp(4, 64) as u32
+/// A probe pass over an image of `pixels`: its samples per probe pixel (1 to 4) and
+/// its probe fraction (one pixel in 1 to 1024 probed), for about `PROBE_WALKS` walks.
+pub fn probe_shape(pixels: u64) -> (u32, u32) {
+    let spp = (PROBE_WALKS / pixels.max(1)).clamp(1, 4);
+    let fraction = (pixels.max(1) * spp / PROBE_WALKS).clamp(1, 1024);
+    (spp as u32, fraction as u32)
 }
 
 /// A pixel's number in probe pass `index`, which picks the probe pixels and their
@@ -76,7 +88,7 @@ fn probe_hash(pixel: u32, index: u32) -> u32 {
 }
 
 /// Whether `pixel` is probed in probe pass `index`: one pixel in `fraction`, a
-/// different set each pass; the others render with the current choice.
+/// different set each pass.
 #[inline]
 pub fn is_probe_pixel(pixel: u32, index: u32, fraction: u32) -> bool {
     probe_hash(pixel, index).is_multiple_of(fraction)
@@ -208,6 +220,13 @@ impl Masks {
 /// the power β of the heuristic, and the probe's own light subpaths per pixel sample.
 pub struct Tallier {
     counts: [[f64; CLASSES]; CONFIGS],
+    /// Each candidate's class counts to the power 2β − 1.
+    odd: [[f64; CLASSES]; CONFIGS],
+    /// The probe's own class counts and their power β: its samples' weights as a
+    /// combination of every technique, which the second moments from the class sums
+    /// (`Moments::d2`) are estimated with.
+    probe_counts: [f64; CLASSES],
+    probe_powered: [f64; CLASSES],
     /// The probe's pool over each configuration's (merging's variance over the light
     /// subpaths scales with it).
     pool_ratio: [f64; CONFIGS],
@@ -227,12 +246,13 @@ impl Tallier {
     }
 
     /// `merge[k]`: the merging count a render at `RATIOS[k]` would have at this
-    /// pass's radius; `probe_light_trace`: the probe's light subpaths per pixel
-    /// sample; `beta`: the heuristic's exponent (the render's weighting).
+    /// pass's radius, `probe_merge` the probe's own; `probe_light_trace`: the probe's
+    /// light subpaths per pixel sample; `beta`: the heuristic's exponent (the
+    /// render's weighting).
     pub fn new(
         regions: Regions,
         merge: [f32; RATIOS.len()],
-        probe_light_trace: f32,
+        (probe_merge, probe_light_trace): (f32, f32),
         beta: i32,
         (index, fraction): (u32, u32),
     ) -> Tallier {
@@ -242,17 +262,27 @@ impl Tallier {
                 counts[config(mask, ri)] = class_counts(&counts_of(mask, ratio, merge[ri]));
             }
         }
-        let powered = counts.map(|c| c.map(|n| if beta == 2 { n * n } else { n }));
+        let pow = |n: f64| if beta == 2 { n * n } else { n };
+        let powered = counts.map(|c| c.map(pow));
+        let odd = counts.map(|c| c.map(|n| if beta == 2 { n * n * n } else { n }));
+        let probe_counts = class_counts(&SampleCounts {
+            connect: 1.0,
+            light_trace: probe_light_trace,
+            merge: probe_merge,
+        });
         let mut pool_ratio = [1.0; CONFIGS];
         for ri in 0..RATIOS.len() {
             for mask in 0..MASKS as u8 {
                 if merge[ri] > 0.0 {
-                    pool_ratio[config(mask, ri)] = (merge[ONE] / merge[ri]) as f64;
+                    pool_ratio[config(mask, ri)] = (probe_merge / merge[ri]) as f64;
                 }
             }
         }
         Tallier {
             counts,
+            odd,
+            probe_counts,
+            probe_powered: probe_counts.map(pow),
             pool_ratio,
             powered,
             beta,
@@ -276,7 +306,7 @@ impl Tallier {
         pixel: u32,
         value: Vec3A,
         class: usize,
-        q: &[f64; CLASSES],
+        [q, q_odd]: &[[f64; CLASSES]; 2],
     ) {
         let c = ((value.x + value.y + value.z) / 3.0) as f64;
         if c == 0.0 || !c.is_finite() {
@@ -306,11 +336,26 @@ impl Tallier {
             return;
         }
         let merge = class == CLASS_MERGE;
+        // The sample as one of the probe's combination of every technique: with its
+        // probe weight it estimates, for each candidate, Σ_i ∫ w_i² f² / (n_i p_i)
+        // over the candidate's techniques i whatever technique found the path (its
+        // second moment without the cross terms), which a path that the candidate
+        // samples rarely adds to even when no probe walk sampled it that way.
+        let probe_d = dot(q, &self.probe_powered);
+        let spread = if probe_d > 0.0 {
+            self.probe_powered[class] / probe_d * self.probe_counts[class] * c * c
+        } else {
+            0.0
+        };
         for k in 0..CONFIGS {
             let d = dot(q, &self.powered[k]);
             if d <= 0.0 {
                 sink.walk[k] = f64::INFINITY;
-            } else if self.counts[k][class] > 0.0 {
+                sink.diagonal[k] = f64::INFINITY;
+                continue;
+            }
+            sink.diagonal[k] += spread * dot(q_odd, &self.odd[k]) / (d * d);
+            if self.counts[k][class] > 0.0 {
                 let x = self.powered[k][class] / d * c;
                 sink.walk[k] += x;
                 if merge {
@@ -357,6 +402,8 @@ pub struct Moments {
     walks: f64,
     e1: [f64; CONFIGS],
     e2: [f64; CONFIGS],
+    /// The second moment from the class sums (`Tallier::add`), without cross terms.
+    d2: [f64; CONFIGS],
     lt1: [f64; CONFIGS],
     lt2: [f64; CONFIGS],
 }
@@ -367,6 +414,7 @@ impl Default for Moments {
             walks: 0.0,
             e1: [0.0; CONFIGS],
             e2: [0.0; CONFIGS],
+            d2: [0.0; CONFIGS],
             lt1: [0.0; CONFIGS],
             lt2: [0.0; CONFIGS],
         }
@@ -379,6 +427,7 @@ impl Moments {
         for k in 0..CONFIGS {
             self.e1[k] += o.e1[k];
             self.e2[k] += o.e2[k];
+            self.d2[k] += o.d2[k];
             self.lt1[k] += o.lt1[k];
             self.lt2[k] += o.lt2[k];
         }
@@ -404,6 +453,8 @@ pub struct TallySink {
     /// variance over the light subpaths beyond the probe's.
     walk: [f64; CONFIGS],
     walk_merges: [f64; CONFIGS],
+    /// The current eye walk's second moments from the class sums.
+    diagonal: [f64; CONFIGS],
     /// The strategy being run, which tallying time is taken from.
     pub phase: Option<Phase>,
     /// Time spent tallying in each phase (not the render's).
@@ -423,6 +474,7 @@ impl Default for TallySink {
             regions: HashMap::new(),
             walk: [0.0; CONFIGS],
             walk_merges: [0.0; CONFIGS],
+            diagonal: [0.0; CONFIGS],
             phase: None,
             tally_ns: [0; 3],
             light_paths: 0,
@@ -442,6 +494,7 @@ impl TallySink {
         let [te, tj, tm] = std::mem::take(&mut self.tally_ns);
         let walk = std::mem::replace(&mut self.walk, [0.0; CONFIGS]);
         let merges = std::mem::replace(&mut self.walk_merges, [0.0; CONFIGS]);
+        let diagonal = std::mem::replace(&mut self.diagonal, [0.0; CONFIGS]);
         let join = join.saturating_sub(tj) as f64;
         let merge = merge.saturating_sub(tm) as f64;
         let e = self.regions.entry(block as u32).or_default();
@@ -450,6 +503,7 @@ impl TallySink {
         for k in 0..CONFIGS {
             h.e1[k] += walk[k];
             h.e2[k] += walk[k] * walk[k] + merges[k];
+            h.d2[k] += diagonal[k];
         }
         e.join_ns += join;
         e.merge_ns += merge;
@@ -564,6 +618,28 @@ impl Estimates {
             / (a.walks + c.walks).max(1.0)
     }
 
+    /// The probe walks tallied so far.
+    pub fn walks(&self) -> f64 {
+        self.tallies
+            .iter()
+            .map(|t| t.halves[0].walks + t.halves[1].walks)
+            .sum()
+    }
+
+    /// Block b's Σ over its pixels of the squared pixel value from the probes alone,
+    /// for a choice before the image has samples: its mean under bdpt at one light
+    /// subpath per pixel sample, squared, for every pixel.
+    pub fn probe_mean_sq(&self, b: usize) -> f64 {
+        let [a, c] = &self.tallies[b].halves;
+        let k = config(BDPT, ONE);
+        let walks = a.walks + c.walks;
+        if walks == 0.0 {
+            return 0.0;
+        }
+        let mean = (a.e1[k] + c.e1[k] + a.lt1[k] + c.lt1[k]) / walks;
+        mean * mean * self.blocks.pixels(b) as f64
+    }
+
     /// Adds a pass the render made with `choice`: the time it took (thread time,
     /// ns) against the model's for it, which scales that kernel's costs from then on.
     pub fn calibrate(&mut self, choice: &Choice, ns: f64) {
@@ -596,29 +672,35 @@ impl Estimates {
         // Per region and configuration, weighted variance per pass, summed over its
         // blocks: each block's eye walks' second moment less the part of its squared
         // pixel values that they carry, plus light tracing's average over subpaths.
-        // From the first half, the second, and both.
-        let mut variances = vec![vec![[0.0f64; CONFIGS]; n]; 3];
+        // From the first half, the second, and both; each from the walks' own second
+        // moment (which has the cross terms) and from the class sums' (which sees the
+        // paths the walks found another way), the larger kept for the region (per
+        // block, the larger of two noisy sums would rate every candidate too noisy,
+        // and the noisiest most: 1.6× for path tracing in the environment furnace).
+        let mut pairs = vec![vec![[[0.0f64; 2]; CONFIGS]; n]; 3];
         // Per region, the time per pass of its eye walks, joins and merges.
         let mut times = vec![[0.0f64; 3]; n];
         for (b, t) in self.tallies.iter().enumerate() {
             let r = self.regions.of(self.blocks.corner(b));
             let mut both = t.halves[0].clone();
             both.add(&t.halves[1]);
-            for (h, variance) in [&t.halves[0], &t.halves[1], &both]
+            for (h, pair) in [&t.halves[0], &t.halves[1], &both]
                 .into_iter()
-                .zip(variances.iter_mut())
+                .zip(pairs.iter_mut())
             {
                 // Per pass over the block's pixels, from its probe walks.
                 let scale = self.blocks.pixels(b) as f64 / h.walks.max(1.0);
-                for (k, v) in variance[r].iter_mut().enumerate() {
-                    let m = (h.e2[k] + h.lt2[k]) * scale;
+                for (k, v) in pair[r].iter_mut().enumerate() {
                     let total = h.e1[k] + h.lt1[k];
                     let share = if total > 0.0 { h.e1[k] / total } else { 1.0 };
-                    *v += if m.is_finite() {
-                        weight[b] * (m - share * share * mean_sq[b]).max(1e-3 * m)
-                    } else {
-                        f64::INFINITY
-                    };
+                    for (v, e2) in v.iter_mut().zip([h.e2[k], h.d2[k]]) {
+                        let m = (e2 + h.lt2[k]) * scale;
+                        *v += if m.is_finite() {
+                            weight[b] * (m - share * share * mean_sq[b]).max(1e-3 * m)
+                        } else {
+                            f64::INFINITY
+                        };
+                    }
                 }
             }
             let scale = self.blocks.pixels(b) as f64 / both.walks.max(1.0);
@@ -626,6 +708,10 @@ impl Estimates {
             times[r][1] += t.join_ns * scale;
             times[r][2] += t.merge_ns * scale;
         }
+        let variances: Vec<Vec<[f64; CONFIGS]>> = pairs
+            .iter()
+            .map(|half| half.iter().map(|r| r.map(|[e, d]| e.max(d))).collect())
+            .collect();
         let time = |r: usize, mask: u8, ri: usize| -> f64 {
             let [eye, join, merge] = times[r];
             eye + (mask & JOINS != 0) as u8 as f64 * join
@@ -682,20 +768,28 @@ impl Estimates {
         }
         // Uniform choices are judged on every probe; mixtures are made region by
         // region on the first half and judged on the second.
-        let mut best: Option<(f64, usize, Vec<u8>)> = None;
-        let mut consider = |cost: f64, ri: usize, masks: Vec<u8>| {
-            if best.as_ref().is_none_or(|b| cost < b.0) {
-                best = Some((cost, ri, masks));
+        // Each candidate with its cost as rated for the choice (margins included)
+        // and as estimated (what the summary reports).
+        let mut best: Option<(f64, f64, usize, Vec<u8>)> = None;
+        let mut consider = |rated: f64, cost: f64, ri: usize, masks: Vec<u8>| {
+            if best.as_ref().is_none_or(|b| rated < b.0) {
+                best = Some((rated, cost, ri, masks));
             }
         };
         for ri in 0..RATIOS.len() {
             for m in 0..MASKS as u8 {
                 let masks = vec![m; n];
-                let mut cost = total(&masks, ri);
-                if kernel_of(&masks, ri) == Kernel::Pooled {
-                    cost *= MIXTURE_MARGIN;
-                }
-                consider(cost, ri, masks);
+                let cost = total(&masks, ri);
+                let rated = if kernel_of(&masks, ri) == Kernel::Pooled {
+                    // Rated on each half of the probes alike: the estimates of
+                    // merging and of other ratios swing with the probe's few rare
+                    // paths (1.6× between two seeds on the caustic scene).
+                    let halves = total_with(&masks, ri, 0).max(total_with(&masks, ri, 1));
+                    halves * POOLED_MARGIN
+                } else {
+                    cost
+                };
+                consider(rated, cost, ri, masks);
             }
             // From the best uniform mask, regions changed one at a time while that
             // lowers the whole image's cost (the time is shared by all regions).
@@ -730,14 +824,14 @@ impl Estimates {
             }
             if masks.iter().any(|&m| m != uniform_mask) {
                 // Pooled passes with masks: their time is the model's alone.
-                let cost = total_with(&masks, ri, 1) * MIXTURE_MARGIN;
-                consider(cost, ri, masks);
+                let cost = total_with(&masks, ri, 1);
+                consider(cost * MIXTURE_MARGIN, cost, ri, masks);
             }
         }
-        let (mut cost, mut ri, mut masks) = best.expect("a ratio");
+        let (rated, mut cost, mut ri, mut masks) = best.expect("a ratio");
         // Path tracing alone must beat bdpt by a margin: what it lacks is the light
         // whose rare paths a short probe is likeliest to miss.
-        if kernel_of(&masks, ri) == Kernel::Pt && cost * DROP_MARGIN > uniform[1] {
+        if kernel_of(&masks, ri) == Kernel::Pt && rated * DROP_MARGIN > uniform[1] {
             (cost, ri, masks) = (uniform[1], ONE, vec![BDPT; n]);
         }
         let kernel = kernel_of(&masks, ri);
@@ -760,6 +854,84 @@ mod tests {
             for (k, c) in count.iter().enumerate() {
                 assert_eq!(*c, r.pixels(k), "{w}×{h} region {k}");
             }
+        }
+    }
+
+    /// The second moment from the class sums is unbiased, for the probe's own counts
+    /// and for others: on [0, 1] with f = 1 + x, next-event estimation sampling
+    /// uniformly and a join with density 2x, each probe walk one sample of each, the
+    /// tallied `d2` averages Σ_i ∫ w_i² f² / p_i under the power heuristic, for path
+    /// tracing (next-event estimation alone, ∫ f² = 7/3) and for joins with it.
+    #[test]
+    fn the_class_sum_second_moment_is_unbiased() {
+        use super::super::mis::CLASS_NEE;
+        let regions = Regions::with_side(8, 8, BLOCK);
+        let tallier = Tallier::new(regions, [0.0; RATIOS.len()], (0.0, 1.0), 2, (0, 1));
+        let f = |x: f64| 1.0 + x;
+        let (pa, pb) = (|_: f64| 1.0, |x: f64| 2.0 * x);
+        let sums = |own: f64, x: f64| {
+            let mut q = [[0.0; CLASSES]; 2];
+            for (k, e) in [2, 3].into_iter().enumerate() {
+                q[k][CLASS_NEE] = (pa(x) / own).powi(e);
+                q[k][CLASS_JOIN] = (pb(x) / own).powi(e);
+            }
+            q
+        };
+        let mut rng = 0x2545_f491_4f6c_dd1du64;
+        let mut uniform = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            ((rng >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let walks = 200_000;
+        let configs = [config(0, ONE), config(JOINS, ONE)];
+        let (mut sum, mut sum_sq) = ([0.0; 2], [0.0; 2]);
+        for _ in 0..walks {
+            let mut sink = TallySink::default();
+            let a = uniform();
+            let b = uniform().sqrt();
+            let value = |v: f64| Vec3A::splat(v as f32);
+            tallier.add(
+                &mut sink,
+                0,
+                value(f(a) / pa(a)),
+                CLASS_NEE,
+                &sums(pa(a), a),
+            );
+            tallier.add(
+                &mut sink,
+                0,
+                value(f(b) / pb(b)),
+                CLASS_JOIN,
+                &sums(pb(b), b),
+            );
+            for (k, &c) in configs.iter().enumerate() {
+                let d = sink.diagonal[c];
+                sum[k] += d;
+                sum_sq[k] += d * d;
+            }
+        }
+        // Σ_i ∫ w_i² f² / p_i by the midpoint rule.
+        let n = 1_000_000;
+        let joined: f64 = (0..n)
+            .map(|k| {
+                let x = (k as f64 + 0.5) / n as f64;
+                let (a, b) = (pa(x), pb(x));
+                let d = a * a + b * b;
+                let (wa, wb) = (a * a / d, b * b / d);
+                f(x) * f(x) * (wa * wa / a + wb * wb / b)
+            })
+            .sum::<f64>()
+            / n as f64;
+        for (k, want) in [7.0 / 3.0, joined].into_iter().enumerate() {
+            let mean = sum[k] / walks as f64;
+            let se = ((sum_sq[k] / walks as f64 - mean * mean) / walks as f64).sqrt();
+            assert!(
+                (mean - want).abs() < 4.0 * se,
+                "{k}: {mean} ± {se} against {want}"
+            );
+            assert!(se < 0.01 * want, "{se}");
         }
     }
 

@@ -177,13 +177,15 @@ pub fn class_of(s: usize, t: usize) -> usize {
 /// P(k)·p_cam(k)), in O(n). With counts n_c per class the heuristic's weight of `tech`
 /// is `n_own^β / Σ_c n_c^β·sums[c]` (β 1 balance, 2 power) for any counts: one path
 /// record weighs the sample for every configuration of the estimator
-/// (docs/algorithm.md §7).
+/// (docs/algorithm.md §7). The second array is the same sums to the power 2β − 1,
+/// which a candidate's second moment estimated from this sample needs
+/// (`auto::Tallier::add`).
 pub fn class_ratio_sums(
     path: &[PathVertex],
     ends: PathEnds,
     tech: Technique,
     beta: i32,
-) -> [f64; CLASSES] {
+) -> [[f64; CLASSES]; 2] {
     let n = path.len();
     let (t_ref, own) = match tech {
         Technique::Join { t, .. } => (t, 1.0),
@@ -199,15 +201,20 @@ pub fn class_ratio_sums(
     };
     rel[t_ref] = 1.0;
     for_each_ratio(path, t_ref, n, |_, t2, r| rel[t2] = r);
-    let mut sums = [0f64; CLASSES];
+    let mut sums = [[0f64; CLASSES]; 2];
+    let mut add = |class: usize, x: f64| {
+        let p = pow(x, beta);
+        sums[0][class] += p;
+        sums[1][class] += if beta == 2 { p * x } else { x };
+    };
     for (t2, &r) in rel.iter().enumerate().skip(1) {
         if feasible(path, ends, n - t2, t2) {
-            sums[class_of(n - t2, t2)] += pow(r / own, beta);
+            add(class_of(n - t2, t2), r / own);
         }
     }
     for (k, &r) in rel.iter().enumerate().take(n - 1).skip(1) {
         if mergeable(path, k) {
-            sums[CLASS_MERGE] += pow(r * remap0(path[k].pdf_cam) as f64 / own, beta);
+            add(CLASS_MERGE, r * remap0(path[k].pdf_cam) as f64 / own);
         }
     }
     sums
@@ -1173,6 +1180,7 @@ mod tests {
     fn class_sums_give_the_heuristic_weights_for_any_counts() {
         let mut r = Lcg(29);
         let mut checked = 0;
+        let mut odd_checks = 0;
         for _ in 0..20_000 {
             let path = random_path(&mut r);
             let n = path.len();
@@ -1200,7 +1208,42 @@ mod tests {
                     continue;
                 }
                 for beta in [1, 2] {
-                    let q = class_ratio_sums(&path, ends, tech, beta);
+                    let [q, odd] = class_ratio_sums(&path, ends, tech, beta);
+                    if beta == 2 && odd_checks < 20_000 {
+                        // The cubed sums from each technique's balance weight against
+                        // this one's: w_i / w_own = n_i·(p_i/p_own) / n_own.
+                        let w_own = counted_heuristic_weight(&path, ends, tech, &counts, 1);
+                        let mut want = [0f64; CLASSES];
+                        for other in techs.clone() {
+                            let (n_i, ok) = match other {
+                                Technique::Join { s, t } => {
+                                    (n_c[class_of(s, t)], feasible(&path, ends, s, t))
+                                }
+                                Technique::Merge { k } => (n_c[CLASS_MERGE], mergeable(&path, k)),
+                            };
+                            let class = match other {
+                                Technique::Join { s, t } => class_of(s, t),
+                                Technique::Merge { .. } => CLASS_MERGE,
+                            };
+                            if ok && n_i > 0.0 {
+                                let w = counted_heuristic_weight(&path, ends, other, &counts, 1);
+                                let ratio = (w / w_own) as f64 * own / n_i;
+                                want[class] += ratio * ratio * ratio;
+                            }
+                        }
+                        for c in 0..CLASSES {
+                            if n_c[c] > 0.0 {
+                                let tol = 1e-3 * want[c].max(odd[c]) + 1e-30;
+                                assert!(
+                                    (want[c] - odd[c]).abs() <= tol,
+                                    "{tech:?} class {c} of {path:?}: {} vs {}",
+                                    odd[c],
+                                    want[c]
+                                );
+                            }
+                        }
+                        odd_checks += 1;
+                    }
                     let total: f64 = q.iter().zip(n_c).map(|(q, c)| q * pow(c, beta)).sum();
                     let got = (pow(own, beta) / total) as f32;
                     let want = counted_heuristic_weight(&path, ends, tech, &counts, beta);
@@ -1212,7 +1255,10 @@ mod tests {
                 }
             }
         }
-        assert!(checked > 100_000, "{checked}");
+        assert!(
+            checked > 100_000 && odd_checks == 20_000,
+            "{checked} {odd_checks}"
+        );
     }
 
     /// The split light sums recombine into the light sums of any counts.
