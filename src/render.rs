@@ -456,7 +456,6 @@ fn render_in_pool(
                 a.estimates
                     .calibrate(c, pass_rays.busy_ns as f64 / n as f64);
             }
-            a.rendered(&film, done);
         }
         let elapsed = start.elapsed();
         progress(&Progress {
@@ -515,14 +514,7 @@ struct AutoRun {
     probe_passes: u32,
     probe_time: Duration,
     choice_time: Duration,
-    /// Whether the first probe's choice has been made again from the image
-    /// (`rendered`).
-    rechosen: bool,
 }
-
-/// The samples per pixel after which the first probe's choice is made again, with the
-/// image's pixel values (`AutoRun::rendered`).
-const RECHOOSE_SPP: u32 = 8;
 
 /// The most of a render's time the probes may take: a probe runs once the render
 /// has taken this many times the probes so far.
@@ -569,7 +561,6 @@ impl AutoRun {
             probe_passes: 0,
             probe_time: Duration::ZERO,
             choice_time: Duration::ZERO,
-            rechosen: false,
         }
     }
 
@@ -615,30 +606,10 @@ impl AutoRun {
 
     /// After a probe pass (`done` samples per pixel in the image now, `elapsed` into
     /// the render): the choice again, from every probe so far and the image's pixel
-    /// values.
+    /// values (the probes' own before the image has any).
     fn probed(&mut self, film: &Film, done: u32, elapsed: Duration) {
-        self.probes += 1;
-        self.choose(film, done);
-        // Re-estimated as samples accrue, the probes kept to a share of the time.
-        self.next_probe = elapsed.max((self.probe_time + self.choice_time) * PROBE_SPACING);
-    }
-
-    /// After a render pass: the first probe's choice made again once, when the image
-    /// has `RECHOOSE_SPP` samples per pixel to weigh the blocks by: before the image
-    /// had any, each block's squared value was its probe mean's, squared, which leaves
-    /// the spread of the values within the block in every candidate's variance (path
-    /// tracing's whole, bdpt's only in the part its eye walks carry).
-    fn rendered(&mut self, film: &Film, done: u32) {
-        if self.probes == 1 && !self.rechosen && done >= RECHOOSE_SPP {
-            self.rechosen = true;
-            self.choose(film, done);
-        }
-    }
-
-    /// The choice from every probe so far, each block weighed by the image's pixel
-    /// values (`done` samples per pixel; the probes' own before it has any).
-    fn choose(&mut self, film: &Film, done: u32) {
         let start = Instant::now();
+        self.probes += 1;
         let blocks = self.estimates.blocks;
         // Σ over each block's pixels of the squared value: the image's squares less
         // their variance, the eye walks' from the film (channels taken as fully
@@ -671,6 +642,8 @@ impl AutoRun {
         self.masks.mask.clone_from(&choice.masks);
         self.choice = Some(choice);
         self.choice_time += start.elapsed();
+        // Re-estimated as samples accrue, the probes kept to a share of the time.
+        self.next_probe = elapsed.max((self.probe_time + self.choice_time) * PROBE_SPACING);
     }
 
     fn summary(&self) -> Option<AutoSummary> {
