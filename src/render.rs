@@ -366,64 +366,46 @@ fn render_in_pool(
             record_depth: settings.record_strategies,
             light_walk,
         };
-        let rows = if let Some((a, c)) = auto_run
+        // `auto` runs its choice's kind of pass.
+        let pass = match auto_run
             .as_ref()
             .and_then(|a| a.choice.as_ref().map(|c| (a, c)))
         {
-            match c.kernel {
-                k @ (Kernel::Pt | Kernel::Bdpt) => {
-                    let bdpt = k == Kernel::Bdpt;
-                    let integrator = if bdpt {
-                        IntegratorKind::Bdpt
-                    } else {
-                        IntegratorKind::Pt
-                    };
-                    sample_pass(
-                        ctx,
-                        settings,
-                        &mut film,
-                        &mut strategy_film,
-                        (s0, s1),
-                        spp_hint,
-                        strategies(integrator, bdpt),
-                    )
-                }
-                Kernel::Pooled => pooled_pass(
-                    ctx,
-                    settings,
-                    &a.plans[c.ratio_index],
-                    PassMode::Masked(&a.masks),
-                    &mut film,
-                    &mut strategy_film,
-                    (s0, s1),
-                    spp_hint,
-                    max_bounces,
-                ),
+            Some((_, c)) if c.kernel == Kernel::Pt => {
+                Pass::Samples(strategies(IntegratorKind::Pt, false))
             }
-        } else if let Some(pooled) = &pooled {
-            pooled_pass(
+            Some((_, c)) if c.kernel == Kernel::Bdpt => {
+                Pass::Samples(strategies(IntegratorKind::Bdpt, true))
+            }
+            Some((a, c)) => Pass::Pooled(&a.plans[c.ratio_index], PassMode::Masked(&a.masks)),
+            None => match &pooled {
+                Some(pooled) => Pass::Pooled(pooled, PassMode::Plain),
+                None => Pass::Samples(strategies(settings.integrator, light_walk)),
+            },
+        };
+        let rows = match pass {
+            Pass::Pooled(plan, mode) => pooled_pass(
                 ctx,
                 settings,
-                pooled,
-                PassMode::Plain,
+                plan,
+                mode,
                 &mut film,
                 &mut strategy_film,
                 (s0, s1),
                 spp_hint,
                 max_bounces,
-            )
-        } else {
+            ),
             // Rows in parallel; each returns its splats, merged below in row order so
             // the sums do not depend on the schedule.
-            sample_pass(
+            Pass::Samples(strategies) => sample_pass(
                 ctx,
                 settings,
                 &mut film,
                 &mut strategy_film,
                 (s0, s1),
                 spp_hint,
-                strategies(settings.integrator, light_walk),
-            )
+                strategies,
+            ),
         };
         let mut pass_rays = RayStats::default();
         let mut pass_rejected = 0;
@@ -659,6 +641,13 @@ impl AutoRun {
             choice_seconds: self.choice_time.as_secs_f64(),
         })
     }
+}
+
+/// What renders a pass: the one-sample kernel (`sample_pass`) with these strategies,
+/// or a pooled plan (`pooled_pass`).
+enum Pass<'a> {
+    Samples(Strategies),
+    Pooled(&'a PooledPlan, PassMode<'a>),
 }
 
 /// What a pooled pass does besides rendering: nothing, render with `auto`'s masks,

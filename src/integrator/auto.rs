@@ -766,10 +766,10 @@ impl Estimates {
                 .unwrap_or(ONE);
             return choice(total(&masks, ri), ri, masks, Kernel::Pooled);
         }
-        // Uniform choices are judged on every probe; mixtures are made region by
-        // region on the first half and judged on the second.
-        // Each candidate with its cost as rated for the choice (margins included)
-        // and as estimated (what the summary reports).
+        // The kernels' uniform choices are judged on every probe, pooled uniform ones
+        // on each half; mixtures are made region by region on the first half and
+        // judged on the second. Each candidate with its cost as rated for the choice
+        // (margins included) and as estimated (what the summary reports).
         let mut best: Option<(f64, f64, usize, Vec<u8>)> = None;
         let mut consider = |rated: f64, cost: f64, ri: usize, masks: Vec<u8>| {
             if best.as_ref().is_none_or(|b| rated < b.0) {
